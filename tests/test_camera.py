@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import cv2
 import numpy as np
 import pytest
@@ -173,7 +175,7 @@ def test_look_at_geometry():
     assert minus_x[0] > pp[0] + 20           # camera faces -Y: world -X is on the image's right
     np.testing.assert_allclose(cam.center, [0.5, 4, 1.2], atol=1e-12)
     np.testing.assert_allclose(cam.P, cam.K @ np.hstack([cam.R_cam_world, cam.t_cam_world[:, None]]))
-    np.testing.assert_allclose(cam.T_world_cam @ cam.T_cam_world, np.eye(4), atol=1e-12)
+    np.testing.assert_allclose(cam.to_world(cam.to_camera([[1.0, 2, 3]])), [[1, 2, 3]], atol=1e-12)
     assert (cam.width, cam.height) == SIZE
     with pytest.raises(ValueError, match="parallel"):
         Camera.look_at("top", [0, 0, 5], [0, 0, 0], SIZE, 500)
@@ -202,6 +204,13 @@ def test_camera_validation():
         cam.K[0, 0] = 1.0                    # read-only
     K[0, 0] = 1.0
     assert cam.K[0, 0] == 500.0              # a copy
+    # dataclasses.replace keeps the rotation vector only while the rotation is unchanged
+    moved = dataclasses.replace(cam, name="cam8", t_cam_world=[0.0, 0, 1])
+    assert np.array_equal(moved.rvec, cam.rvec) and moved.center[2] == -1.0
+    turned = Camera.look_at("c", [0, -3, 1], [0, 0, 1], SIZE, 500.0)
+    turned = dataclasses.replace(cam, R_cam_world=turned.R_cam_world)
+    np.testing.assert_allclose(cv2.Rodrigues(turned.rvec)[0], turned.R_cam_world, atol=1e-15)
+    assert turned != cam and moved != cam and cam == Camera(**{**ok, "K": cam.K})
 
 
 def test_rig_container():

@@ -134,7 +134,6 @@ class Camera:
         put(self, "R_cam_world", _frozen(_rodrigues(rvec)))
         put(self, "t_cam_world", _frozen(as_array(self.t_cam_world, f"{lab}: t_cam_world", (3,))))
 
-    # ---- construction -------------------------------------------------------------------------
     @classmethod
     def from_rvec(cls, name: str, K, dist, size, rvec, tvec) -> "Camera":
         """Camera from a Rodrigues rotation vector ``rvec`` (3,) and ``tvec`` (3,) metres, as
@@ -161,7 +160,7 @@ class Camera:
             raise ValueError(f"camera {name!r}: eye and target coincide at {eye.tolist()}")
         z = z / np.linalg.norm(z)
         y = -(up - (up @ z) * z)
-        if np.linalg.norm(y) < 1e-9 * max(np.linalg.norm(up), 1e-300):
+        if np.linalg.norm(y) <= 1e-9 * np.linalg.norm(up):
             raise ValueError(f"camera {name!r}: up {up.tolist()} is parallel to the viewing "
                              "direction; pass another up")
         y = y / np.linalg.norm(y)
@@ -173,7 +172,6 @@ class Camera:
         K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
         return cls(name, K, dist, (w, h), R, -R @ eye)
 
-    # ---- derived quantities -------------------------------------------------------------------
     @property
     def width(self) -> int:
         return self.size[0]
@@ -197,21 +195,6 @@ class Camera:
         """(3, 4) projection matrix ``K [R_cam_world | t_cam_world]`` for undistorted pixels."""
         return self.K @ np.hstack([self.R_cam_world, self.t_cam_world[:, None]])
 
-    @property
-    def T_cam_world(self) -> np.ndarray:
-        """(4, 4) homogeneous camera_from_world transform."""
-        T = np.eye(4)
-        T[:3, :3], T[:3, 3] = self.R_cam_world, self.t_cam_world
-        return T
-
-    @property
-    def T_world_cam(self) -> np.ndarray:
-        """(4, 4) homogeneous world_from_cam transform (the camera pose in the world)."""
-        T = np.eye(4)
-        T[:3, :3], T[:3, 3] = self.R_cam_world.T, self.center
-        return T
-
-    # ---- geometry -----------------------------------------------------------------------------
     def to_camera(self, points) -> np.ndarray:
         """World points (N, 3) metres -> camera coordinates (N, 3) metres."""
         X = as_array(points, "points", (None, 3), finite=False)
@@ -272,7 +255,6 @@ class Camera:
         d = np.column_stack([xy, np.ones(len(xy))]) @ self.R_cam_world
         return d / np.linalg.norm(d, axis=1, keepdims=True)
 
-    # ---- value semantics ----------------------------------------------------------------------
     def __eq__(self, other) -> bool:
         if not isinstance(other, Camera):
             return NotImplemented
@@ -313,7 +295,6 @@ class Rig:
             raise ValueError(f"cameras: expected unique names, got duplicates {dup}")
         object.__setattr__(self, "cameras", cams)
 
-    # ---- container ----------------------------------------------------------------------------
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(c.name for c in self.cameras)
@@ -357,7 +338,6 @@ class Rig:
         """A rig of the given cameras (names or indices), in the order given."""
         return Rig(tuple(self.cameras[self._position(k)] for k in names_or_indices))
 
-    # ---- geometry -----------------------------------------------------------------------------
     def project(self, points) -> np.ndarray:
         """World points (N, 3) metres -> distorted pixels (C, N, 2); NaN where behind a camera."""
         X = as_array(points, "points", (None, 3), finite=False)
@@ -419,7 +399,6 @@ class Rig:
         X[good] = Xg
         return X
 
-    # ---- calibration.toml ---------------------------------------------------------------------
     @classmethod
     def load(cls, path: str | os.PathLike, units_scale: float = 1.0) -> "Rig":
         """Read a calibration.toml (ours, anipose's, aniposelib's or Pose2Sim's).
@@ -442,7 +421,8 @@ class Rig:
         scale = positive(units_scale, "units_scale")
         cams = []
         for table, t in d.items():
-            if not isinstance(t, dict) or table == "metadata" or not any(k in t for k in _CAMERA_KEYS):
+            is_camera = isinstance(t, dict) and any(k in t for k in _CAMERA_KEYS)
+            if not is_camera or table == "metadata":
                 continue
             name = t.get("name", table)
             where = f"{source}: [{table}] camera {name}"
@@ -513,17 +493,18 @@ def _refine(rig: Rig, X: np.ndarray, uv: np.ndarray, w: np.ndarray, iterations: 
     for _ in range(iterations):
         act = np.isfinite(cost)  # a point behind a camera that sees it keeps its DLT estimate
         Jt = J[:, act].transpose(1, 0, 2, 3).reshape(-1, 2 * len(rig), 3)       # (n, 2C, 3)
-        wt = np.repeat(w[:, act].T, 2, axis=1)[..., None]                       # (n, 2C, 1)
-        H = Jt.transpose(0, 2, 1) @ (wt * Jt)
-        g = (Jt.transpose(0, 2, 1) @ (wt * r[:, act].transpose(1, 0, 2).reshape(-1, 2 * len(rig), 1)))
+        rt = r[:, act].transpose(1, 0, 2).reshape(-1, 2 * len(rig), 1)          # (n, 2C, 1)
+        wJ = np.repeat(w[:, act].T, 2, axis=1)[..., None] * Jt
+        H, g = wJ.transpose(0, 2, 1) @ Jt, wJ.transpose(0, 2, 1) @ rt
         H = H + lam[act, None, None] * (np.eye(3) * H) + 1e-12 * np.eye(3)
         step = np.zeros_like(X)
         step[act] = -np.linalg.solve(H, g)[..., 0]
         cost_new, r_new, J_new = evaluate(X + step)
         better = act & (cost_new < cost)
         X[better] += step[better]
-        cost[better], r[:, better], J[:, better] = cost_new[better], r_new[:, better], J_new[:, better]
+        cost[better], r[:, better] = cost_new[better], r_new[:, better]
+        J[:, better] = J_new[:, better]
         lam = np.where(better, lam * 0.1, lam * 10.0)
-        if np.abs(step[better]).max(initial=0.0) < 1e-9:  # nanometres: converged
+        if np.all(~act | (np.abs(step).max(axis=1) < 1e-8)):  # steps under 10 nm: converged
             break
     return X
