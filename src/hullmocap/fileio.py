@@ -8,7 +8,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-import tomli_w
+import json
+import math
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -29,8 +30,64 @@ def read_toml(path: str | os.PathLike) -> dict[str, Any]:
 
 
 def toml_text(data: dict[str, Any]) -> str:
-    """Serialize ``data`` (plain dicts, lists, str, int, float, bool) as TOML text."""
-    return tomli_w.dumps(data)
+    """Serialize ``data`` (plain dicts, lists, str, int, float, bool) as TOML text.
+
+    Written by hand (rather than with tomli-w) so that arrays stay on one line, as in the
+    documented formats (``size = [320, 240]``, ``matrix = [[fx, 0, cx], ...]``): these files
+    are read and edited by people. Keys holding dicts become ``[tables]`` after the scalars;
+    an :class:`InlineTable` is written inline (``offsets = { cam0 = 0 }``).
+    """
+    lines: list[str] = []
+    _toml_table(data, (), lines)
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def _toml_table(table: dict[str, Any], path: tuple[str, ...], lines: list[str]) -> None:
+    scalars = {k: v for k, v in table.items() if not isinstance(v, dict) or _is_inline(v)}
+    subtables = {k: v for k, v in table.items() if k not in scalars}
+    if path and (scalars or not subtables):
+        lines.append("")
+        lines.append("[" + ".".join(_toml_key(p) for p in path) + "]")
+    for k, v in scalars.items():
+        lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
+    for k, v in subtables.items():
+        _toml_table(v, path + (k,), lines)
+
+
+def _is_inline(d: dict) -> bool:
+    return isinstance(d, InlineTable)
+
+
+class InlineTable(dict):
+    """A dict that :func:`toml_text` writes as an inline table ``{ a = 1, b = 2 }``."""
+
+
+def _toml_key(key: str) -> str:
+    if key and all(c.isalnum() or c in "-_" for c in key) and key.isascii():
+        return key
+    return json.dumps(key, ensure_ascii=False)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    if hasattr(v, "item"):   # numpy scalars
+        return _toml_value(v.item())
+    raise TypeError(f"cannot write {type(v).__name__} {v!r} to TOML")
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:

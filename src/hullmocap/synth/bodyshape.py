@@ -1,0 +1,118 @@
+"""The synthetic person's volume: capsules and ellipsoids placed on the skeleton's joints.
+
+Skin only where the paper's trackers look (head, hands, bare feet); a long-sleeved shirt and
+long trousers elsewhere. Every standard joint lies inside one of the primitives, so it projects
+inside the silhouette of every camera that sees it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..body import BodyDims
+from .shapes import Capsule, Ellipsoid
+from .skeleton import J, normalize, orthogonal_part
+
+SKIN, SHIRT, TROUSERS = 1, 2, 3
+MATERIAL_NAMES = {SKIN: "skin", SHIRT: "shirt", TROUSERS: "trousers"}
+
+#: names of the primitives, in the order :func:`body_primitives` returns them
+PRIMITIVE_NAMES: tuple[str, ...] = (
+    "head", "neck", "torso", "shoulders", "hips",
+    "l_upper_arm", "l_forearm", "l_hand", "r_upper_arm", "r_forearm", "r_hand",
+    "l_thigh", "l_shank", "l_foot", "r_thigh", "r_shank", "r_foot",
+)
+#: primitive index of each tracked feature, in FEATURE_NAMES order
+FEATURE_PRIMITIVES: tuple[int, ...] = tuple(
+    PRIMITIVE_NAMES.index(n) for n in ("head", "l_hand", "r_hand", "l_foot", "r_foot"))
+
+
+@dataclass(frozen=True)
+class BodyShape:
+    """Sizes of the synthetic volumes that ``body.toml`` does not hold, metres (1.745 m person;
+    :meth:`for_body` scales them with the body's height)."""
+
+    head_semi: tuple[float, float, float] = (0.075, 0.095, 0.11)  # lateral, front-back, vertical
+    neck_radius: float = 0.05
+    torso_depth: float = 0.11          # front-back semi-axis of the torso ellipsoid
+    torso_width_factor: float = 1.15   # lateral semi-axis / radii.torso
+    shoulder_radius: float = 0.065
+    hip_radius: float = 0.10
+    hand_radius: float = 0.045         # across the hand (along it: wrist to hand centre)
+    foot_semi: tuple[float, float, float] = (0.11, 0.048, 0.04)  # heel-toe, lateral, vertical
+
+    def scaled(self, k: float) -> "BodyShape":
+        return BodyShape(tuple(k * v for v in self.head_semi), k * self.neck_radius,
+                         k * self.torso_depth, self.torso_width_factor, k * self.shoulder_radius,
+                         k * self.hip_radius, k * self.hand_radius,
+                         tuple(k * v for v in self.foot_semi))
+
+    @classmethod
+    def for_body(cls, dims: BodyDims) -> "BodyShape":
+        """The default shape scaled like ``dims`` (by its spine length against the default)."""
+        return cls().scaled(dims.segments.neck_pelvis / BodyDims().segments.neck_pelvis)
+
+
+def _frame(primary: np.ndarray, hint: np.ndarray) -> np.ndarray:
+    """Orthonormal axes (3, 3) as columns: ``hint`` made orthogonal, ``primary``, their cross."""
+    z = normalize(primary)
+    x = orthogonal_part(hint, z)
+    if not np.all(np.isfinite(x)) or np.linalg.norm(x) < 0.5:
+        x = orthogonal_part(np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0]), z)
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def body_primitives(p: np.ndarray, toe_dirs: np.ndarray, dims: BodyDims, shape: BodyShape):
+    """Primitives ``[(primitive, material), ...]`` for one frame.
+
+    ``p``: joints (len(SYNTH_JOINTS), 3) metres; ``toe_dirs``: (2, 3) heel-to-toe directions of
+    the left and right foot.
+
+    Order as :data:`PRIMITIVE_NAMES`.
+    """
+    r = dims.radii
+    toes = {"l": toe_dirs[0], "r": toe_dirs[1]}
+    up = normalize(p[J["head"]] - p[J["neck"]])
+    lateral = p[J["l_shoulder"]] - p[J["r_shoulder"]]
+    head_axes = _frame(up, lateral)          # columns: lateral, front-back, up
+    hs = shape.head_semi
+    head = Ellipsoid(p[J["head"]], head_axes, np.array(hs))
+    neck_top = p[J["head"]] - 0.5 * hs[2] * up
+    neck = Capsule(p[J["neck"]] - 0.02 * up, neck_top, shape.neck_radius)
+    spine = p[J["neck"]] - p[J["pelvis"]]
+    torso_axes = _frame(spine, p[J["l_hip"]] - p[J["r_hip"]] + lateral)
+    torso_len = np.linalg.norm(spine)
+    torso = Ellipsoid((p[J["neck"]] + p[J["pelvis"]]) / 2, torso_axes,
+                      np.array([shape.torso_width_factor * r.torso, shape.torso_depth,
+                                0.58 * torso_len]))
+    shoulders = Capsule(p[J["l_shoulder"]], p[J["r_shoulder"]], shape.shoulder_radius)
+    hips = Capsule(p[J["l_hip"]], p[J["r_hip"]], shape.hip_radius)
+    prims = [(head, SKIN), (neck, SHIRT), (torso, SHIRT), (shoulders, SHIRT), (hips, TROUSERS)]
+    for side in "lr":
+        sh, el, wr, ha = (p[J[f"{side}_{n}"]] for n in ("shoulder", "elbow", "wrist", "hand"))
+        along = normalize(ha - el)
+        hand = Ellipsoid(ha, _frame(along, lateral), np.array(
+            [shape.hand_radius, shape.hand_radius, np.linalg.norm(ha - wr)]))
+        prims += [(Capsule(sh, el, r.upper_arm), SHIRT), (Capsule(el, wr, r.forearm), SHIRT),
+                  (hand, SKIN)]
+    for side in "lr":
+        hip, kn, an, ft = (p[J[f"{side}_{n}"]] for n in ("hip", "knee", "ankle", "foot"))
+        toe = normalize(toes[side])
+        down = orthogonal_part(an - kn, toe)
+        fs = shape.foot_semi
+        foot_axes = np.stack([np.cross(down, toe), toe, -down], axis=1)  # lateral, toe, up
+        foot = Ellipsoid(ft, foot_axes, np.array([fs[1], fs[0], fs[2]]))
+        prims += [(Capsule(hip, kn, r.thigh), TROUSERS), (Capsule(kn, an, r.shank), TROUSERS),
+                  (foot, SKIN)]
+    return prims
+
+
+def lowest_point(prims) -> float:
+    """Lowest z (metres) of the two feet (the last primitive of each leg)."""
+    z = []
+    for name in ("l_foot", "r_foot"):
+        foot = prims[PRIMITIVE_NAMES.index(name)][0]
+        z.append(foot.centre[2] - np.sqrt(np.sum((foot.semi * foot.axes[2, :]) ** 2)))
+    return float(min(z))

@@ -1,0 +1,51 @@
+"""A ring of synthetic cameras around the capture volume, cam0 and cam1 being the front pair.
+
+The person starts facing +Y; the front pair stands at azimuths 90 deg -+ ``front_half_angle``
+(cam0 on the person's right, cam1 on their left), the other cameras evenly spread over the rest
+of the circle. Each camera looks at the volume centre; its focal length is chosen so that the
+whole capture volume is in view with a margin (so every camera sees every voxel).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..camera import Camera, Rig
+
+
+def ring_azimuths(n: int, front_half_angle: float) -> np.ndarray:
+    """Azimuths (radians, from +X toward +Y) of ``n`` >= 2 ring cameras."""
+    if n < 2:
+        raise ValueError(f"cameras: expected at least 2, got {n}")
+    half = min(front_half_angle, np.pi / n)
+    front = [np.pi / 2 - half, np.pi / 2 + half]
+    arc = 2 * np.pi - 2 * half
+    rest = [np.pi / 2 + half + arc * j / (n - 1) for j in range(1, n - 1)]
+    return np.array(front + rest)
+
+
+def ring_rig(n: int, size: tuple[int, int], volume_min, volume_max, distance: float = 3.6,
+             height: float = 1.7, front_half_angle: float = np.radians(30),
+             margin_px: float = 4.0, distortion=None) -> Rig:
+    """The ring rig (see module docstring). ``distortion``: (C, 5) or (5,) OpenCV coefficients."""
+    vmin, vmax = np.asarray(volume_min, float), np.asarray(volume_max, float)
+    target = (vmin + vmax) / 2
+    corners = np.array([[x, y, z] for x in (vmin[0], vmax[0]) for y in (vmin[1], vmax[1])
+                        for z in (vmin[2], vmax[2])])
+    w, h = size
+    cams = []
+    for i, az in enumerate(ring_azimuths(n, front_half_angle)):
+        eye = np.array([distance * np.cos(az), distance * np.sin(az), height])
+        probe = Camera.look_at(f"cam{i}", eye, target, size, fx=1.0)
+        xc = probe.to_camera(corners)
+        if np.any(xc[:, 2] <= 0.1):
+            raise ValueError(f"cameras: distance {distance} m puts cam{i} inside the capture volume")
+        tan = np.abs(xc[:, :2] / xc[:, 2:3])
+        f = min((w / 2 - margin_px) / tan[:, 0].max(), (h / 2 - margin_px) / tan[:, 1].max())
+        dist = None
+        if distortion is not None:
+            d = np.asarray(distortion, float)
+            dist = d[i] if d.ndim == 2 else d
+            f *= 1.0 - 0.5 * max(0.0, -dist[0])  # leave room for barrel distortion at the edges
+        cams.append(Camera.look_at(f"cam{i}", eye, target, size, fx=f, dist=dist))
+    return Rig(tuple(cams))

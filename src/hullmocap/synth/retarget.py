@@ -1,0 +1,205 @@
+"""Motions from BVH files: joint-name map, axes and units, retargeting onto the synthetic body.
+
+Retargeting is by bone *directions*: each bone of the synthetic skeleton
+(:data:`~hullmocap.synth.skeleton.BONES`) takes the direction between the corresponding joints
+of the file, and keeps the synthetic body's own length, so any file's proportions, rest pose and
+units fit the body. The pelvis path is scaled by the ratio of leg lengths.
+
+File axes: BVH is Y up; the file point (x, y, z) is the world point (x, -z, y) (the inverse of
+the export's axis map, docs/conventions.md). A file whose up axis is Z can say ``up_axis="z"``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from ..body import BodyDims
+from ..bvh import BvhMotion, read_bvh
+from .skeleton import BONES, B, MotionFrames, normalize
+
+log = logging.getLogger(__name__)
+
+#: BVH joint names tried for each keypoint, first match wins (case-insensitive, any
+#: ``prefix:`` such as ``mixamorig:`` ignored). Order matters where rigs disagree: CMU's
+#: "LeftShoulder" is the clavicle (its shoulder is "LeftArm"), 3ds Max's is the shoulder.
+DEFAULT_JOINT_MAP: dict[str, tuple[str, ...]] = {
+    "l_hip": ("LeftUpLeg", "LeftHip", "LHip", "LeftThigh", "LThigh", "L_Hip", "Left_Hip"),
+    "r_hip": ("RightUpLeg", "RightHip", "RHip", "RightThigh", "RThigh", "R_Hip", "Right_Hip"),
+    "l_knee": ("LeftKnee", "LeftLeg", "LKnee", "LeftShin", "LShin", "L_Knee", "Left_Knee"),
+    "r_knee": ("RightKnee", "RightLeg", "RKnee", "RightShin", "RShin", "R_Knee", "Right_Knee"),
+    "l_ankle": ("LeftAnkle", "LeftFoot", "LAnkle", "LFoot", "L_Ankle", "Left_Ankle"),
+    "r_ankle": ("RightAnkle", "RightFoot", "RAnkle", "RFoot", "R_Ankle", "Right_Ankle"),
+    "l_toe": ("LeftToeBase", "LeftToe", "LToe", "L_Toe", "LeftToe_End"),
+    "r_toe": ("RightToeBase", "RightToe", "RToe", "R_Toe", "RightToe_End"),
+    "neck": ("LowerNeck", "Neck", "Neck1", "Neck_01"),
+    "head": ("Head",),
+    "l_shoulder": ("LeftArm", "LeftUpperArm", "LeftShoulder", "LShoulder", "L_Shoulder",
+                   "LUpperArm", "Left_Shoulder"),
+    "r_shoulder": ("RightArm", "RightUpperArm", "RightShoulder", "RShoulder", "R_Shoulder",
+                   "RUpperArm", "Right_Shoulder"),
+    "l_elbow": ("LeftForeArm", "LeftElbow", "LElbow", "LeftLowerArm", "LForeArm", "L_Elbow"),
+    "r_elbow": ("RightForeArm", "RightElbow", "RElbow", "RightLowerArm", "RForeArm", "R_Elbow"),
+    "l_wrist": ("LeftWrist", "LeftHand", "LWrist", "LHand", "L_Wrist", "Left_Wrist"),
+    "r_wrist": ("RightWrist", "RightHand", "RWrist", "RHand", "R_Wrist", "Right_Wrist"),
+}
+OPTIONAL_KEYPOINTS = ("l_toe", "r_toe")
+
+
+def _plain(name: str) -> str:
+    return name.rsplit(":", 1)[-1].lower()
+
+
+def resolve_joint_map(motion: BvhMotion, overrides: dict[str, str] | None = None) -> dict[str, int]:
+    """Keypoint -> joint index in ``motion``; ValueError naming what is missing.
+
+    ``overrides`` maps keypoints (keys of :data:`DEFAULT_JOINT_MAP`) to the file's joint names.
+    A missing toe falls back to the ankle's end site, then to the facing direction.
+    """
+    overrides = dict(overrides or {})
+    bad = sorted(set(overrides) - set(DEFAULT_JOINT_MAP))
+    if bad:
+        raise ValueError(f"joint map: unknown keypoints {bad}; expected some of {sorted(DEFAULT_JOINT_MAP)}")
+    by_name = {}
+    for i, j in enumerate(motion.joints):
+        by_name.setdefault(_plain(j.name), i)
+    found, missing = {}, []
+    for key, candidates in DEFAULT_JOINT_MAP.items():
+        if key in overrides:
+            if _plain(overrides[key]) not in by_name:
+                raise ValueError(f"{motion.source}: joint map says {key} = {overrides[key]!r}, "
+                                 f"but the file has no such joint; joints: {', '.join(motion.names)}")
+            found[key] = by_name[_plain(overrides[key])]
+            continue
+        hit = next((by_name[_plain(c)] for c in candidates if _plain(c) in by_name), None)
+        if hit is None and key in OPTIONAL_KEYPOINTS:
+            ankle = found[key[0] + "_ankle"]
+            hit = next((i for i, j in enumerate(motion.joints) if j.parent == ankle and j.is_end), None)
+        if hit is None and key not in OPTIONAL_KEYPOINTS:
+            missing.append(key)
+        elif hit is not None:
+            found[key] = hit
+    if missing:
+        raise ValueError(
+            f"{motion.source}: cannot find joints for {', '.join(missing)} (tried "
+            + "; ".join(f"{k}: {'/'.join(DEFAULT_JOINT_MAP[k])}" for k in missing)
+            + f"); joints in the file: {', '.join(motion.names)}. Pass a joint map "
+            "(--joint-map FILE.toml with lines like l_hip = \"MyLeftThigh\")")
+    return found
+
+
+@dataclass(frozen=True)
+class BvhClip:
+    """Keypoint positions of a BVH motion in the world frame (Z up), file units.
+
+    ``points``: dict keypoint -> (F, 3); ``fps``: frames per second.
+    """
+
+    points: dict
+    fps: float
+    source: str
+
+
+def load_clip(path: str | os.PathLike, joint_map: dict[str, str] | None = None,
+              up_axis: str = "y") -> BvhClip:
+    """Read a BVH file and extract its keypoints in world axes (Z up)."""
+    motion = read_bvh(path)
+    if motion.n_frames < 2:
+        raise ValueError(f"{path}: a motion needs at least 2 frames, the file has {motion.n_frames}")
+    idx = resolve_joint_map(motion, joint_map)
+    pos = motion.positions()
+    if up_axis == "y":
+        pos = np.stack([pos[..., 0], -pos[..., 2], pos[..., 1]], axis=-1)
+    elif up_axis != "z":
+        raise ValueError(f"up_axis: expected 'y' or 'z', got {up_axis!r}")
+    points = {k: pos[:, i] for k, i in idx.items()}
+    head_end = next((i for i, j in enumerate(motion.joints)
+                     if j.parent == idx["head"] and j.is_end), None)
+    if head_end is not None:   # the head centre: between the Head joint and the top of the head
+        points["head"] = (pos[:, idx["head"]] + pos[:, head_end]) / 2
+    return BvhClip(points, motion.fps, str(path))
+
+
+def resample(clip: BvhClip, fps: float) -> BvhClip:
+    """The clip at ``fps`` (linear interpolation of the keypoints)."""
+    n = next(iter(clip.points.values())).shape[0]
+    duration = (n - 1) / clip.fps
+    times = np.arange(0.0, duration + 1e-9, 1.0 / fps)
+    src = np.arange(n) / clip.fps
+    pts = {k: np.stack([np.interp(times, src, v[:, a]) for a in range(3)], axis=1)
+           for k, v in clip.points.items()}
+    return BvhClip(pts, fps, clip.source)
+
+
+def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
+                drift_window_s: float = 1.0) -> MotionFrames:
+    """Retarget ``clip`` onto ``dims`` (see module docstring), turned to face +Y at its start.
+
+    The pelvis starts above the origin. By default the horizontal drift of the pelvis (a moving
+    average over ``drift_window_s``) is removed, as on a treadmill, keeping sway, height and
+    turning (clips shorter than the window lose their whole horizontal path);
+    ``keep_translation`` keeps the whole path. The pelvis height is in file units
+    scaled to the body; grounding is left to the caller.
+    """
+    p = clip.points
+    F = len(p["neck"])
+    pelvis = (p["l_hip"] + p["r_hip"]) / 2
+    hip_axis = p["l_hip"][0] - p["r_hip"][0]
+    forward = np.cross(hip_axis, [0.0, 0.0, 1.0])
+    heading = np.arctan2(forward[1], forward[0])
+    turn = np.pi / 2 - heading
+    c, s = np.cos(turn), np.sin(turn)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def world(v):
+        return v @ Rz.T
+
+    def direction(a, b):
+        return normalize(world(p[b] - p[a]))
+
+    dirs = np.zeros((F, len(BONES), 3))
+    dirs[:, B["spine"]] = normalize(world(p["neck"] - pelvis))
+    dirs[:, B["hip_axis"]] = direction("r_hip", "l_hip")
+    dirs[:, B["neck_head"]] = direction("neck", "head")
+    for side in "lr":
+        dirs[:, B[f"{side}_clavicle"]] = direction("neck", f"{side}_shoulder")
+        dirs[:, B[f"{side}_upper_arm"]] = direction(f"{side}_shoulder", f"{side}_elbow")
+        dirs[:, B[f"{side}_forearm"]] = direction(f"{side}_elbow", f"{side}_wrist")
+        dirs[:, B[f"{side}_thigh"]] = direction(f"{side}_hip", f"{side}_knee")
+        dirs[:, B[f"{side}_shank"]] = direction(f"{side}_knee", f"{side}_ankle")
+        if f"{side}_toe" in p:
+            dirs[:, B[f"{side}_toe"]] = direction(f"{side}_ankle", f"{side}_toe")
+        else:  # no toe in the file: feet point where the hips face
+            left = dirs[:, B["hip_axis"]]
+            dirs[:, B[f"{side}_toe"]] = normalize(np.cross(left, [0.0, 0.0, 1.0]))
+    leg_file = np.median(np.linalg.norm(p["l_knee"] - p["l_hip"], axis=1)
+                         + np.linalg.norm(p["l_ankle"] - p["l_knee"], axis=1))
+    scale = (dims.segments.thigh + dims.ankle.knee_ankle) / leg_file
+    path = world(pelvis - pelvis[0] * [1.0, 1.0, 0.0]) * scale
+    if not keep_translation:
+        window = 2 * int(round(drift_window_s * clip.fps / 2)) + 1
+        if window < F:   # the drift: a local straight-line fit (no lag at the clip's ends)
+            path[:, :2] -= savgol_filter(path[:, :2], window, 1, axis=0, mode="interp")
+        else:
+            path[:, :2] = 0.0
+        path[:, :2] -= path[0, :2]
+    return MotionFrames(path, dirs)
+
+
+def slerp_dirs(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Spherical interpolation of unit vectors ``a`` -> ``b`` (..., 3) at weights ``w`` (n,).
+
+    Returns (n, ..., 3).
+    """
+    dot = np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)
+    omega = np.arccos(dot)[None]
+    w = np.asarray(w, float).reshape((-1,) + (1,) * a.ndim)[..., 0]
+    small = omega < 1e-6
+    so = np.where(small, 1.0, np.sin(omega))
+    ka = np.where(small, 1 - w, np.sin((1 - w) * omega) / so)
+    kb = np.where(small, w, np.sin(w * omega) / so)
+    return normalize(ka[..., None] * a + kb[..., None] * b)

@@ -1,0 +1,112 @@
+"""Analytic ray casting of capsules and ellipsoids: the exact silhouettes of the synthetic body.
+
+Hand-written because no dependency-light library ray-casts a few analytic primitives per pixel;
+the formulas are the standard closed-form ray/capsule and ray/ellipsoid intersections.
+Everything is vectorized over rays: origins ``(N, 3)`` or ``(3,)``, unit directions ``(N, 3)``,
+hit distances ``(N,)`` (``inf`` for a miss).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """Points within ``radius`` of the segment ``a``-``b`` (metres)."""
+
+    a: np.ndarray
+    b: np.ndarray
+    radius: float
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, float]:
+        """Bounding sphere (centre (3,), radius)."""
+        return (self.a + self.b) / 2, float(np.linalg.norm(self.b - self.a) / 2 + self.radius)
+
+    def intersect(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        # The capsule lies inside the infinite cylinder about its axis, so where the ray enters
+        # that cylinder between the end planes, the entry is the hit; otherwise the hit is the
+        # nearer of the two end spheres.
+        ba = self.b - self.a
+        oa = origin - self.a
+        baba = ba @ ba
+        bard = dirs @ ba
+        baoa = oa @ ba
+        rdoa = np.sum(dirs * oa, axis=-1)
+        oaoa = np.sum(oa * oa, axis=-1)
+        r2 = self.radius ** 2
+        t = np.full(dirs.shape[0], np.inf)
+        if baba > 0:
+            qa = baba - bard * bard
+            qb = baba * rdoa - baoa * bard
+            qc = baba * oaoa - baoa * baoa - r2 * baba
+            h = qb * qb - qa * qc
+            ok = (h >= 0) & (qa > 1e-12 * baba)
+            safe_qa = np.where(ok, qa, 1.0)
+            tc = np.where(ok, (-qb - np.sqrt(np.where(ok, h, 0.0))) / safe_qa, np.inf)
+            y = baoa + np.where(ok, tc, 0.0) * bard
+            side = ok & (y > 0) & (y < baba) & (tc > 0)
+            t[side] = tc[side]
+            rest = ~side & (h >= 0)
+        else:
+            rest = np.ones(dirs.shape[0], bool)
+        if np.any(rest):
+            o = origin if origin.ndim == 1 else origin[rest]
+            t[rest] = np.minimum(sphere_hit(o, dirs[rest], self.a, r2),
+                                 sphere_hit(o, dirs[rest], self.b, r2))
+        return t
+
+    def normals(self, points: np.ndarray) -> np.ndarray:
+        ba = self.b - self.a
+        pa = points - self.a
+        h = np.clip(pa @ ba / max(ba @ ba, 1e-18), 0.0, 1.0)
+        n = pa - h[:, None] * ba
+        return n / np.linalg.norm(n, axis=1, keepdims=True).clip(1e-12)
+
+
+@dataclass(frozen=True)
+class Ellipsoid:
+    """An ellipsoid: ``centre`` (3,), ``axes`` (3, 3) with unit axis directions as columns,
+    ``semi`` (3,) semi-axis lengths along them (metres)."""
+
+    centre: np.ndarray
+    axes: np.ndarray
+    semi: np.ndarray
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, float]:
+        return self.centre, float(np.max(self.semi))
+
+    def _to_unit(self, v: np.ndarray) -> np.ndarray:
+        return (v @ self.axes) / self.semi
+
+    def intersect(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        o = self._to_unit(origin - self.centre)
+        d = self._to_unit(dirs)
+        qa = np.sum(d * d, axis=-1)
+        qb = np.sum(o * d, axis=-1)
+        qc = np.sum(o * o, axis=-1) - 1.0
+        h = qb * qb - qa * qc
+        ok = h >= 0
+        with np.errstate(invalid="ignore"):
+            t = (-qb - np.sqrt(np.where(ok, h, 0.0))) / qa
+        return np.where(ok & (t > 0), t, np.inf)
+
+    def normals(self, points: np.ndarray) -> np.ndarray:
+        local = self._to_unit(points - self.centre) / self.semi
+        n = local @ self.axes.T
+        return n / np.linalg.norm(n, axis=1, keepdims=True).clip(1e-12)
+
+
+def sphere_hit(origin: np.ndarray, dirs: np.ndarray, centre: np.ndarray, r2: float) -> np.ndarray:
+    """Nearest positive hit distance of unit rays with the sphere (``inf`` for a miss)."""
+    oc = origin - centre
+    b = np.sum(dirs * oc, axis=-1)
+    c = np.sum(oc * oc, axis=-1) - r2
+    h = b * b - c
+    ok = h >= 0
+    t = -b - np.sqrt(np.where(ok, h, 0.0))
+    return np.where(ok & (t > 0), t, np.inf)
