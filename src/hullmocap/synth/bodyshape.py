@@ -56,11 +56,16 @@ class BodyShape:
 
 
 def _frame(primary: np.ndarray, hint: np.ndarray) -> np.ndarray:
-    """Orthonormal axes (3, 3) as columns: ``hint`` made orthogonal, ``primary``, their cross."""
+    """Orthonormal axes (3, 3) as columns: ``hint`` made orthogonal, ``primary``, their cross.
+
+    Where ``hint`` is (nearly) parallel to ``primary`` (a forearm along the shoulder line), the
+    world axis least aligned with ``primary`` is used instead, so the axes stay orthonormal.
+    """
     z = normalize(primary)
-    x = orthogonal_part(hint, z)
-    if not np.all(np.isfinite(x)) or np.linalg.norm(x) < 0.5:
-        x = orthogonal_part(np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0]), z)
+    h = normalize(hint)
+    if abs(h @ z) > 0.9 or not np.any(h):
+        h = np.eye(3)[int(np.argmin(np.abs(z)))]
+    x = orthogonal_part(h, z)
     return np.stack([x, np.cross(z, x), z], axis=1)
 
 
