@@ -7,7 +7,6 @@ uppercase axes), one chain of joints at a time.
 
 from __future__ import annotations
 
-import os
 import re
 import time
 from pathlib import Path
@@ -17,20 +16,6 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hullmocap.bvh import BvhMotion, parse_bvh, read_bvh
-
-SHARED_BVH = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"
-
-
-@pytest.fixture(scope="module")
-def bvh_dir() -> Path:
-    """The shared BVH folder; skip where absent (a fresh clone), fail on CI (which has it)."""
-    if not SHARED_BVH.is_dir():
-        msg = f"shared data not found at {SHARED_BVH}: see shared/data/README.md"
-        if os.environ.get("CI") == "true":
-            pytest.fail(msg)
-        pytest.skip(msg)
-    return SHARED_BVH
-
 
 # file, joints (incl. end sites), frames, fps, chains root -> ... checked against the oracle
 FILES = {

@@ -110,8 +110,10 @@ def _squat(t, amp, dims):
         ankle0 = s.pelvis_hip * lat + leg * init_pose_dirs(LEG_SPLAY)[B[f"{side}_thigh"]]
         ankle = np.broadcast_to(ankle0, hip.shape)
         knee = knee_from_ik(hip, ankle, s.thigh, a.knee_ankle, FORWARD + 0.15 * lat)
-        m.dirs[:, B[f"{side}_thigh"]] = normalize(knee - hip)
-        m.dirs[:, B[f"{side}_shank"]] = normalize(ankle - knee)
+        bent = (depth > 0)[:, None]   # standing frames keep the exact init-pose legs
+        for bone, v in (("thigh", knee - hip), ("shank", ankle - knee)):
+            k = B[f"{side}_{bone}"]
+            m.dirs[:, k] = np.where(bent, normalize(v), m.dirs[:, k])
         upper = arm_direction(lat, np.zeros_like(t), np.radians(70) * depth)
         m.dirs[:, B[f"{side}_upper_arm"]] = upper
         m.dirs[:, B[f"{side}_forearm"]] = upper

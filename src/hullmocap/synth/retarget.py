@@ -76,7 +76,7 @@ def resolve_joint_map(motion: BvhMotion, overrides: dict[str, str] | None = None
             found[key] = by_name[_plain(overrides[key])]
             continue
         hit = next((by_name[_plain(c)] for c in candidates if _plain(c) in by_name), None)
-        if hit is None and key in OPTIONAL_KEYPOINTS:
+        if hit is None and key in OPTIONAL_KEYPOINTS and key[0] + "_ankle" in found:
             ankle = found[key[0] + "_ankle"]
             hit = next((i for i, j in enumerate(motion.joints) if j.parent == ankle and j.is_end), None)
         if hit is None and key not in OPTIONAL_KEYPOINTS:
@@ -121,7 +121,31 @@ def load_clip(path: str | os.PathLike, joint_map: dict[str, str] | None = None,
                      if j.parent == idx["head"] and j.is_end), None)
     if head_end is not None:   # the head centre: between the Head joint and the top of the head
         points["head"] = (pos[:, idx["head"]] + pos[:, head_end]) / 2
-    return BvhClip(points, motion.fps, str(path))
+    return _drop_leading_jumps(BvhClip(points, motion.fps, str(path)))
+
+
+#: a keypoint moving faster than this many leg lengths per second is a jump in the data
+JUMP_LEGS_PER_S = 20.0
+
+
+def _drop_leading_jumps(clip: BvhClip) -> BvhClip:
+    """Drop a clip's leading frames up to its last jump within the first quarter.
+
+    Many files (CMU's among them) start with a calibration T-pose frame, then jump to the
+    motion; such a jump would be a teleport in the rendered capture.
+    """
+    p = clip.points
+    leg = np.median(np.linalg.norm(p["l_knee"] - p["l_hip"], axis=1)
+                    + np.linalg.norm(p["l_ankle"] - p["l_knee"], axis=1))
+    speed = np.max([np.linalg.norm(np.diff(v, axis=0), axis=1) for v in p.values()], axis=0)
+    speed = speed * clip.fps / leg
+    n = len(speed) + 1
+    jumps = np.flatnonzero(speed[: n // 4] > JUMP_LEGS_PER_S)
+    if len(jumps) == 0:
+        return clip
+    start = int(jumps[-1]) + 1
+    log.info("%s: dropping the first %d frame(s), which jump to the motion", clip.source, start)
+    return BvhClip({k: v[start:] for k, v in p.items()}, clip.fps, clip.source)
 
 
 def resample(clip: BvhClip, fps: float) -> BvhClip:
