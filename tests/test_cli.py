@@ -33,6 +33,18 @@ def test_synth_from_a_bvh_file_writes_a_capture_that_opens(tmp_path, bvh_dir):
     assert np.array_equal(a[:28], b)
 
 
+def test_synth_with_a_body_file(tmp_path):
+    from hullmocap.body import BodyDims
+    body = BodyDims().scaled(0.9)
+    body.dump(tmp_path / "body.toml")
+    out = tmp_path / "small"
+    r = CliRunner().invoke(main, ["synth", str(out), "--body", str(tmp_path / "body.toml"),
+                                  "--frames", "12", "--cameras", "2", "--size", "64x48"])
+    assert r.exit_code == 0, r.output
+    truth = BodyDims.load(out / "truth" / "body.toml")
+    assert truth.segments == body.segments and abs(truth.height - 0.9 * 1.745) < 0.01
+
+
 def test_synth_errors_are_one_clear_line(tmp_path):
     runner = CliRunner()
     r = runner.invoke(main, ["synth", str(tmp_path / "x"), "--size", "320by240"])

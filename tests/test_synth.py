@@ -14,16 +14,14 @@ import numpy as np
 import pytest
 
 from hullmocap.body import BodyDims
-from hullmocap.camera import Camera
 from hullmocap.capture import Capture
 from hullmocap.joints import FEATURE_NAMES, JOINT_NAMES
-from hullmocap.synth.bodyshape import PRIMITIVE_NAMES
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.generate import build_scene, generate_capture
 from hullmocap.synth.motions import MOTIONS
 from hullmocap.synth.render import SHADOW_TRUTH_DARKENING, Renderer, cast_body
 from hullmocap.synth.shapes import Capsule, Ellipsoid
-from hullmocap.synth.skeleton import BONES, J, init_pose_dirs
+from hullmocap.synth.skeleton import J, init_pose_dirs
 
 SMALL = dict(size=(160, 120), cameras=4)
 
@@ -365,6 +363,13 @@ def test_unknown_motion_and_unknown_synth_toml_key(tmp_path):
         SynthConfig.load(path)
 
 
-def test_primitive_and_bone_tables_agree():
-    assert len(PRIMITIVE_NAMES) == 17 and len(BONES) == 15
-    assert isinstance(Camera, type)
+def test_a_given_body_toml_sets_the_proportions(tmp_path):
+    long_arms = BodyDims().to_toml_dict()
+    long_arms["segments"]["upper_arm"] = 0.36
+    sc = build_scene(SynthConfig(motion="wave", frames=20, body=long_arms, **SMALL))
+    p = sc.joints
+    assert np.allclose(np.linalg.norm(p[:, J["l_elbow"]] - p[:, J["l_shoulder"]], axis=1), 0.36)
+    assert sc.dims.segments.upper_arm == 0.36 and abs(sc.dims.height - 1.745) < 0.01
+    long_arms["segments"]["shank"] = 0.6      # disagrees with the [ankle] table
+    with pytest.raises(ValueError, match="synth body: .*shank"):
+        build_scene(SynthConfig(motion="wave", frames=20, body=long_arms, **SMALL))

@@ -45,6 +45,8 @@ def main(verbose: bool) -> None:
 @click.option("--joint-map", type=click.Path(dir_okay=False, exists=True, path_type=Path),
               help="BVH: TOML file of keypoint = \"JointName\" lines (docs/synth.md).")
 @click.option("--height", "body_height", type=float, default=None, help="Body height, metres. [1.74]")
+@click.option("--body", "body_file", type=click.Path(dir_okay=False, exists=True, path_type=Path),
+              help="A body.toml with the proportions to render (overrides --height).")
 @click.option("--distortion", "distortion_k1", type=float, default=None,
               help="Radial lens distortion k1 of every camera, e.g. -0.1. [0]")
 @click.option("--drift", "illumination_drift", type=float, default=None,
@@ -52,8 +54,8 @@ def main(verbose: bool) -> None:
 @click.option("--config", "config_file", type=click.Path(dir_okay=False, exists=True, path_type=Path),
               help="A synth.toml (e.g. another capture's truth/synth.toml); flags override it.")
 @click.option("--overwrite", is_flag=True, help="Replace OUT if it exists.")
-def synth(out: Path, config_file: Path | None, overwrite: bool, joint_map: Path | None, size,
-          **flags) -> None:
+def synth(out: Path, config_file: Path | None, overwrite: bool, joint_map: Path | None,
+          body_file: Path | None, size, **flags) -> None:
     """Write a synthetic capture folder OUT with its ground truth in OUT/truth/."""
     from .fileio import read_toml
     from .synth.config import SynthConfig
@@ -64,6 +66,8 @@ def synth(out: Path, config_file: Path | None, overwrite: bool, joint_map: Path 
         changes = {("format" if k == "fmt" else k): v for k, v in flags.items() if v is not None}
         if size is not None:
             changes["size"] = _size(size)
+        if body_file is not None:
+            changes["body"] = read_toml(body_file)
         if joint_map is not None:
             changes["joint_map"] = {k: str(v) for k, v in read_toml(joint_map).items()}
         if "motion" in changes and changes["motion"].lower().endswith(".bvh"):

@@ -29,6 +29,8 @@ class SynthConfig:
     joint_map: dict = field(default_factory=dict)  # BVH: keypoint -> joint name overrides
     bvh_up_axis: str = "y"             # BVH: the file's up axis, "y" (the convention) or "z"
     body_height: float = 1.74          # metres, floor to the top of the head
+    body: dict = field(default_factory=dict)  # body.toml tables giving the proportions (then
+    #                                           body_height is ignored: the geometry decides)
     leg_splay_deg: float = 6.0         # init pose: each leg's angle from the vertical
     camera_distance: float = 4.5       # metres from the volume's vertical axis
     camera_height: float = 1.6         # metres above the floor

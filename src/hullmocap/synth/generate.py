@@ -13,6 +13,7 @@ an interrupted run never leaves a half-written capture (an existing OUT is repla
 
 from __future__ import annotations
 
+import io
 import logging
 import os
 import shutil
@@ -36,7 +37,7 @@ from .motions import MOTIONS, procedural_motion
 from .render import VISIBLE_FRACTION, Renderer
 from .retarget import clip_motion, load_clip, resample, slerp_dirs
 from .scene import Room
-from .skeleton import B, MotionFrames, init_pose_dirs, positions
+from .skeleton import SYNTH_JOINTS, B, MotionFrames, init_pose_dirs, positions
 
 log = logging.getLogger(__name__)
 TOES = [B["l_toe"], B["r_toe"]]
@@ -60,12 +61,20 @@ class SynthScene:
                                self.shape)
 
 
-def synthetic_body(height: float) -> tuple[BodyDims, BodyShape]:
-    """Default proportions scaled to ``height`` (floor to top of head in the init pose)."""
-    dims, shape = BodyDims(), BodyShape()
-    ref = _standing_top(dims, shape)
-    k = height / ref
-    dims, shape = dims.scaled(k), shape.scaled(k)
+def synthetic_body(height: float, body: dict | None = None) -> tuple[BodyDims, BodyShape]:
+    """The synthetic person's dimensions and shape.
+
+    ``body``: a ``body.toml`` dict giving the proportions (its own height is recomputed from
+    the geometry); else the default proportions scaled to ``height`` (floor to top of head in
+    the initialization pose).
+    """
+    if body:
+        dims = BodyDims.from_toml_dict(body, source="synth body")
+        shape = BodyShape.for_body(dims)
+    else:
+        dims, shape = BodyDims(), BodyShape()
+        k = height / _standing_top(dims, shape)
+        dims, shape = dims.scaled(k), shape.scaled(k)
     return replace(dims, height=_standing_top(dims, shape)), shape
 
 
@@ -103,7 +112,7 @@ def build_motion(config: SynthConfig, dims: BodyDims, shape: BodyShape) -> tuple
     clip = resample(load_clip(path, config.joint_map, config.bvh_up_axis), config.fps)
     m = clip_motion(clip, dims, keep_translation=config.keep_translation)
     sample = np.linspace(0, len(m) - 1, min(len(m), 60)).astype(int)
-    m = MotionFrames(m.pelvis + [0.0, 0.0, _ground(m, dims, shape, sample) - m.pelvis[0, 2] * 0], m.dirs)
+    m = MotionFrames(m.pelvis + [0.0, 0.0, _ground(m, dims, shape, sample)], m.dirs)
     n_clip = config.frames - n_init - config.blend_frames
     if n_clip < 1:
         raise ValueError(f"frames: {config.frames} leaves no frame of the clip after "
@@ -141,7 +150,7 @@ def _inside_volume(m: MotionFrames, dims: BodyDims, config: SynthConfig) -> Moti
 
 
 def build_scene(config: SynthConfig) -> SynthScene:
-    dims, shape = synthetic_body(config.body_height)
+    dims, shape = synthetic_body(config.body_height, config.body)
     motion, init_frames = build_motion(config, dims, shape)
     distortion = None
     if config.distortion_k1:
@@ -265,7 +274,6 @@ def _write_all(root: Path, scene: SynthScene, progress) -> float:
 
 
 def _write_truth(truth: Path, scene: SynthScene, vis_frac: np.ndarray) -> None:
-    from .skeleton import SYNTH_JOINTS
     config, rig = scene.config, scene.rig
     joints = scene.joints[:, :len(JOINT_NAMES)]
     _save_npz(truth / "joints.npz", positions=joints, names=np.array(JOINT_NAMES),
@@ -284,7 +292,6 @@ def _write_truth(truth: Path, scene: SynthScene, vis_frac: np.ndarray) -> None:
 
 
 def _save_npz(path: Path, **arrays) -> None:
-    import io
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     atomic_write_bytes(path, buf.getvalue())
