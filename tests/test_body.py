@@ -63,3 +63,19 @@ def test_missing_file(tmp_path):
 def test_neutral_shank_formula():
     a = Ankle(knee_ankle=0.4, foot_forward=0.03, foot_down=0.04)
     assert a.neutral_shank == pytest.approx(math.hypot(0.44, 0.03))
+
+
+def test_format_version_is_checked(tmp_path):
+    path = tmp_path / "body.toml"
+    path.write_text("format_version = 99\n")
+    with pytest.raises(ValueError, match="format_version 99 is newer"):
+        BodyDims.load(path)
+    path.write_text('format_version = "one"\n')
+    with pytest.raises(ValueError, match="format_version must be an integer"):
+        BodyDims.load(path)
+
+
+def test_a_file_without_ankle_reproduces_the_defaults(tmp_path):
+    d = BodyDims().to_toml_dict()
+    del d["ankle"]
+    assert BodyDims.from_toml_dict(d).ankle.knee_ankle == pytest.approx(0.42, abs=1e-12)

@@ -16,7 +16,7 @@ import os
 from dataclasses import asdict, dataclass, fields, replace
 
 from .checks import positive
-from .fileio import read_toml, write_toml
+from .fileio import check_format_version, read_toml, write_toml
 
 BODY_FORMAT_VERSION = 1
 #: largest allowed disagreement between ``segments.shank`` and the ``[ankle]`` table, metres
@@ -34,7 +34,7 @@ class Segments:
     upper_arm: float = 0.29      # shoulder to elbow
     forearm: float = 0.33        # elbow to hand centre
     thigh: float = 0.43          # hip to knee
-    shank: float = 0.45774       # knee to foot centre, ankle in its neutral pose (see Ankle)
+    shank: float = math.hypot(0.42 + 0.035, 0.05)  # knee to foot centre, neutral ankle (Ankle)
 
 
 @dataclass(frozen=True)
@@ -119,6 +119,7 @@ class BodyDims:
     @classmethod
     def from_toml_dict(cls, data: dict, source: str = "body.toml") -> "BodyDims":
         """Read a ``body.toml`` dict; missing keys keep their defaults, unknown keys raise."""
+        check_format_version(data, BODY_FORMAT_VERSION, source)
         known = {"format_version", "height", "segments", "radii", "ankle"}
         unknown = sorted(set(data) - known)
         if unknown:

@@ -57,6 +57,7 @@ def main(verbose: bool) -> None:
 def synth(out: Path, config_file: Path | None, overwrite: bool, joint_map: Path | None,
           body_file: Path | None, size, **flags) -> None:
     """Write a synthetic capture folder OUT with its ground truth in OUT/truth/."""
+    from .body import BodyDims
     from .fileio import read_toml
     from .synth.config import SynthConfig
     from .synth.generate import generate_capture
@@ -67,6 +68,7 @@ def synth(out: Path, config_file: Path | None, overwrite: bool, joint_map: Path 
         if size is not None:
             changes["size"] = _size(size)
         if body_file is not None:
+            BodyDims.load(body_file)            # errors name the file
             changes["body"] = read_toml(body_file)
         if joint_map is not None:
             changes["joint_map"] = {k: str(v) for k, v in read_toml(joint_map).items()}

@@ -121,3 +121,16 @@ def write_toml(path: str | os.PathLike, data: dict[str, Any], header: str = "") 
     """Write ``data`` as TOML atomically, with an optional ``# comment`` header."""
     head = "".join(f"# {line}\n" if line else "#\n" for line in header.splitlines())
     atomic_write_text(path, head + toml_text(data))
+
+
+def check_format_version(data: dict, supported: int, source: str) -> None:
+    """Refuse a file whose ``format_version`` is not an integer <= ``supported`` (absent is fine:
+    hand-written files may omit it)."""
+    if "format_version" not in data:
+        return
+    v = data["format_version"]
+    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        raise ValueError(f"{source}: format_version must be an integer >= 1, got {v!r}")
+    if v > supported:
+        raise ValueError(f"{source}: format_version {v} is newer than this hullmocap reads "
+                         f"(up to {supported}); upgrade hullmocap")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 from dataclasses import asdict, dataclass, field, fields
 
-from ..fileio import read_toml
+from ..fileio import check_format_version, read_toml
 
 SYNTH_FORMAT_VERSION = 1
 
@@ -69,6 +69,11 @@ class SynthConfig:
         need(self.camera_distance > 0, "camera_distance", "a positive number of metres")
         need(0 <= self.shadow_strength < 1, "shadow_strength", "a number in [0, 1)")
         need(self.bvh_up_axis in ("y", "z"), "bvh_up_axis", "'y' or 'z'")
+        need(self.drift_period_s > 0, "drift_period_s", "a positive number of seconds")
+        need(len(self.light) == 3 and self.light[2] > 0, "light",
+             "a direction toward a light above the floor (3 numbers, z > 0)")
+        need(self.voxels >= 2, "voxels", "an integer >= 2")
+        need(self.camera_height > 0, "camera_height", "a positive number of metres")
 
     def to_toml_dict(self) -> dict:
         d = {"format_version": SYNTH_FORMAT_VERSION}
@@ -77,6 +82,7 @@ class SynthConfig:
 
     @classmethod
     def from_toml_dict(cls, data: dict, source: str = "synth.toml") -> "SynthConfig":
+        check_format_version(data, SYNTH_FORMAT_VERSION, source)
         names = {f.name: f for f in fields(cls)}
         unknown = sorted(set(data) - set(names) - {"format_version"})
         if unknown:

@@ -71,6 +71,10 @@ def synthetic_body(height: float, body: dict | None = None) -> tuple[BodyDims, B
     if body:
         dims = BodyDims.from_toml_dict(body, source="synth body")
         shape = BodyShape.for_body(dims)
+        top = _standing_top(dims, shape)
+        if "height" in body and abs(top - dims.height) > 0.01:
+            log.warning("synth body: its height %.3f m is replaced by %.3f m, the height its "
+                        "segments give the synthetic person", dims.height, top)
     else:
         dims, shape = BodyDims(), BodyShape()
         k = height / _standing_top(dims, shape)
