@@ -38,7 +38,7 @@ def main() -> None:
     size = tuple(int(v) for v in args.size.split("x"))
     cfg = SynthConfig(motion=args.motion, frames=args.frames, cameras=args.cameras, size=size)
     scene = build_scene(cfg)
-    renderer = Renderer(scene.rig, scene.room, cfg.seed, cfg.noise_sigma)
+    renderer = Renderer(scene.rig, scene.room, cfg.seed, cfg.noise_sigma, cfg.blur_sigma_px)
     sample = range(0, len(scene.motion), max(1, len(scene.motion) // 30))
     culled = rate(renderer, scene, sample, cull=True)
     oracle = rate(renderer, scene, sample, cull=False)

@@ -37,6 +37,7 @@ class SynthConfig:
     front_half_angle_deg: float = 30.0  # front pair at 90 deg -+ this azimuth
     distortion_k1: float = 0.0         # radial distortion of every camera (e.g. -0.1 barrel)
     noise_sigma: float = 2.0           # sensor noise, grey levels (0-255)
+    blur_sigma_px: float = 0.6         # lens blur (Gaussian sigma, pixels) before the noise
     illumination_drift: float = 0.0    # relative amplitude of a slow global gain change
     drift_period_s: float = 8.0        # seconds per illumination cycle
     background_frames: int = 20        # frames of the empty scene per camera
@@ -61,6 +62,7 @@ class SynthConfig:
         need(isinstance(self.blend_frames, int) and self.blend_frames >= 0, "blend_frames", "an integer >= 0")
         need(0.5 < self.body_height < 2.6, "body_height", "metres between 0.5 and 2.6")
         need(self.noise_sigma >= 0, "noise_sigma", "a number >= 0")
+        need(0 <= self.blur_sigma_px <= 5, "blur_sigma_px", "pixels in [0, 5]")
         need(0 <= self.illumination_drift < 0.5, "illumination_drift", "a number in [0, 0.5)")
         need(isinstance(self.background_frames, int) and self.background_frames >= 1,
              "background_frames", "an integer >= 1")

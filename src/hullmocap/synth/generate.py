@@ -247,7 +247,7 @@ def _write_all(root: Path, scene: SynthScene, progress) -> float:
     scene.dims.dump(truth / "body.toml")
     write_toml(truth / "synth.toml", config.to_toml_dict(),
                header="every parameter of the synthetic generator (`hullmocap synth --config`)")
-    renderer = Renderer(rig, scene.room, config.seed, config.noise_sigma)
+    renderer = Renderer(rig, scene.room, config.seed, config.noise_sigma, config.blur_sigma_px)
     bg = [_FrameWriter(root / "background", cam, config.format, config.fps, config.size) for cam in rig.names]
     for i in range(config.background_frames):
         for writer, image in zip(bg, renderer.render_background(i)):

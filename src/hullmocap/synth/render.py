@@ -4,6 +4,8 @@ shading, illumination drift and sensor noise.
 Per camera and frame, each primitive is ray-cast only inside the image window that its bounding
 sphere projects to (culling; ``cull=False`` casts every pixel, the oracle the tests compare
 with). Masks are exact per pixel centre: a pixel is body iff its centre ray hits a primitive.
+The image then goes through a small lens blur (``blur_sigma`` pixels), so that boundary pixels
+mix body and background as a real camera's do, then gain, noise and 8-bit quantization.
 """
 
 from __future__ import annotations
@@ -106,8 +108,10 @@ class Renderer:
     Built once per capture: per-camera rays, background images and shadow-map lookups.
     """
 
-    def __init__(self, rig: Rig, room: Room, seed: int, noise_sigma: float = 2.0):
+    def __init__(self, rig: Rig, room: Room, seed: int, noise_sigma: float = 2.0,
+                 blur_sigma: float = 0.0):
         self.rig, self.room, self.seed, self.noise_sigma = rig, room, seed, noise_sigma
+        self.blur_sigma = blur_sigma
         textures = RoomTextures(room, seed)
         self.backgrounds = [Background(cam, room, textures) for cam in rig]
         self._floor_points, extent, cell = shadow_rays(room)
@@ -177,6 +181,9 @@ class Renderer:
             img[sel] = ALBEDO[material] * (AMBIENT + DIFFUSE * lambert)[:, None]
 
     def _sensor(self, img: np.ndarray, gain: float, frame: int, cam_index: int, noise: bool) -> np.ndarray:
+        """Optics and sensor: lens blur, illumination gain, noise, 8-bit quantization."""
+        if self.blur_sigma > 0:
+            img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma)
         if gain != 1.0:
             img *= gain
         if noise and self.noise_sigma > 0:
