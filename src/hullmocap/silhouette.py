@@ -1,0 +1,194 @@
+"""Background subtraction with shadow removal: per-pixel colour statistics -> binary silhouettes.
+
+The model (paper section 4, after Cheung et al. 2000 and Horprasert et al. 1999): each pixel's
+background colour has a mean ``mu`` and a per-channel standard deviation ``sigma``, learned from
+frames of the empty scene. A new colour ``I`` is compared in units of ``sigma``:
+
+- ``d2 = sum(((I - mu) / sigma) ** 2)`` (the Mahalanobis distance, diagonal covariance): at most
+  ``background_d2`` -> background;
+- otherwise the brightness distortion ``alpha`` (the gain that best explains ``I`` as
+  ``alpha * mu``) and the chromaticity distortion ``cd = |(I - alpha mu) / sigma|`` (what the gain
+  cannot explain) decide: ``cd <= shadow_cd`` with ``shadow_alpha_min <= alpha < 1`` is a shadow
+  (darker, same chromaticity), with ``1 <= alpha <= highlight_alpha_max`` an illumination change;
+  both are background. Everything else is the person.
+
+Then morphological clean-up (opening, closing) and the connected components that are at least
+``min_component_fraction`` of the largest one (and ``min_component_area`` pixels) are kept.
+
+The per-pixel classification is a compiled loop (numba): numpy would need a dozen full-image
+temporaries per frame; OpenCV has no such model (its MOG2 is the benchmark baseline).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numba import njit, prange
+
+BACKGROUND, FOREGROUND, SHADOW, HIGHLIGHT = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class SilhouetteConfig:
+    """Thresholds of the background model (docs/config.md)."""
+
+    sigma_floor: float = 2.5            # grey levels: lowest per-channel sigma (noise, codecs)
+    background_d2: float = 16.0         # squared sigma-distance still called background
+    shadow_cd: float = 5.0              # chromaticity distortion (sigma units) of shadow/highlight
+    shadow_alpha_min: float = 0.35      # darkest shadow: colour >= 35 % of the background's
+    highlight_alpha_max: float = 1.25   # brightest illumination change still background
+    open_radius: int = 1                # pixels; 0 = no opening
+    close_radius: int = 1               # pixels; 0 = no closing
+    min_component_fraction: float = 0.02  # keep components >= this fraction of the largest
+    min_component_area: int = 12        # ... and of at least this many pixels
+    adaptation_rate: float = 0.0        # 0 = static model; else per-frame update of background pixels
+
+    def __post_init__(self):
+        for key in ("sigma_floor", "background_d2", "shadow_cd", "shadow_alpha_min"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"silhouette {key}: expected a positive number, got {getattr(self, key)!r}")
+        if not self.shadow_alpha_min < 1 <= self.highlight_alpha_max:
+            raise ValueError("silhouette: expected shadow_alpha_min < 1 <= highlight_alpha_max, got "
+                             f"{self.shadow_alpha_min} and {self.highlight_alpha_max}")
+        if not 0 <= self.adaptation_rate < 1:
+            raise ValueError(f"silhouette adaptation_rate: expected a number in [0, 1), got {self.adaptation_rate!r}")
+        if self.open_radius < 0 or self.close_radius < 0 or self.min_component_area < 0:
+            raise ValueError("silhouette: radii and min_component_area must be >= 0")
+
+
+@dataclass
+class BackgroundModel:
+    """Per-pixel background statistics of one camera: ``mean`` and ``sigma`` (H, W, 3) float32,
+    BGR grey levels. Learn it with :meth:`fit`; ``segment`` a frame into a silhouette."""
+
+    mean: np.ndarray
+    sigma: np.ndarray
+    config: SilhouetteConfig = field(default_factory=SilhouetteConfig)
+
+    @classmethod
+    def fit(cls, frames, config: SilhouetteConfig | None = None, name: str = "background") -> "BackgroundModel":
+        """Learn the model from frames of the empty scene, (N, H, W, 3) uint8 or a sequence of
+        (H, W, 3) uint8 images (N >= 1; a handful to a few dozen is typical)."""
+        config = config or SilhouetteConfig()
+        stack = _stack(frames, name)
+        data = stack.astype(np.float32)
+        mean = data.mean(axis=0)
+        sigma = data.std(axis=0) if len(data) > 1 else np.zeros_like(mean)
+        sigma = np.maximum(sigma, np.float32(config.sigma_floor))
+        return cls(np.ascontiguousarray(mean), np.ascontiguousarray(sigma), config)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.mean.shape[:2]
+
+    def _check(self, frame, name: str) -> np.ndarray:
+        img = np.asarray(frame)
+        if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
+            raise ValueError(f"{name}: expected an (H, W, 3) uint8 BGR image, got {img.dtype} {img.shape}")
+        if img.shape[:2] != self.shape:
+            raise ValueError(f"{name}: expected {self.shape[1]}x{self.shape[0]} pixels like the "
+                             f"background, got {img.shape[1]}x{img.shape[0]}")
+        return np.ascontiguousarray(img)
+
+    def classify(self, frame, name: str = "frame") -> np.ndarray:
+        """Raw per-pixel classes (H, W) uint8: BACKGROUND, FOREGROUND, SHADOW, HIGHLIGHT."""
+        img = self._check(frame, name)
+        c = self.config
+        out = np.empty(self.shape, np.uint8)
+        _classify(img, self.mean, self.sigma, np.float32(c.background_d2), np.float32(c.shadow_cd ** 2),
+                  np.float32(c.shadow_alpha_min), np.float32(c.highlight_alpha_max), out)
+        return out
+
+    def segment(self, frame, name: str = "frame") -> np.ndarray:
+        """The silhouette (H, W) bool of ``frame`` (H, W, 3) uint8, cleaned up (module docstring).
+
+        With ``adaptation_rate > 0`` the model then follows slow illumination changes: the
+        mean of every background pixel moves toward the frame by that fraction.
+        """
+        raw = self.classify(frame, name) == FOREGROUND
+        mask = clean_mask(raw, self.config)
+        if self.config.adaptation_rate > 0:
+            _adapt(np.ascontiguousarray(np.asarray(frame)), mask, self.mean,
+                   np.float32(self.config.adaptation_rate))
+        return mask
+
+
+def clean_mask(raw: np.ndarray, config: SilhouetteConfig) -> np.ndarray:
+    """Opening, closing, then the large connected components of a raw foreground mask."""
+    m = raw.astype(np.uint8)
+    if config.open_radius:
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, _disk(config.open_radius))
+    if config.close_radius:
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _disk(config.close_radius))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    if n <= 1:
+        return m.astype(bool)
+    area = stats[1:, cv2.CC_STAT_AREA]
+    keep_min = max(config.min_component_area, config.min_component_fraction * area.max())
+    keep = np.zeros(n, bool)
+    keep[1:] = area >= keep_min
+    return keep[labels]
+
+
+def _disk(radius: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+
+
+def _stack(frames, name: str) -> np.ndarray:
+    if isinstance(frames, np.ndarray) and frames.ndim == 4:
+        stack = frames
+    else:
+        frames = list(frames)
+        if not frames:
+            raise ValueError(f"{name}: expected at least one background frame, got none")
+        shapes = {np.asarray(f).shape for f in frames}
+        if len(shapes) != 1:
+            raise ValueError(f"{name}: background frames differ in size: {sorted(shapes)}")
+        stack = np.stack([np.asarray(f) for f in frames])
+    if stack.dtype != np.uint8 or stack.ndim != 4 or stack.shape[3] != 3 or len(stack) == 0:
+        raise ValueError(f"{name}: expected (N, H, W, 3) uint8 BGR frames, got {stack.dtype} {stack.shape}")
+    return stack
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def _classify(img, mean, sigma, bg_d2, cd2_max, alpha_min, alpha_max, out):
+    h, w = out.shape
+    for r in prange(h):
+        for c in range(w):
+            d2 = np.float32(0.0)
+            num = np.float32(0.0)
+            den = np.float32(0.0)
+            for k in range(3):
+                s = sigma[r, c, k]
+                x = np.float32(img[r, c, k])
+                m = mean[r, c, k]
+                z = (x - m) / s
+                d2 += z * z
+                num += x * m / (s * s)
+                den += m * m / (s * s)
+            if d2 <= bg_d2:
+                out[r, c] = 0
+                continue
+            alpha = num / den if den > 0 else np.float32(0.0)
+            cd2 = np.float32(0.0)
+            for k in range(3):
+                z = (np.float32(img[r, c, k]) - alpha * mean[r, c, k]) / sigma[r, c, k]
+                cd2 += z * z
+            if cd2 <= cd2_max and alpha_min <= alpha < 1.0:
+                out[r, c] = 2
+            elif cd2 <= cd2_max and 1.0 <= alpha <= alpha_max:
+                out[r, c] = 3
+            else:
+                out[r, c] = 1
+
+
+@njit(parallel=True, cache=True)
+def _adapt(img, mask, mean, rate):
+    h, w = mask.shape
+    for r in prange(h):
+        for c in range(w):
+            if not mask[r, c]:
+                for k in range(3):
+                    mean[r, c, k] += rate * (np.float32(img[r, c, k]) - mean[r, c, k])

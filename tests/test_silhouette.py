@@ -1,0 +1,136 @@
+"""Background subtraction with shadow removal, against the true masks of synthetic captures."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from hullmocap.silhouette import (BACKGROUND, FOREGROUND, HIGHLIGHT, SHADOW, BackgroundModel,
+                                  SilhouetteConfig)
+from hullmocap.synth.motions import MOTIONS
+
+SIZE = dict(size=(320, 240), cameras=4)
+_BAND = np.ones((3, 3), np.uint8)
+
+
+def boundary_band(mask: np.ndarray) -> np.ndarray:
+    """Pixels within one pixel of the true boundary, on either side (3x3 neighbourhood)."""
+    m = mask.astype(np.uint8)
+    return cv2.dilate(m, _BAND).astype(bool) & ~cv2.erode(m, _BAND).astype(bool)
+
+
+def scores(pred: np.ndarray, truth: np.ndarray, shadow: np.ndarray) -> np.ndarray:
+    """(tp, fp, fn) outside the band, (tp, fp, fn) exact, shadow pixels, shadow called background."""
+    core = ~boundary_band(truth)
+    out = []
+    for region in (core, np.ones_like(core)):
+        out += [(pred & truth & region).sum(), (pred & ~truth & region).sum(), (~pred & truth & region).sum()]
+    return np.array(out + [shadow.sum(), (shadow & ~pred).sum()])
+
+
+def evaluate(rec, config: SilhouetteConfig | None = None) -> np.ndarray:
+    """Per camera: precision, recall outside the band, exact precision, recall, shadow rate."""
+    models = [BackgroundModel.fit(bg, config) for bg in rec.backgrounds]
+    total = np.zeros((len(models), 8))
+    for images, masks, shadows in zip(rec.images, rec.masks, rec.shadows):
+        for c, model in enumerate(models):
+            total[c] += scores(model.segment(images[c]), masks[c], shadows[c])
+    tp, fp, fn, etp, efp, efn, sh, shbg = total.T
+    return np.stack([tp / (tp + fp), tp / (tp + fn), etp / (etp + efp), etp / (etp + efn),
+                     shbg / np.maximum(sh, 1)], axis=1)
+
+
+@pytest.mark.parametrize("motion", sorted(MOTIONS))
+def test_precision_recall_and_shadow_removal_on_every_motion(rendered, motion):
+    rec = rendered(motion, **SIZE)
+    assert sum(s.sum() for fr in rec.shadows for s in fr) > 1000     # the floor shadow is there
+    m = evaluate(rec)
+    print(f"\n{motion}: precision/recall outside band {m[:, 0].round(4)} {m[:, 1].round(4)}; "
+          f"exact {m[:, 2].round(4)} {m[:, 3].round(4)}; shadow as background {m[:, 4].round(4)}")
+    assert np.all(m[:, 0] >= 0.97) and np.all(m[:, 1] >= 0.97)
+    assert np.all(m[:, 4] >= 0.95)
+    assert np.all(m[:, 2] >= 0.9) and np.all(m[:, 3] >= 0.9)
+
+
+def test_illumination_drift_is_followed_by_adaptation(rendered):
+    rec = rendered("wave", illumination_drift=0.12, drift_period_s=3.0, **SIZE)
+    adaptive = evaluate(rec, SilhouetteConfig(adaptation_rate=0.05))
+    assert np.all(adaptive[:, 0] >= 0.97) and np.all(adaptive[:, 1] >= 0.97)
+    assert np.all(adaptive[:, 4] >= 0.95)
+
+
+def _classify_slow(model: BackgroundModel, img: np.ndarray) -> np.ndarray:
+    """The classification written with numpy, term by term as in the module docstring."""
+    c = model.config
+    I = img.astype(np.float64)
+    mu, s = model.mean.astype(np.float64), model.sigma.astype(np.float64)
+    d2 = np.sum(((I - mu) / s) ** 2, axis=2)
+    alpha = np.sum(I * mu / s**2, axis=2) / np.sum(mu**2 / s**2, axis=2)
+    cd2 = np.sum(((I - alpha[..., None] * mu) / s) ** 2, axis=2)
+    out = np.full(d2.shape, FOREGROUND, np.uint8)
+    small = cd2 <= c.shadow_cd**2
+    out[small & (alpha >= c.shadow_alpha_min) & (alpha < 1)] = SHADOW
+    out[small & (alpha >= 1) & (alpha <= c.highlight_alpha_max)] = HIGHLIGHT
+    out[d2 <= c.background_d2] = BACKGROUND
+    return out
+
+
+def test_compiled_classification_equals_the_numpy_oracle(rendered):
+    rec = rendered("reach", **SIZE)
+    for c in range(2):
+        model = BackgroundModel.fit(rec.backgrounds[c])
+        for images in rec.images[::3]:
+            fast, slow = model.classify(images[c]), _classify_slow(model, images[c])
+            assert np.mean(fast != slow) < 1e-4          # float32 vs float64 at exact thresholds
+
+
+def test_classes_of_known_changes():
+    rng = np.random.default_rng(0)
+    bg = rng.integers(60, 200, (5, 24, 32, 3)).astype(np.uint8)
+    bg[1:] = bg[0]
+    model = BackgroundModel.fit(bg)
+    same = bg[0]
+    assert np.all(model.classify(same) == BACKGROUND)
+    darker = np.rint(bg[0] * 0.6).astype(np.uint8)
+    assert np.mean(model.classify(darker) == SHADOW) > 0.99
+    brighter = np.clip(np.rint(bg[0] * 1.15), 0, 255).astype(np.uint8)
+    assert np.mean(model.classify(brighter) == HIGHLIGHT) > 0.99
+    other = bg[0].copy()
+    other[..., 1] = np.where(other[..., 1] < 128, 255, 0)
+    assert np.mean(model.classify(other) == FOREGROUND) > 0.95
+    black = np.zeros_like(bg[0])
+    assert np.all(model.classify(black) == FOREGROUND)       # darker than any shadow
+
+
+def test_clean_up_keeps_the_person_and_drops_specks():
+    bg = np.full((3, 60, 80, 3), 120, np.uint8)
+    model = BackgroundModel.fit(bg)
+    frame = bg[0].copy()
+    frame[10:50, 30:45] = (20, 200, 20)                     # the person
+    frame[5, 5] = frame[55, 70] = (255, 0, 0)               # specks
+    frame[52:55, 2:5] = (255, 0, 0)                          # a 9-pixel blob: below min area
+    mask = model.segment(frame)
+    assert mask[11:49, 31:44].all()                         # the opening may round corners
+    assert 40 * 15 - 4 <= mask.sum() <= 40 * 15 and not mask[:, :20].any()
+
+
+def test_bad_input_is_named():
+    model = BackgroundModel.fit(np.zeros((2, 20, 30, 3), np.uint8))
+    with pytest.raises(ValueError, match="expected 30x20 pixels like the background, got 31x20"):
+        model.segment(np.zeros((20, 31, 3), np.uint8), name="cam2 frame 7")
+    with pytest.raises(ValueError, match=r"cam2 frame 7: expected an \(H, W, 3\) uint8"):
+        model.segment(np.zeros((20, 30, 3), np.float32), name="cam2 frame 7")
+    with pytest.raises(ValueError, match="at least one background frame"):
+        BackgroundModel.fit([])
+    with pytest.raises(ValueError, match="background frames differ in size"):
+        BackgroundModel.fit([np.zeros((20, 30, 3), np.uint8), np.zeros((21, 30, 3), np.uint8)])
+    with pytest.raises(ValueError, match="silhouette shadow_alpha_min"):
+        SilhouetteConfig(shadow_alpha_min=-1)
+    with pytest.raises(ValueError, match="adaptation_rate"):
+        SilhouetteConfig(adaptation_rate=1.5)
+
+
+def test_single_background_frame_uses_the_sigma_floor():
+    model = BackgroundModel.fit(np.full((1, 4, 4, 3), 100, np.uint8))
+    assert np.all(model.sigma == SilhouetteConfig().sigma_floor)
