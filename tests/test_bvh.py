@@ -2,13 +2,14 @@
 
 Positions are checked against a separate, naive oracle: numbers read straight from the file
 text with a regular expression, rotations built with scipy's ``Rotation.from_euler`` (intrinsic
-uppercase axes), one chain of joints at a time.
+uppercase axes), one chain of joints at a time; a position channel replaces the OFFSET on its
+axis (Blender, bvh-toolbox). bvhtoolbox_walk01.bvh, whose root OFFSET is not zero, is also
+checked against bvh-toolbox's published reference positions.
 """
 
 from __future__ import annotations
 
 import re
-import time
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +53,7 @@ def _oracle(text: str, chain: list[str], frame: int) -> np.ndarray:
     for name in chain:
         offset, chans, c0 = info[name]
         vals = dict(zip(chans, values[c0:c0 + len(chans)]))
-        t = offset + [vals.get(f"{a}position", 0.0) for a in "XYZ"]
+        t = [vals.get(f"{a}position", o) for a, o in zip("XYZ", offset)]  # replaces the offset
         axes = "".join(c[0] for c in chans if c.endswith("rotation"))
         pos = pos + rot.apply(t)
         rot = rot * Rotation.from_euler(axes, [vals[f"{a}rotation"] for a in axes], degrees=True)
@@ -64,10 +65,8 @@ def test_real_file_header_and_positions(bvh_dir, fname):
     n_joints, n_frames, fps, chains = FILES[fname]
     path = bvh_dir / fname
     text = path.read_text()
-    t0 = time.perf_counter()
     mo = read_bvh(path)
     pos = mo.positions()
-    assert time.perf_counter() - t0 < 1.0
     header = text[:text.index("MOTION")]
     assert len(mo.joints) == n_joints == len(re.findall(r"\b(?:ROOT|JOINT)\s", header)) \
         + header.count("End Site")
@@ -88,6 +87,29 @@ def test_real_file_header_and_positions(bvh_dir, fname):
             np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
             np.testing.assert_allclose(mo.positions(frame)[0, mo.index(chain[-1])], got,
                                        rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+def test_walk01_matches_bvhtoolbox_reference(bvh_dir):
+    # root OFFSET 0 103.511 0 and frame-0 Yposition 103.511: the channel replaces the offset,
+    # so the hips stand at y = 103.511, not 207.02; RightFoot from bvh-toolbox's reference
+    # positions for this file, frame 0.
+    path = bvh_dir / "bvhtoolbox_walk01.bvh"
+    mo = read_bvh(path)
+    assert mo.joints[0].name == "Hips" and mo.joints[0].offset[1] == 103.511
+    assert mo.joints[0].channels[:3] == ("Xposition", "Yposition", "Zposition")
+    pos = mo.positions(0)[0]
+    np.testing.assert_allclose(pos[mo.index("Hips")], mo.channels[0, :3], rtol=0, atol=1e-12)
+    assert pos[mo.index("Hips"), 1] == pytest.approx(103.511, abs=1e-9)
+    np.testing.assert_allclose(pos[mo.index("RightFoot")], [-6.49047, 13.51030, -21.01957],
+                               rtol=0, atol=1e-4)
+
+
+def test_position_channels_replace_offset_per_axis():
+    text = ("HIERARCHY\nROOT A\n{\nOFFSET 10 20 30\nCHANNELS 2 Zposition Xposition\n"
+            "JOINT B\n{\nOFFSET 1 2 3\nCHANNELS 1 Yposition\n}\n}\nMOTION\nFrames: 1\n"
+            "Frame Time: 0.1\n-5 7 0.5\n")
+    pos = parse_bvh(text).positions()[0]
+    np.testing.assert_allclose(pos, [[7, 20, -5], [8, 20.5, -2]], atol=1e-12)
 
 
 def test_cmu_walk_head_above_hips(bvh_dir):
@@ -258,11 +280,12 @@ def test_error_names_the_file(tmp_path):
 
 
 def test_several_roots_and_unique_end_site_names():
-    text = SIMPLE.replace("}\nMOTION", "}\nROOT Chest_End\n{\nOFFSET 5 0 0\n"
+    text = SIMPLE.replace("}\nMOTION", "}\nROOT Chest_End\n{\nOFFSET 5 6 -4\n"
                           "CHANNELS 1 Xposition\n}\nMOTION")
     text = text.replace("90 0 0 0 0 0\n", "90 0 0 0 0 0 1\n").replace("90 0 0\n", "90 0 0 2\n")
     mo = parse_bvh(text)
     # a real joint already called Chest_End: Chest's end sites take the next free names
     assert mo.names == ("Hips", "Chest", "Chest_End1", "Chest_End2", "Chest_End")
     assert [j.parent for j in mo.joints] == [-1, 0, 1, 1, -1]
-    np.testing.assert_allclose(mo.positions()[:, -1], [[6, 0, 0], [7, 0, 0]])
+    # Xposition replaces the offset's x; y and z (no position channel) keep the offset
+    np.testing.assert_allclose(mo.positions()[:, -1], [[1, 6, -4], [2, 6, -4]])

@@ -5,8 +5,11 @@ forward kinematics, and the format is small. Everything stays in the **file's** 
 (CMU units, centimetres, ...; usually Y up), raw rotations in degrees; conversion to the project
 world (Z up, metres, ``docs/conventions.md``) is another module's job.
 
-Semantics (standard BVH): a joint's local transform is ``Translate(offset + p) @ R``, where ``p``
-holds its Xposition/Yposition/Zposition channel values (0 where absent) and ``R`` is the product
+Semantics (standard BVH, as Blender and bvh-toolbox read it): a joint's local transform is
+``Translate(t) @ R``. ``t`` is the joint's OFFSET, except that on each axis with a position
+channel (Xposition/Yposition/Zposition) the channel value **replaces** the offset on that axis
+(it is not added to it: a root with ``OFFSET 0 103.511 0`` and ``Yposition 103.511`` stands at
+y = 103.511); axes without a position channel keep the offset. ``R`` is the product
 of elementary rotations in the order the channels are listed (intrinsic:
 ``Zrotation Xrotation Yrotation`` gives ``R = Rz(a) @ Rx(b) @ Ry(c)``, i.e. scipy's
 ``from_euler("ZXY", ...)``). World frame = ``parent_world @ local``. End sites are channel-less
@@ -132,8 +135,8 @@ class BvhMotion:
             r = np.broadcast_to(np.eye(3), (n, 3, 3))
             for m, ch in enumerate(j.channels):
                 axis = "XYZ".index(ch[0])
-                if ch.endswith("position"):
-                    t[:, axis] += vals[:, c0 + m]
+                if ch.endswith("position"):  # replaces the offset on this axis
+                    t[:, axis] = vals[:, c0 + m]
                 else:
                     r = r @ _elementary(axis, np.radians(vals[:, c0 + m]))
             pr, pt = (np.eye(3), 0.0) if j.parent < 0 else (rot[:, j.parent], pos[:, j.parent])
