@@ -37,7 +37,8 @@ def _bone_lengths(p: np.ndarray) -> np.ndarray:
 @pytest.fixture(scope="session")
 def scenes(bvh_files):
     """Scenes (no files) of every built-in motion and every shared BVH file."""
-    out = {name: build_scene(SynthConfig(motion=name, frames=60, **SMALL)) for name in MOTIONS}
+    out = {name: build_scene(SynthConfig(motion=name, frames=90 if name == "reach" else 60, **SMALL))
+           for name in MOTIONS}
     for f in bvh_files:
         out[f.name] = build_scene(SynthConfig(motion=str(f), frames=60, **SMALL))
     return out
@@ -138,6 +139,17 @@ def test_init_pose_faces_the_front_cameras_with_arms_spread(scenes):
     assert abs(top - dims.height) < 0.02
 
 
+@pytest.mark.parametrize("motion", ["init", "squat"])
+def test_leg_splay_is_honoured_and_the_feet_stay_on_the_floor(motion):
+    sc = build_scene(SynthConfig(motion=motion, frames=40, leg_splay_deg=15.0, **SMALL))
+    p = sc.joints[0]
+    gap = p[J["r_foot"], 0] - p[J["l_foot"], 0]
+    assert gap > 0.5
+    from hullmocap.synth.bodyshape import lowest_point
+    lows = [lowest_point(sc.primitives(f)) for f in (0, 20, 39)]
+    assert np.allclose(lows, 0.0, atol=1e-3)         # the foot rolls a little as the shank tilts
+
+
 def test_bvh_motions_are_turned_to_face_the_front_and_keep_still_horizontally(scenes, bvh_files):
     for f in bvh_files:
         sc = scenes[f.name]
@@ -178,8 +190,8 @@ def test_culled_render_equals_the_every_pixel_oracle(scenes):
         for f in (0, 35, 59):
             prims = sc.primitives(f)
             for cam, bg in zip(sc.rig, renderer.backgrounds):
-                _, fast, hits = cast_body(cam, bg.rays, prims, cull=True)
-                _, slow, hits_slow = cast_body(cam, bg.rays, prims, cull=False)
+                _, fast, hits, _ = cast_body(cam, bg.rays, prims, cull=True)
+                _, slow, hits_slow, _ = cast_body(cam, bg.rays, prims, cull=False)
                 assert np.array_equal(fast, slow), (name, f, cam.name)
                 assert np.array_equal(hits, hits_slow)
 
@@ -287,10 +299,16 @@ def test_capture_folder_opens_and_matches_its_truth(capture):
     assert len(cap.background_frames("cam0")) == 5
 
 
-def test_hands_crossing_in_reach_are_reported_occluded(capture):
-    ft = np.load(capture / "truth" / "features.npz")
-    assert not ft["visible"].all()           # reach hides a hand in some view
-    assert np.all((ft["visible_fraction"] >= 0) & (ft["visible_fraction"] <= 1))
+def test_features_are_visible_in_the_init_pose_and_hands_hide_while_reaching(scenes):
+    sc = scenes["reach"]
+    renderer = Renderer(sc.rig, sc.room, seed=0)
+    init = renderer.render(sc.primitives(0), 0, noise=False)
+    assert all(np.all(cf.visible_fraction >= 0.8) for cf in init)
+    # the hands cross in front of the torso, then come near the head (frames 62-80), where the
+    # front cameras lose one behind the other arm or the head
+    hidden = [cf.visible_fraction[1:3].min() for f in range(62, 81, 2)
+              for cf in renderer.render(sc.primitives(f), f, noise=False)[:2]]
+    assert min(hidden) < 0.5
 
 
 def _digest(folder: Path) -> dict:
@@ -348,6 +366,9 @@ def test_mp4_capture_opens(tmp_path):
     (dict(frames=0), "frames"), (dict(init_frames=100), "init_frames"),
     (dict(volume_min=(0, 0, 0), volume_max=(1, -1, 2)), "volume_max"),
     (dict(illumination_drift=0.9), "illumination_drift"), (dict(body_height=5.0), "body_height"),
+    (dict(seed=1.5), "seed"), (dict(seed=-1), "seed"), (dict(fps="30"), "fps"),
+    (dict(volume_min=(0, 0)), "volume_min"), (dict(keep_translation=1), "keep_translation"),
+    (dict(drift_period_s=0.0), "drift_period_s"), (dict(light=(0, 0, 0)), "light"),
 ])
 def test_bad_config_values_are_named(changes, key):
     with pytest.raises(ValueError, match=f"synth {key}"):

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..body import BodyDims
 from .shapes import Capsule, Ellipsoid
-from .skeleton import J, normalize, orthogonal_part
+from .skeleton import J, foot_down, normalize, orthogonal_part
 
 SKIN, SHIRT, TROUSERS = 1, 2, 3
 MATERIAL_NAMES = {SKIN: "skin", SHIRT: "shirt", TROUSERS: "trousers"}
@@ -27,6 +27,9 @@ PRIMITIVE_NAMES: tuple[str, ...] = (
 #: primitive index of each tracked feature, in FEATURE_NAMES order
 FEATURE_PRIMITIVES: tuple[int, ...] = tuple(
     PRIMITIVE_NAMES.index(n) for n in ("head", "l_hand", "r_hand", "l_foot", "r_foot"))
+#: the limb each feature is attached to (it covers the feature's own end, which is no occlusion)
+FEATURE_LIMBS: tuple[int, ...] = tuple(
+    PRIMITIVE_NAMES.index(n) for n in ("neck", "l_forearm", "r_forearm", "l_shank", "r_shank"))
 
 
 @dataclass(frozen=True)
@@ -105,7 +108,7 @@ def body_primitives(p: np.ndarray, toe_dirs: np.ndarray, dims: BodyDims, shape: 
     for side in "lr":
         hip, kn, an, ft = (p[J[f"{side}_{n}"]] for n in ("hip", "knee", "ankle", "foot"))
         toe = normalize(toes[side])
-        down = orthogonal_part(an - kn, toe)
+        down = foot_down(an - kn, toe)
         fs = shape.foot_semi
         foot_axes = np.stack([np.cross(down, toe), toe, -down], axis=1)  # lateral, toe, up
         foot = Ellipsoid(ft, foot_axes, np.array([fs[1], fs[0], fs[2]]))

@@ -6,6 +6,7 @@ Written to ``truth/synth.toml`` so that a capture can be regenerated exactly
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import asdict, dataclass, field, fields
 
@@ -48,11 +49,15 @@ class SynthConfig:
     light: tuple[float, float, float] = (0.35, -0.45, 0.82)  # direction toward the light
 
     def __post_init__(self):
+        for f in fields(self):
+            _check_type(f.name, f.type, getattr(self, f.name))
+
         def need(ok, key, expected):
             if not ok:
                 raise ValueError(f"synth {key}: expected {expected}, got {getattr(self, key)!r}")
         need(isinstance(self.frames, int) and self.frames >= 1, "frames", "an integer >= 1")
         need(self.fps > 0, "fps", "a positive number")
+        need(self.seed >= 0, "seed", "an integer >= 0")
         need(isinstance(self.cameras, int) and self.cameras >= 2, "cameras", "an integer >= 2")
         need(len(self.size) == 2 and all(isinstance(v, int) and v >= 16 for v in self.size),
              "size", "two integers >= 16 (width, height)")
@@ -102,3 +107,27 @@ class SynthConfig:
     @classmethod
     def load(cls, path: str | os.PathLike) -> "SynthConfig":
         return cls.from_toml_dict(read_toml(path), str(path))
+
+
+_WORDS = {"int": "an integer", "float": "a finite number", "str": "a string",
+          "bool": "true or false", "dict": "a table"}
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _check_type(key: str, annotation: str, value) -> None:
+    """ValueError unless ``value`` fits the field's annotation (int, float, str, bool, dict,
+    tuple[int, ...] or tuple[float, ...] of fixed length)."""
+    ok = {"int": lambda v: isinstance(v, int) and not isinstance(v, bool),
+          "float": _is_number, "str": lambda v: isinstance(v, str),
+          "bool": lambda v: isinstance(v, bool), "dict": lambda v: isinstance(v, dict)}
+    if annotation in ok:
+        if not ok[annotation](value):
+            raise ValueError(f"synth {key}: expected {_WORDS[annotation]}, got {value!r}")
+        return
+    inner = annotation[len("tuple["):-1].split(", ")
+    if not (isinstance(value, tuple) and len(value) == len(inner)
+            and all(ok[t](v) for t, v in zip(inner, value))):
+        raise ValueError(f"synth {key}: expected {len(inner)} {'integers' if inner[0] == 'int' else 'numbers'}, got {value!r}")

@@ -61,28 +61,29 @@ class SynthScene:
                                self.shape)
 
 
-def synthetic_body(height: float, body: dict | None = None) -> tuple[BodyDims, BodyShape]:
+def synthetic_body(height: float, body: dict | None = None,
+                   leg_splay: float = np.radians(6.0)) -> tuple[BodyDims, BodyShape]:
     """The synthetic person's dimensions and shape.
 
     ``body``: a ``body.toml`` dict giving the proportions (its own height is recomputed from
     the geometry); else the default proportions scaled to ``height`` (floor to top of head in
-    the initialization pose).
+    the initialization pose, legs ``leg_splay`` radians from the vertical).
     """
     if body:
         dims = BodyDims.from_toml_dict(body, source="synth body")
         shape = BodyShape.for_body(dims)
-        top = _standing_top(dims, shape)
+        top = _standing_top(dims, shape, leg_splay)
         if "height" in body and abs(top - dims.height) > 0.01:
             log.warning("synth body: its height %.3f m is replaced by %.3f m, the height its "
                         "segments give the synthetic person", dims.height, top)
     else:
         dims, shape = BodyDims(), BodyShape()
-        k = height / _standing_top(dims, shape)
+        k = height / _standing_top(dims, shape, leg_splay)
         dims, shape = dims.scaled(k), shape.scaled(k)
-    return replace(dims, height=_standing_top(dims, shape)), shape
+    return replace(dims, height=_standing_top(dims, shape, leg_splay)), shape
 
 
-def _standing_top(dims: BodyDims, shape: BodyShape, splay: float = np.radians(6.0)) -> float:
+def _standing_top(dims: BodyDims, shape: BodyShape, splay: float) -> float:
     m = MotionFrames(np.zeros((1, 3)), init_pose_dirs(splay)[None])
     p = positions(dims, m)
     prims = body_primitives(p[0], m.dirs[0, TOES], dims, shape)
@@ -106,7 +107,7 @@ def build_motion(config: SynthConfig, dims: BodyDims, shape: BodyShape) -> tuple
     init = MotionFrames(np.zeros((1, 3)), init_pose_dirs(splay)[None])
     init = MotionFrames(init.pelvis + [0.0, 0.0, _ground(init, dims, shape, [0])], init.dirs)
     if config.motion in MOTIONS:
-        m = procedural_motion(config.motion, dims, config.frames, config.fps, n_init)
+        m = procedural_motion(config.motion, dims, config.frames, config.fps, n_init, splay)
         m = MotionFrames(m.pelvis + init.pelvis[0], m.dirs)
         return m, np.arange(n_init)
     path = Path(config.motion)
@@ -154,7 +155,7 @@ def _inside_volume(m: MotionFrames, dims: BodyDims, config: SynthConfig) -> Moti
 
 
 def build_scene(config: SynthConfig) -> SynthScene:
-    dims, shape = synthetic_body(config.body_height, config.body)
+    dims, shape = synthetic_body(config.body_height, config.body, np.radians(config.leg_splay_deg))
     motion, init_frames = build_motion(config, dims, shape)
     distortion = None
     if config.distortion_k1:

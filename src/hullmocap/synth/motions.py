@@ -24,7 +24,6 @@ from .skeleton import (FORWARD, LEFT, UP, B, MotionFrames, init_pose_dirs, norma
                        orthogonal_part)
 
 RAMP_S = 0.6  # seconds over which a motion's amplitude grows from zero
-LEG_SPLAY = np.radians(6.0)
 
 
 def smoothstep(x: np.ndarray) -> np.ndarray:
@@ -61,12 +60,12 @@ def knee_from_ik(hip: np.ndarray, ankle: np.ndarray, thigh: float, shank: float,
     return hip + x * u + h * orthogonal_part(np.broadcast_to(forward, d.shape), u)
 
 
-def _still(n: int) -> MotionFrames:
-    return MotionFrames(np.zeros((n, 3)), np.repeat(init_pose_dirs(LEG_SPLAY)[None], n, axis=0))
+def _still(n: int, splay: float) -> MotionFrames:
+    return MotionFrames(np.zeros((n, 3)), np.repeat(init_pose_dirs(splay)[None], n, axis=0))
 
 
-def _wave(t, amp, dims):
-    m = _still(len(t))
+def _wave(t, amp, dims, splay):
+    m = _still(len(t), splay)
     w = 2 * np.pi / 2.5
     for side, lat, phase in (("l", LEFT, 0.0), ("r", -LEFT, np.pi / 2)):
         elev = amp * np.radians(50) * np.sin(w * t + phase)
@@ -77,8 +76,8 @@ def _wave(t, amp, dims):
     return m
 
 
-def _step(t, amp, dims):
-    m = _still(len(t))
+def _step(t, amp, dims, splay):
+    m = _still(len(t), splay)
     w = 2 * np.pi / 1.4
     for side, lat, phase in (("l", LEFT, 0.0), ("r", -LEFT, np.pi)):
         lift = amp * np.clip(np.sin(w * t + phase), 0, None) ** 1.5
@@ -93,8 +92,8 @@ def _step(t, amp, dims):
     return m
 
 
-def _squat(t, amp, dims):
-    m = _still(len(t))
+def _squat(t, amp, dims, splay):
+    m = _still(len(t), splay)
     w = 2 * np.pi / 3.0
     depth = amp * (0.5 - 0.5 * np.cos(w * t))
     s, a = dims.segments, dims.ankle
@@ -107,7 +106,7 @@ def _squat(t, amp, dims):
     leg = s.thigh + a.knee_ankle
     for side, lat in (("l", LEFT), ("r", -LEFT)):
         hip = m.pelvis + s.pelvis_hip * lat
-        ankle0 = s.pelvis_hip * lat + leg * init_pose_dirs(LEG_SPLAY)[B[f"{side}_thigh"]]
+        ankle0 = s.pelvis_hip * lat + leg * init_pose_dirs(splay)[B[f"{side}_thigh"]]
         ankle = np.broadcast_to(ankle0, hip.shape)
         knee = knee_from_ik(hip, ankle, s.thigh, a.knee_ankle, FORWARD + 0.15 * lat)
         bent = (depth > 0)[:, None]   # standing frames keep the exact init-pose legs
@@ -120,8 +119,8 @@ def _squat(t, amp, dims):
     return m
 
 
-def _turn(t, amp, dims):
-    m = _still(len(t))
+def _turn(t, amp, dims, splay):
+    m = _still(len(t), splay)
     heading = amp * np.radians(100) * np.sin(2 * np.pi / 5.0 * t)
     c, s = np.cos(heading), np.sin(heading)
     rot = np.zeros((len(t), 3, 3))
@@ -142,8 +141,8 @@ _REACH_KEYS = np.array([
 ])
 
 
-def _reach(t, amp, dims):
-    m = _still(len(t))
+def _reach(t, amp, dims, splay):
+    m = _still(len(t), splay)
     phase = (t / 4.0) % 1.0
     k = np.searchsorted(_REACH_KEYS[:, 0], phase, side="right") - 1
     k = np.clip(k, 0, len(_REACH_KEYS) - 2)
@@ -158,13 +157,14 @@ def _reach(t, amp, dims):
     return m
 
 
-MOTIONS: dict[str, Callable] = {"init": lambda t, amp, dims: _still(len(t)), "wave": _wave,
+MOTIONS: dict[str, Callable] = {"init": lambda t, amp, dims, splay: _still(len(t), splay), "wave": _wave,
                                 "squat": _squat, "step": _step, "turn": _turn, "reach": _reach}
 
 
-def procedural_motion(name: str, dims: BodyDims, n_frames: int, fps: float,
-                      n_init: int) -> MotionFrames:
-    """A built-in motion of ``n_frames`` frames at ``fps``, the first ``n_init`` in the init pose.
+def procedural_motion(name: str, dims: BodyDims, n_frames: int, fps: float, n_init: int,
+                      leg_splay: float = np.radians(6.0)) -> MotionFrames:
+    """A built-in motion of ``n_frames`` frames at ``fps``, the first ``n_init`` in the init pose
+    (legs ``leg_splay`` radians from the vertical).
 
     The pelvis is at the origin horizontally; its height is set later by grounding the feet.
     """
@@ -173,4 +173,4 @@ def procedural_motion(name: str, dims: BodyDims, n_frames: int, fps: float,
                          f"{sorted(MOTIONS)} or give a .bvh file")
     t = np.maximum(np.arange(n_frames) - n_init, 0) / fps
     amp = smoothstep(t / RAMP_S)
-    return MOTIONS[name](t, amp, dims)
+    return MOTIONS[name](t, amp, dims, leg_splay)

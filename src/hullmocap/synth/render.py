@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from ..camera import Camera, Rig
-from .bodyshape import FEATURE_PRIMITIVES, SHIRT, SKIN, TROUSERS
+from .bodyshape import FEATURE_LIMBS, FEATURE_PRIMITIVES, SHIRT, SKIN, TROUSERS
 from .scene import Background, Room, RoomTextures, shadow_rays
 
 #: BGR albedo of each material, [0, 255]
@@ -35,7 +35,8 @@ class CameraFrame:
 
     ``image``: (H, W, 3) uint8 BGR; ``mask``: (H, W) bool body; ``shadow``: (H, W) bool cast
     shadow (outside the body); ``label``: (H, W) int16, primitive index + 1 or 0;
-    ``visible_fraction``: (5,) fraction of each feature's skin region that is unoccluded.
+    ``visible_fraction``: (5,) fraction of each feature's skin region in view, where the
+    feature's own limb (neck, forearm, shank) covering its end does not count as occlusion.
     """
 
     image: np.ndarray
@@ -45,24 +46,27 @@ class CameraFrame:
     visible_fraction: np.ndarray
 
 
-def cast_body(camera: Camera, rays: np.ndarray, prims, cull: bool = True):
+def cast_body(camera: Camera, rays: np.ndarray, prims, cull: bool = True, track=()):
     """Ray-cast ``prims`` through every pixel centre of ``camera``.
 
     Parameters
     ----------
     rays : (H, W, 3) unit world directions of the pixel centres.
     prims : list of (primitive, material).
+    track : indices of primitives whose unoccluded pixels to return.
 
     Returns
     -------
     depth : (H, W) float, distance along the ray (inf = background)
     label : (H, W) int16, index + 1 of the nearest primitive (0 = background)
     hits : (len(prims),) int, pixels each primitive covers when nothing occludes it
+    tracked : dict index -> (H, W) bool, those pixels, for the primitives in ``track``
     """
     h, w = rays.shape[:2]
     depth = np.full((h, w), np.inf)
     label = np.zeros((h, w), np.int16)
     hits = np.zeros(len(prims), int)
+    tracked = {i: np.zeros((h, w), bool) for i in track}
     origin = camera.center
     fx = camera.K[0, 0]
     for idx, (prim, _) in enumerate(prims):
@@ -77,11 +81,13 @@ def cast_body(camera: Camera, rays: np.ndarray, prims, cull: bool = True):
         if n_hit == 0:
             continue
         hits[idx] = n_hit
+        if idx in tracked:
+            tracked[idx][v0:v1, u0:u1] = hit
         d = depth[v0:v1, u0:u1]
         closer = t < d
         d[closer] = t[closer]
         label[v0:v1, u0:u1][closer] = idx + 1
-    return depth, label, hits
+    return depth, label, hits, tracked
 
 
 def _window(camera: Camera, prim, fx: float, w: int, h: int):
@@ -150,7 +156,7 @@ class Renderer:
         shadow = self.shadow_map(prims)
         out = []
         for c, (cam, bg) in enumerate(zip(self.rig, self.backgrounds)):
-            depth, label, hits = cast_body(cam, bg.rays, prims, cull=cull)
+            depth, label, _, own = cast_body(cam, bg.rays, prims, cull=cull, track=FEATURE_PRIMITIVES)
             mask = label > 0
             s = cv2.remap(shadow, bg.shadow_map_x, bg.shadow_map_y, cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
@@ -158,9 +164,12 @@ class Renderer:
             darkening[mask] = 0.0
             img = bg.image * (1.0 - darkening)[..., None]
             self._shade(img, cam, bg.rays, depth, label, prims)
-            visible = np.bincount(label.ravel(), minlength=len(prims) + 1)[1:]
-            feat_hits = hits[list(FEATURE_PRIMITIVES)]
-            frac = np.where(feat_hits > 0, visible[list(FEATURE_PRIMITIVES)] / np.maximum(feat_hits, 1), 0.0)
+            frac = np.zeros(len(FEATURE_PRIMITIVES))
+            for i, (feat, limb) in enumerate(zip(FEATURE_PRIMITIVES, FEATURE_LIMBS)):
+                free = own[feat]
+                n = free.sum()
+                seen = (label == feat + 1) | ((label == limb + 1) & free)
+                frac[i] = (seen & free).sum() / n if n else 0.0
             out.append(CameraFrame(self._sensor(img, gain, frame, c, noise), mask,
                                    darkening >= SHADOW_TRUTH_DARKENING, label, frac))
         return out

@@ -126,6 +126,11 @@ class RoomTextures:
             base[z < 0.12] = [70, 75, 80]            # skirting board
             stripe = np.abs(z - 1.0) < 0.03
             base[stripe] = [110, 120, 150]           # a painted stripe at 1 m
+            # a pale skin-coloured poster on two walls: a distractor for the skin trackers
+            sw = surface[walls]
+            poster = (((sw == WALL_Y_NEG) & (along > 0.8) & (along < 2.0))
+                      | ((sw == WALL_X_POS) & (along > -2.2) & (along < -1.2))) & (z > 0.7) & (z < 1.7)
+            base[poster] = [150, 172, 205]
             out[walls] = base
         ceiling = surface == CEILING
         out[ceiling] = [205, 208, 210]

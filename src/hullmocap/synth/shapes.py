@@ -59,6 +59,12 @@ class Capsule:
                                  sphere_hit(o, dirs[rest], self.b, r2))
         return t
 
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """Whether each point (N, 3) lies in the capsule (N,) bool."""
+        ba = self.b - self.a
+        h = np.clip((points - self.a) @ ba / max(ba @ ba, 1e-18), 0.0, 1.0)
+        return np.linalg.norm(points - self.a - h[:, None] * ba, axis=1) <= self.radius
+
     def normals(self, points: np.ndarray) -> np.ndarray:
         ba = self.b - self.a
         pa = points - self.a
@@ -94,6 +100,10 @@ class Ellipsoid:
         with np.errstate(invalid="ignore"):
             t = (-qb - np.sqrt(np.where(ok, h, 0.0))) / qa
         return np.where(ok & (t > 0), t, np.inf)
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """Whether each point (N, 3) lies in the ellipsoid (N,) bool."""
+        return np.sum(self._to_unit(points - self.centre) ** 2, axis=1) <= 1.0
 
     def normals(self, points: np.ndarray) -> np.ndarray:
         local = self._to_unit(points - self.centre) / self.semi

@@ -79,6 +79,18 @@ def orthogonal_part(v: np.ndarray, axis: np.ndarray) -> np.ndarray:
     return normalize(v - np.sum(v * axis, axis=-1, keepdims=True) * axis)
 
 
+def foot_down(shank: np.ndarray, toe: np.ndarray) -> np.ndarray:
+    """The foot's unit "down" (..., 3): the knee-to-ankle direction made orthogonal to the unit
+    heel-to-toe direction ``toe``; for a foot pointed along the shank, world down (or +X)."""
+    n = orthogonal_part(shank, toe)
+    for fallback in (-UP, np.array([1.0, 0.0, 0.0])):
+        bad = np.linalg.norm(n, axis=-1, keepdims=True) < 0.5
+        if not bad.any():
+            break
+        n = np.where(bad, orthogonal_part(np.broadcast_to(fallback, np.shape(toe)), toe), n)
+    return n
+
+
 def init_pose_dirs(leg_splay: float = np.radians(6.0)) -> np.ndarray:
     """Bone directions of the initialization pose (paper section 3), (len(BONES), 3).
 
@@ -123,7 +135,7 @@ def positions(dims: BodyDims, motion: MotionFrames) -> np.ndarray:
         shank = d[:, B[f"{side}_shank"]]
         an = kn + a.knee_ankle * shank
         toe = normalize(d[:, B[f"{side}_toe"]])
-        sole_down = orthogonal_part(shank, toe)
+        sole_down = foot_down(shank, toe)
         p[:, J[f"{side}_knee"]] = kn
         p[:, J[f"{side}_ankle"]] = an
         p[:, J[f"{side}_foot"]] = an + a.foot_forward * toe + a.foot_down * sole_down
