@@ -34,7 +34,7 @@ import numpy as np
 
 from hullmocap.camera import Rig
 from hullmocap.fileio import read_toml, write_toml
-from hullmocap.video import FrameSource, open_source
+from hullmocap.video import FrameSource, is_integer, open_source
 
 DEFAULT_VOLUME_MIN = (-1.25, -1.25, 0.0)  # metres, world frame (Z up)
 DEFAULT_VOLUME_MAX = (1.25, 1.25, 2.2)
@@ -94,9 +94,9 @@ class CaptureConfig:
         if all(corners) and not all(a < b for a, b in zip(self.volume_min, self.volume_max)):
             problems.append(f"volume: expected min < max on each axis, got min "
                             f"{list(self.volume_min)} and max {list(self.volume_max)}")
-        check("voxels", "volume.voxels", lambda v: _is_int(v) and v >= 2, int, "an integer >= 2")
+        check("voxels", "volume.voxels", lambda v: is_integer(v) and v >= 2, int, "an integer >= 2")
         check("sync_offsets", "sync.offsets", lambda v: isinstance(v, Mapping) and all(
-              isinstance(k, str) and _is_int(n) for k, n in v.items()),
+              isinstance(k, str) and is_integer(n) for k, n in v.items()),
               lambda v: MappingProxyType({k: int(n) for k, n in v.items()}),
               "a table of integer frame offsets (camera = frames)")
         if problems:
@@ -259,7 +259,7 @@ class Capture:
         lockstep from one sequential reader per camera."""
         first, last = self.frame_range
         start, stop = first if start is None else start, last if stop is None else stop
-        if not (_is_int(start) and _is_int(stop) and first <= start <= stop <= last):
+        if not (is_integer(start) and is_integer(stop) and first <= start <= stop <= last):
             raise ValueError(f"{self.path}: frames [{start}, {stop}) not in [{first}, {last})")
         return self._frames(int(start), int(stop))
 
@@ -275,7 +275,7 @@ class Capture:
     def frame(self, k: int) -> tuple[np.ndarray, ...]:
         """Capture frame ``k`` (random access): one ``(H, W, 3)`` uint8 image per camera."""
         first, stop = self.frame_range
-        if not _is_int(k) or not first <= k < stop:
+        if not is_integer(k) or not first <= k < stop:
             raise ValueError(f"{self.path}: frame {k!r} not in the frame range [{first}, {stop})")
         return tuple(self._videos[c].read(int(k) + self.offsets[c]) for c in self.camera_names)
 
@@ -295,7 +295,7 @@ class Capture:
         """Camera ``cam``'s background frames, ``(N, H, W, 3)`` uint8; ``max_frames`` (None:
         all) picks that many evenly spread over the background, first and last included."""
         src = self.background_source(cam)
-        if max_frames is not None and (not _is_int(max_frames) or max_frames < 1):
+        if max_frames is not None and (not is_integer(max_frames) or max_frames < 1):
             raise ValueError(f"max_frames: expected a positive integer, got {max_frames!r}")
         n = src.n_frames if max_frames is None else min(src.n_frames, int(max_frames))
         keep = set(np.round(np.linspace(0, src.n_frames - 1, n)).astype(int).tolist())
@@ -342,8 +342,5 @@ def _seq(v: Any, n: int, kind) -> bool:
 
 
 def _finite(x: Any) -> bool:
-    return _is_int(x) or isinstance(x, (float, np.floating)) and math.isfinite(x)
+    return is_integer(x) or isinstance(x, (float, np.floating)) and math.isfinite(x)
 
-
-def _is_int(x: Any) -> bool:
-    return isinstance(x, (int, np.integer)) and not isinstance(x, bool)

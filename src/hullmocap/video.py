@@ -193,7 +193,12 @@ def _numbered_images(folder: Path) -> list[Path]:
     return [numbered[n] for n in range(first, last + 1)]
 
 
+def is_integer(value) -> bool:
+    """True for a Python or numpy integer, False for bool and everything else."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
 def _integer(value, what: str) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+    if not is_integer(value):
         raise ValueError(f"{what} must be an integer, got {value!r}")
     return int(value)
