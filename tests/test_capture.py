@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import tracemalloc
 import warnings
 from pathlib import Path
@@ -386,6 +387,110 @@ def test_ambiguous_video_and_folder(tmp_path):
     with pytest.raises(ValueError, match="ambiguous") as info:
         Capture.open(root)
     assert "cam0.avi" in str(info.value) and str(root / "videos" / "cam0") in str(info.value)
+
+
+def _bad_frame(root: Path, how: str, cam: str = "cam1", frame: int = 5) -> Path:
+    """Spoil one later frame of a camera's PNG folder (the first frame stays good)."""
+    path = root / "videos" / cam / f"{frame:06d}.png"
+    if how == "garbage":
+        path.write_bytes(np.random.default_rng(1).integers(0, 256, 3000, np.uint8).tobytes())
+    elif how == "empty":
+        path.write_bytes(b"")
+    elif how == "truncated":
+        path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    elif how == "size":
+        assert cv2.imwrite(str(path), pattern(1, frame, (30, 24)))
+    return path
+
+
+@pytest.mark.parametrize("how, what", [
+    ("garbage", "cannot decode"), ("empty", r"empty file \(0 bytes\)"),
+    ("truncated", "cannot decode"),
+    ("size", "frame size 30x24, expected 32x24 as the first frame"),
+])
+def test_later_bad_frame_refused_at_open(tmp_path, how, what):
+    root = make_capture(tmp_path / "c", counts=(8, 8))
+    bad = _bad_frame(root, how)
+    with pytest.raises(ValueError) as info:
+        Capture.open(root)
+    msg = str(info.value)
+    assert re.search(re.escape(f"camera cam1: {root / 'videos' / 'cam1'}: 1 of 8 images ")
+                     + ".*" + re.escape(f"{bad} (frame 5): ") + what, msg), msg
+    with pytest.raises(ValueError, match=re.escape(f"{bad} (frame 5)")):
+        open_source(root / "videos" / "cam1")
+
+
+def test_bad_frames_reported_with_other_problems(tmp_path):
+    root = make_capture(tmp_path / "c", counts=(8, 8))
+    _bad_frame(root, "garbage", "cam0", 3)
+    _bad_frame(root, "size", "cam1", 7)
+    (root / "background" / "cam1").rename(root / "background" / "old")
+    with pytest.raises(ValueError) as info:
+        Capture.open(root)
+    msg = str(info.value)
+    assert "3 problems" in msg and "000003.png (frame 3): cannot decode" in msg
+    assert "000007.png (frame 7): frame size 30x24" in msg and "background" in msg
+
+
+@pytest.mark.parametrize("progressive", [False, True])  # SOF0, SOF2
+def test_wrong_size_jpeg_refused_at_open(tmp_path, progressive):
+    params = [cv2.IMWRITE_JPEG_PROGRESSIVE, int(progressive)]
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    for i in range(6):
+        size = (32, 20) if i == 4 else SIZE
+        assert cv2.imwrite(str(folder / f"{i:06d}.jpg"), pattern(0, i, size), params)
+    marker = b"\xff\xc2" if progressive else b"\xff\xc0"
+    assert marker in (folder / "000004.jpg").read_bytes()
+    with pytest.raises(ValueError, match=re.escape(
+            f"{folder / '000004.jpg'} (frame 4): frame size 32x20, expected 32x24")):
+        open_source(folder)
+    (folder / "000004.jpg").write_bytes(b"\xff\xd8\xff\xe0" + bytes(100))  # no frame header
+    with pytest.raises(ValueError, match=r"000004.jpg \(frame 4\): cannot decode"):
+        open_source(folder)
+
+
+def test_open_checks_headers_without_decoding(tmp_path, monkeypatch):
+    # good files of every kind the header check reads: only the first image is decoded
+    folder = tmp_path / "seq"
+    folder.mkdir()
+    img = pattern(0, 0)
+    images = [img, cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), cv2.cvtColor(img, cv2.COLOR_BGR2BGRA),
+              img.astype(np.uint16) * 257, img, img, img]
+    exts = ["png", "png", "png", "png", "jpg", "jpeg", "bmp"]
+    for i, (im, ext) in enumerate(zip(images, exts)):
+        assert cv2.imwrite(str(folder / f"{i:06d}.{ext}"), im)
+    assert cv2.imwrite(str(folder / "000007.jpg"), img, [cv2.IMWRITE_JPEG_PROGRESSIVE, 1])
+    calls = []
+    real = cv2.imdecode
+    monkeypatch.setattr(cv2, "imdecode", lambda *a: calls.append(1) or real(*a))
+    src = open_source(folder)
+    assert src.n_frames == 8 and src.size == SIZE and len(calls) == 1
+    assert all(f.shape == (24, 32, 3) for f in src.iter_frames())
+
+
+def test_only_png_and_jpeg_headers_are_verified(tmp_path):
+    folder = tmp_path / "seq"
+    write_folder(folder, [pattern(0, i) for i in range(3)], ext="bmp")
+    (folder / "000002.bmp").write_bytes(b"not a bitmap")  # trusted until read
+    src = open_source(folder)
+    with pytest.raises(ValueError, match=r"000002.bmp \(frame 2\): cannot decode"):
+        src.read(2)
+    (folder / "000001.bmp").write_bytes(b"")
+    with pytest.raises(ValueError, match=r"000001.bmp \(frame 1\): empty file"):
+        open_source(folder)
+
+
+def test_many_bad_frames_listed_briefly(tmp_path):
+    folder = tmp_path / "seq"
+    write_folder(folder, [pattern(0, i) for i in range(30)])
+    for i in range(3, 30):
+        (folder / f"{i:06d}.png").write_bytes(b"")
+    with pytest.raises(ValueError) as info:
+        open_source(folder)
+    msg = str(info.value)
+    assert msg.startswith(f"{folder}: 27 of 30 images will not decode or differ in size: ")
+    assert "(frame 12): empty" in msg and "(frame 13)" not in msg and msg.endswith("17 more")
 
 
 # -- video.py ----------------------------------------------------------------------------------

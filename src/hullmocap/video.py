@@ -8,6 +8,14 @@ nothing is cached, so memory stays flat however long the video.
 Image folders: image files (.png .jpg .jpeg .bmp .tif .tiff, any case; not hidden) ordered by
 the integer ending their name, other files ignored; numbering starts at 0 (or 1, as ffmpeg's
 ``%06d``) without gaps. Source frame ``i`` is the ``i``-th image.
+
+Opening an image folder decodes its first image and checks every other one **without decoding
+it** (a 1000-image folder in milliseconds): an empty file is refused; a PNG's signature, IHDR
+width and height and closing IEND chunk and a JPEG's frame header (SOF0/SOF1/SOF2 height and
+width) are read and the size compared with the first image's. A file that looks like neither
+(garbage under a .png name, a truncated PNG, an unusual JPEG coding) is decoded then, once.
+Only PNG and JPEG headers are verified: a non-empty .bmp/.tif/.tiff is trusted until it is
+read. Every problem is reported at open, naming file, frame and expected and found size.
 """
 
 from __future__ import annotations
@@ -15,6 +23,7 @@ from __future__ import annotations
 import glob
 import os
 import re
+import struct
 from pathlib import Path
 from typing import Iterator
 
@@ -24,6 +33,10 @@ import numpy as np
 VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv")
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 _NUMBER = re.compile(r"(\d+)$")
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_IEND = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the last chunk of every PNG, 12 bytes
+_JPEG_SOF = (0xC0, 0xC1, 0xC2)  # baseline, extended sequential, progressive (Huffman)
+_MAX_LISTED = 10  # problems of one image folder listed in full
 
 
 class FrameSource:
@@ -80,11 +93,17 @@ class ImageFolderSource(FrameSource):
         self._files = _numbered_images(self.path) if self.path.is_dir() else [self.path]
         self.n_frames = len(self._files)
         self.size = tuple(self._load(0).shape[1::-1])
+        problems = [p for i in range(1, self.n_frames)
+                    if (p := _image_problem(self._files[i], f"{self._files[i]} (frame {i})",
+                                            self.size))]
+        if problems:
+            more = len(problems) - _MAX_LISTED
+            raise ValueError(f"{self.path}: {len(problems)} of {self.n_frames} images will not "
+                             f"decode or differ in size: " + "; ".join(problems[:_MAX_LISTED])
+                             + (f"; ... and {more} more" if more > 0 else ""))
 
     def _load(self, i: int) -> np.ndarray:
-        data = np.fromfile(self._files[i], dtype=np.uint8)  # imdecode: non-ASCII paths work
-        img = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None  # grey -> BGR
-        return self._checked(img, f"{self._files[i]} (frame {i})")
+        return self._checked(_decode(self._files[i]), f"{self._files[i]} (frame {i})")
 
     def _iter(self, start: int, stop: int) -> Iterator[np.ndarray]:
         return (self._load(i) for i in range(start, stop))
@@ -191,6 +210,80 @@ def _numbered_images(folder: Path) -> list[Path]:
         raise ValueError(f"{folder}: gap in the numbering, frame {gaps[0]} is missing "
                          f"({len(numbered)} images numbered {first}..{last}; expected 0 or 1..)")
     return [numbered[n] for n in range(first, last + 1)]
+
+
+def _decode(file: Path) -> np.ndarray | None:
+    """The image as ``(H, W, 3)`` uint8 BGR (grey, alpha, 16-bit converted); None if it will not
+    decode. ``np.fromfile`` + ``imdecode``, so that non-ASCII paths work."""
+    data = np.fromfile(file, dtype=np.uint8)
+    return cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+
+
+def _image_problem(file: Path, where: str, size: tuple[int, int]) -> str | None:
+    """Why ``file`` cannot be a frame of ``size`` = (width, height), or None; cheap (see the
+    module docstring): headers only, except for files that look like no PNG or JPEG."""
+    try:
+        with open(file, "rb") as f:
+            head = f.read(32)
+            if not head:
+                return f"{where}: empty file (0 bytes)"
+            if head.startswith(_PNG_SIGNATURE):
+                got = _png_size(f, head)
+            elif head.startswith(b"\xff\xd8\xff"):
+                got = _jpeg_size(f)
+            elif file.suffix.lower() in (".bmp", ".tif", ".tiff"):
+                return None  # not verified before it is read
+            else:
+                got = None
+    except OSError as exc:
+        return f"{where}: cannot read ({exc.strerror or exc})"
+    if got is None:  # not conclusive from the header: decode this one
+        if (img := _decode(file)) is None:
+            return f"{where}: cannot decode"
+        got = (img.shape[1], img.shape[0])
+    if got != tuple(size):
+        return (f"{where}: frame size {got[0]}x{got[1]}, expected {size[0]}x{size[1]} as the "
+                f"first frame")
+    return None
+
+
+def _png_size(f, head: bytes) -> tuple[int, int] | None:
+    """(width, height) from the IHDR chunk (bytes 16-24, big-endian); None unless the header is
+    well-formed and the file ends with the IEND chunk (else it may be truncated)."""
+    if len(head) < 24 or head[12:16] != b"IHDR":
+        return None
+    width, height = struct.unpack(">II", head[16:24])
+    f.seek(-len(_PNG_IEND), os.SEEK_END)
+    return (width, height) if width and height and f.read() == _PNG_IEND else None
+
+
+def _jpeg_size(f) -> tuple[int, int] | None:
+    """(width, height) from the first SOF0/1/2 segment, walking the markers from byte 2 and
+    seeking over segments; None at another SOFn, a scan before any frame header, or bad data."""
+    f.seek(2)
+    while True:
+        marker = f.read(2)
+        while marker[:1] == b"\xff" and marker[1:] == b"\xff":  # fill bytes
+            marker = b"\xff" + f.read(1)
+        if len(marker) < 2 or marker[0] != 0xFF:
+            return None
+        kind = marker[1]
+        if kind == 0x01 or 0xD0 <= kind <= 0xD7:  # TEM, RSTn: no length
+            continue
+        if kind in (0xD8, 0xD9, 0xDA) or len(seg := f.read(2)) < 2:  # SOI, EOI, SOS
+            return None
+        length = struct.unpack(">H", seg)[0]
+        if kind in _JPEG_SOF:
+            body = f.read(5)  # precision, height, width
+            if length < 7 or len(body) < 5:
+                return None
+            height, width = struct.unpack(">HH", body[1:])
+            return (width, height) if width and height else None
+        if 0xC0 <= kind <= 0xCF and kind not in (0xC4, 0xC8, 0xCC):
+            return None  # another coding (lossless, arithmetic): leave it to the decoder
+        if length < 2:
+            return None
+        f.seek(length - 2, os.SEEK_CUR)
 
 
 def is_integer(value) -> bool:
