@@ -354,3 +354,17 @@ def test_load_errors(tmp_path):
         Rig.load(path, units_scale=0)
     with pytest.raises(ValueError, match="cam_0.*name"):
         Rig.from_toml_dict({"cam_0": {"name": 3, "matrix": 1}})
+
+
+# ---- review fixes -------------------------------------------------------------------------------
+def test_positive_names_the_argument():
+    from hullmocap.checks import positive
+
+    assert positive("2.5", "x") == 2.5 and positive(np.float32(1), "x") == 1.0
+    for bad in ("wide", None, [1.0, 2.0], object(), 0, -1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"^fx: expected a positive number, got "):
+            positive(bad, "fx")
+    with pytest.raises(ValueError, match="camera 'c': fx"):
+        Camera.look_at("c", [0, -3, 1], [0, 0, 1], SIZE, "wide")
+    with pytest.raises(ValueError, match="units_scale"):
+        Rig.from_toml_dict({}, units_scale=None)

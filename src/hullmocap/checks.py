@@ -37,8 +37,11 @@ def as_array(value, name: str, shape: Sequence[int | None], dtype=np.float64,
 
 
 def positive(value: float, name: str) -> float:
-    """Return ``value`` as float if it is finite and > 0, else raise ValueError."""
-    v = float(value)
+    """Return ``value`` as float if it is finite and > 0, else raise ValueError naming ``name``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name}: expected a positive number, got {value!r}") from None
     if not np.isfinite(v) or v <= 0:
         raise ValueError(f"{name}: expected a positive number, got {value!r}")
     return v
