@@ -357,6 +357,31 @@ def test_load_errors(tmp_path):
 
 
 # ---- review fixes -------------------------------------------------------------------------------
+@pytest.mark.parametrize("angle", [np.pi - 1e-5, np.pi - 1e-7, np.pi])
+def test_rotation_near_180_degrees_is_kept(angle):
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(3)
+    K = [[500.0, 0, 319.5], [0, 500, 239.5], [0, 0, 1]]
+    for _ in range(50):
+        axis = rng.normal(size=3)
+        R = Rotation.from_rotvec(axis / np.linalg.norm(axis) * angle).as_matrix()
+        cam = Camera("c", K, None, SIZE, R, [0.1, 0.2, 3.0])
+        assert np.abs(cam.R_cam_world - R).max() < 1e-12
+        np.testing.assert_array_equal(cv2.Rodrigues(cam.rvec)[0], cam.R_cam_world)
+
+
+def test_look_at_facing_minus_y_projects_target_to_principal_point(tmp_path):
+    for eye in ([0, 3, 1], [1e-5, 3, 1], [3e-6, 3, 1.0], [-2e-6, 2.5, 1.0]):
+        cam = Camera.look_at("back", eye, [0, 0, 1], SIZE, 500.0)
+        np.testing.assert_allclose(cam.project([[0, 0, 1]])[0], cam.K[:2, 2], atol=1e-9)
+    rig = Rig((cam, Camera.look_at("front", [1e-5, -3, 1], [0, 0, 1], SIZE, 500.0)))
+    rig.dump(tmp_path / "a.toml")
+    back = Rig.load(tmp_path / "a.toml")
+    back.dump(tmp_path / "b.toml")
+    assert back == rig and (tmp_path / "a.toml").read_text() == (tmp_path / "b.toml").read_text()
+
+
 def test_positive_names_the_argument():
     from hullmocap.checks import positive
 

@@ -23,6 +23,7 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import cv2
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from hullmocap.checks import as_array, positive
 from hullmocap.fileio import read_toml, write_toml
@@ -41,10 +42,15 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _rodrigues(x: np.ndarray) -> np.ndarray:
-    """Rotation vector (3,) <-> rotation matrix (3, 3), through ``cv2.Rodrigues``."""
-    out, _ = cv2.Rodrigues(np.ascontiguousarray(x, dtype=np.float64))
-    return out.reshape(3) if out.size == 3 else out
+def _rotation_matrix(rvec: np.ndarray) -> np.ndarray:
+    """Rotation vector (3,) -> rotation matrix (3, 3), through ``cv2.Rodrigues`` (as OpenCV)."""
+    return cv2.Rodrigues(np.ascontiguousarray(rvec, dtype=np.float64))[0]
+
+
+def _rotation_vector(R: np.ndarray) -> np.ndarray:
+    """Rotation matrix (3, 3) -> rotation vector (3,), through scipy: ``cv2.Rodrigues`` loses
+    up to 2e-5 near 180 degrees (a ring camera facing -Y), scipy's quaternion route does not."""
+    return Rotation.from_matrix(R).as_rotvec()
 
 
 def _check_K(K, label: str) -> np.ndarray:
@@ -100,8 +106,9 @@ class Camera:
     Notes
     -----
     Arrays are stored as read-only float64 copies. ``R_cam_world`` is stored as
-    ``Rodrigues(Rodrigues(R))`` (a change of about 1e-16), so that the rotation vector written
-    to calibration.toml reads back to the identical matrix: a TOML round trip is exact.
+    ``cv2.Rodrigues(rvec)`` of its rotation vector ``rvec`` (from scipy, accurate up to and at
+    180 degrees; a change of about 1e-15), so that the rotation vector written to
+    calibration.toml reads back to the identical matrix: a TOML round trip is exact.
     Equality compares every array exactly (``dist`` zero-padded to a common length).
     """
 
@@ -124,14 +131,14 @@ class Camera:
             raise ValueError(f"{lab}: R_cam_world: expected a rotation (orthonormal, det +1), got "
                              f"|R^T R - I| = {err:.2g}, det = {np.linalg.det(R):.6g}")
         rvec = None if self._rvec is None else as_array(self._rvec, f"{lab}: rvec", (3,))
-        if rvec is None or not np.array_equal(_rodrigues(rvec), R):
-            rvec = _rodrigues(R)
+        if rvec is None or not np.array_equal(_rotation_matrix(rvec), R):
+            rvec = _rotation_vector(R)
         put = object.__setattr__
         put(self, "K", _frozen(_check_K(self.K, f"{lab}: K")))
         put(self, "dist", _frozen(_check_dist(self.dist, f"{lab}: dist")))
         put(self, "size", _check_size(self.size, f"{lab}: size"))
         put(self, "_rvec", _frozen(rvec))
-        put(self, "R_cam_world", _frozen(_rodrigues(rvec)))
+        put(self, "R_cam_world", _frozen(_rotation_matrix(rvec)))
         put(self, "t_cam_world", _frozen(as_array(self.t_cam_world, f"{lab}: t_cam_world", (3,))))
 
     @classmethod
@@ -139,7 +146,7 @@ class Camera:
         """Camera from a Rodrigues rotation vector ``rvec`` (3,) and ``tvec`` (3,) metres, as
         OpenCV's ``calibrateCamera`` / ``solvePnP`` return them (camera_from_world)."""
         rvec = as_array(np.ravel(rvec), f"camera {name!r}: rvec", (3,))
-        return cls(name, K, dist, size, _rodrigues(rvec), np.ravel(tvec), _rvec=rvec)
+        return cls(name, K, dist, size, _rotation_matrix(rvec), np.ravel(tvec), _rvec=rvec)
 
     @classmethod
     def look_at(cls, name: str, eye, target, size, fx: float, fy: float | None = None,
