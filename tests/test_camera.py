@@ -357,6 +357,34 @@ def test_load_errors(tmp_path):
 
 
 # ---- review fixes -------------------------------------------------------------------------------
+@pytest.mark.parametrize("refine", [False, True])
+def test_triangulate_rejects_points_behind_an_observing_camera(refine):
+    a = Camera.look_at("a", [0, -3, 1], [0, 0, 1], SIZE, 500.0)
+    b = Camera.look_at("b", [3, 0, 1], [0, 0, 1], SIZE, 500.0)
+    rig = Rig((a, b))
+    X = np.array([[0.3, -5.0, 1.2], [0.2, 0.1, 1.1]])  # point 0: 2 m behind a, seen by b
+    mirrored = 2 * a.center - X[0]      # on the line through a's centre and X[0], in front of a
+    uv = rig.project(X)
+    uv[0, 0] = a.project([mirrored])[0]
+    assert np.isfinite(uv).all()
+    Y = rig.triangulate(uv, refine=refine)
+    assert np.isnan(Y[0]).all()
+    np.testing.assert_allclose(Y[1], X[1], atol=1e-6)
+    # a camera with weight 0 does not count: b alone (plus an ignored a) gives NaN anyway, and
+    # a point behind an unobserving third camera is kept
+    c = Camera.look_at("c", [0, 3, 1], [0, 0, 1], SIZE, 500.0)
+    rig3 = Rig((a, b, c))
+    P = np.array([[0.2, 4.0, 1.1]])                     # in front of a and b, behind c
+    uv3 = rig3.project(P)
+    assert np.isnan(uv3[2]).all()
+    np.testing.assert_allclose(rig3.triangulate(uv3, refine=refine), P, atol=1e-6)
+    w = np.ones((3, 1))
+    uv3[2] = c.project([2 * c.center - P[0]])
+    assert np.isnan(rig3.triangulate(uv3, weights=w, refine=refine)).all()
+    w[2] = 0.0
+    np.testing.assert_allclose(rig3.triangulate(uv3, weights=w, refine=refine), P, atol=1e-6)
+
+
 @pytest.mark.parametrize("angle", [np.pi - 1e-5, np.pi - 1e-7, np.pi])
 def test_rotation_near_180_degrees_is_kept(angle):
     from scipy.spatial.transform import Rotation
@@ -380,6 +408,37 @@ def test_look_at_facing_minus_y_projects_target_to_principal_point(tmp_path):
     back = Rig.load(tmp_path / "a.toml")
     back.dump(tmp_path / "b.toml")
     assert back == rig and (tmp_path / "a.toml").read_text() == (tmp_path / "b.toml").read_text()
+
+
+def test_bad_arguments_raise_value_errors_naming_them():
+    rng = np.random.default_rng(0)
+    rig = ring_rig(rng, 3)
+    uv = rig.project(cube_points(rng, 4))
+    for bad in (2.5, -1, "3", True, None):
+        with pytest.raises(ValueError, match="iterations"):
+            rig.triangulate(uv, iterations=bad)
+    assert np.isfinite(rig.triangulate(uv, iterations=np.int64(3))).all()
+    assert np.isfinite(rig.triangulate(uv, iterations=0)).all()
+    for bad in ([1.0], [None], [True], [[0]]):
+        with pytest.raises(ValueError, match="camera"):
+            rig.subset(bad)
+    for bad in (3, -4):
+        with pytest.raises(IndexError, match="3 cameras"):
+            rig[bad]
+    assert rig[-1] is rig[2] and rig[np.int64(1)] is rig[1]
+    with pytest.raises(ValueError, match="camera"):
+        rig[1.0]
+    with pytest.raises(ValueError, match="camera"):
+        rig.subset(1)
+    with pytest.raises(ValueError, match="cameras"):
+        rig.subset("cam0")
+    with pytest.raises(ValueError, match="cameras"):
+        rig.triangulate(uv[:1], cameras="cam0")
+    with pytest.raises(ValueError, match="cameras"):
+        Rig(rig[0])
+    with pytest.raises(ValueError, match="cameras"):
+        Rig(5)
+    assert Rig([rig[0]]).names == ("cam0",)
 
 
 def test_positive_names_the_argument():

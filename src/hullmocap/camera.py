@@ -293,9 +293,11 @@ class Rig:
     cameras: tuple[Camera, ...]
 
     def __post_init__(self):
-        cams = tuple(self.cameras)
+        cams = self.cameras
+        cams = tuple(cams) if isinstance(cams, Iterable) and not isinstance(cams, str) else ()
         if not cams or not all(isinstance(c, Camera) for c in cams):
-            raise ValueError(f"cameras: expected one or more Camera objects, got {self.cameras!r}")
+            raise ValueError(f"cameras: expected a sequence of one or more Camera objects (for "
+                             f"one camera, (camera,)), got {self.cameras!r}")
         names = [c.name for c in cams]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
@@ -318,12 +320,13 @@ class Rig:
         return iter(self.cameras)
 
     def __getitem__(self, key: int | str) -> Camera:
+        """The camera called ``key`` (KeyError if none) or at position ``key`` (IndexError)."""
         if isinstance(key, str):
             try:
                 return self.cameras[self.index(key)]
             except ValueError as exc:
                 raise KeyError(str(exc)) from None
-        return self.cameras[operator.index(key)]
+        return self.cameras[self._position(key, out_of_range=IndexError)]
 
     def index(self, name: str) -> int:
         """Position of the camera called ``name``; ValueError if there is none."""
@@ -333,16 +336,23 @@ class Rig:
             raise ValueError(f"camera {name!r}: not in the rig (cameras: "
                              f"{', '.join(self.names)})") from None
 
-    def _position(self, key: int | str) -> int:
+    def _position(self, key: int | str, out_of_range: type[Exception] = ValueError) -> int:
         if isinstance(key, str):
             return self.index(key)
-        i = operator.index(key)
-        if not -len(self) <= i < len(self):
-            raise ValueError(f"camera index {i}: expected 0..{len(self) - 1}")
-        return i % len(self)
+        if isinstance(key, (bool, np.bool_)) or not hasattr(key, "__index__"):
+            raise ValueError(f"camera {key!r}: expected a camera name (str) or index (int), "
+                             f"got {type(key).__name__}")
+        i, n = operator.index(key), len(self)
+        if not -n <= i < n:
+            raise out_of_range(f"camera index {i}: the rig has {n} cameras "
+                               f"(0..{n - 1}, or -{n}..-1)")
+        return i % n
 
     def subset(self, names_or_indices: Iterable[int | str]) -> "Rig":
-        """A rig of the given cameras (names or indices), in the order given."""
+        """A rig of the given cameras (a sequence of names or indices), in the order given."""
+        if isinstance(names_or_indices, str) or not isinstance(names_or_indices, Iterable):
+            raise ValueError(f"cameras: expected a sequence of camera names or indices, got "
+                             f"{names_or_indices!r} (for one camera pass [{names_or_indices!r}])")
         return Rig(tuple(self.cameras[self._position(k)] for k in names_or_indices))
 
     def project(self, points) -> np.ndarray:
@@ -376,12 +386,22 @@ class Rig:
             After the linear DLT (on undistorted normalized coordinates), minimise the weighted
             squared reprojection error in distorted pixels by Levenberg-Marquardt, vectorized
             over points (at most ``iterations`` steps).
+        iterations : int
+            Non-negative; 0 keeps the DLT estimate.
 
         Returns
         -------
         (N, 3) float array, metres
-            NaN for points with fewer than two usable observations.
+            NaN for points with fewer than two usable observations (weight > 0 and finite uv),
+            and for points that come out behind (``z_cam <= 0``) any camera that observed them
+            (weight > 0): the DLT intersects whole lines, so rays that only meet behind a
+            camera, such as a mismatched feature, would otherwise give a point no camera saw.
         """
+        if not isinstance(refine, (bool, np.bool_)):
+            raise ValueError(f"refine: expected True or False, got {refine!r}")
+        integer = isinstance(iterations, (int, np.integer)) and not isinstance(iterations, bool)
+        if not integer or iterations < 0:
+            raise ValueError(f"iterations: expected a non-negative integer, got {iterations!r}")
         rig = self if cameras is None else self.subset(cameras)
         C = len(rig)
         uv = as_array(uv, "uv", (C, None, 2), finite=False)
@@ -402,7 +422,9 @@ class Rig:
         h = np.linalg.svd(A)[2][:, -1]                                      # (n, 4)
         Xg = h[:, :3] / h[:, 3:]
         if refine:
-            Xg = _refine(rig, Xg, uv, w, iterations)
+            Xg = _refine(rig, Xg, uv, w, int(iterations))
+        z = np.stack([Xg @ c.R_cam_world[2] + c.t_cam_world[2] for c in rig])       # (C, n)
+        Xg[((w > 0) & ~(z > 0)).any(axis=0)] = np.nan  # behind an observing camera, or not finite
         X[good] = Xg
         return X
 
@@ -499,6 +521,7 @@ def _refine(rig: Rig, X: np.ndarray, uv: np.ndarray, w: np.ndarray, iterations: 
     lam = np.full(len(X), 1e-3)
     for _ in range(iterations):
         act = np.isfinite(cost)  # a point behind a camera that sees it keeps its DLT estimate
+                                 # (and triangulate sets it to NaN)
         Jt = J[:, act].transpose(1, 0, 2, 3).reshape(-1, 2 * len(rig), 3)       # (n, 2C, 3)
         rt = r[:, act].transpose(1, 0, 2).reshape(-1, 2 * len(rig), 1)          # (n, 2C, 1)
         wJ = np.repeat(w[:, act].T, 2, axis=1)[..., None] * Jt
