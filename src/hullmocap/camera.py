@@ -1,4 +1,4 @@
-"""Calibrated cameras and camera rigs: projection, undistortion, triangulation, calibration.toml.
+"""Calibrated cameras and camera rigs: projection, undistortion, triangulation.
 
 A :class:`Camera` is an OpenCV pinhole camera with OpenCV's distortion model; a :class:`Rig` is
 an ordered tuple of uniquely named cameras. Conventions (``docs/conventions.md``): world Z up,
@@ -11,7 +11,7 @@ Why hand-written rather than all OpenCV: OpenCV does the per-camera work (``proj
 DLT triangulation over many views where each point is seen by a different subset of cameras
 (NaN-masked), a vectorized reprojection-error refinement, and reading and writing the
 calibration.toml layout of anipose / aniposelib / Pose2Sim (``docs/formats.md``,
-"calibration.toml v1"). That part is ours, kept small.
+"calibration.toml v1"; in :mod:`hullmocap.calibration_io`). That part is ours, kept small.
 """
 
 from __future__ import annotations
@@ -26,11 +26,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hullmocap.checks import as_array, positive
-from hullmocap.fileio import read_toml, write_toml
 
 FORMAT_VERSION = "calibration.toml v1"
 DIST_LENGTHS = (0, 4, 5, 8, 12, 14)
-_CAMERA_KEYS = ("matrix", "size", "distortions", "rotation", "translation")
 _ZERO3 = np.zeros(3)
 # undistortPoints runs a fixed 5 iterations by default (0.1-3 px off at the corners for |k1| = 0.3).
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-10)
@@ -435,70 +433,30 @@ class Rig:
         ``units_scale`` multiplies every translation, converting a calibration made in other
         units to metres (0.001 for millimetres, the square size in metres for board units).
         Raises FileNotFoundError for a missing file, ValueError naming file, camera and key.
+        See :func:`hullmocap.calibration_io.load_rig`.
         """
-        return cls.from_toml_dict(read_toml(path), source=str(path), units_scale=units_scale)
+        from hullmocap.calibration_io import load_rig
+        return load_rig(path, units_scale=units_scale)
 
     @classmethod
     def from_toml_dict(cls, d: dict[str, Any], source: str = "<dict>",
                        units_scale: float = 1.0) -> "Rig":
         """Rig from parsed calibration.toml data (see :meth:`load`; ``source`` names it in errors).
 
-        A camera is any table holding one of the keys matrix, size, distortions, rotation,
-        translation; all five are then required. ``[metadata]``, other tables, and extra keys
-        are ignored; ``name`` defaults to the table name; camera order is the file order.
+        See :func:`hullmocap.calibration_io.rig_from_toml_dict` for what counts as a camera.
         """
-        scale = positive(units_scale, "units_scale")
-        cams = []
-        for table, t in d.items():
-            is_camera = isinstance(t, dict) and any(k in t for k in _CAMERA_KEYS)
-            if not is_camera or table == "metadata":
-                continue
-            name = t.get("name", table)
-            where = f"{source}: [{table}] camera {name}"
-            if not isinstance(name, str) or not name:
-                raise ValueError(f"{where}: key 'name': expected a non-empty string, got {name!r}")
-            if t.get("fisheye", False):
-                raise ValueError(f"{where}: fisheye calibration is not supported yet")
-            for key in _CAMERA_KEYS:
-                if key not in t:
-                    raise ValueError(f"{where}: missing key '{key}'")
-            lab = {key: f"{where}: key '{key}'" for key in _CAMERA_KEYS}
-            cams.append(Camera.from_rvec(
-                name, _check_K(t["matrix"], lab["matrix"]),
-                _check_dist(t["distortions"], lab["distortions"]),
-                _check_size(as_array(t["size"], lab["size"], (2,)), lab["size"]),
-                as_array(t["rotation"], lab["rotation"], (3,)),
-                as_array(t["translation"], lab["translation"], (3,)) * scale))
-        if not cams:
-            raise ValueError(f"{source}: no camera tables (a table with the keys "
-                             f"{', '.join(_CAMERA_KEYS)})")
-        try:
-            return cls(tuple(cams))
-        except ValueError as exc:
-            raise ValueError(f"{source}: {exc}") from None
+        from hullmocap.calibration_io import rig_from_toml_dict
+        return rig_from_toml_dict(d, source=source, units_scale=units_scale)
 
     def to_toml_dict(self) -> dict[str, Any]:
         """The calibration.toml v1 tables ``cam_0``, ``cam_1``, ... in rig order."""
-        out = {}
-        for i, c in enumerate(self.cameras):
-            dist = np.pad(c.dist, (0, 5 - len(c.dist))) if len(c.dist) <= 5 else c.dist
-            out[f"cam_{i}"] = {
-                "name": c.name,
-                "size": [int(c.width), int(c.height)],
-                "matrix": c.K.tolist(),
-                "distortions": dist.tolist(),
-                "rotation": c.rvec.tolist(),
-                "translation": c.t_cam_world.tolist(),
-                "fisheye": False,
-            }
-        return out
+        from hullmocap.calibration_io import rig_to_toml_dict
+        return rig_to_toml_dict(self)
 
     def dump(self, path: str | os.PathLike) -> None:
         """Write the rig as calibration.toml v1 (atomically); ``load`` reads it back exactly."""
-        header = (f"{FORMAT_VERSION} (hullmocap): OpenCV pinhole cameras, pixels, metres.\n"
-                  "rotation: Rodrigues vector of R_cam_world; translation: t_cam_world;\n"
-                  "x_cam = R_cam_world @ x_world + t_cam_world. See docs/formats.md.")
-        write_toml(path, self.to_toml_dict(), header=header)
+        from hullmocap.calibration_io import dump_rig
+        dump_rig(self, path)
 
 
 def _refine(rig: Rig, X: np.ndarray, uv: np.ndarray, w: np.ndarray, iterations: int) -> np.ndarray:
