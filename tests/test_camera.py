@@ -439,6 +439,23 @@ def test_bad_arguments_raise_value_errors_naming_them():
     with pytest.raises(ValueError, match="cameras"):
         Rig(5)
     assert Rig([rig[0]]).names == ("cam0",)
+    for bad in ([1], None, "cam_0", [("cam_0", {})]):
+        with pytest.raises(ValueError, match="<dict>"):
+            Rig.from_toml_dict(bad)
+
+
+@pytest.mark.parametrize("value", ['"false"', '"true"', "0", "[]"])
+def test_fisheye_must_be_a_boolean(tmp_path, value):
+    path = tmp_path / "calibration.toml"
+    path.write_text(_camera_table(fisheye=value))
+    with pytest.raises(ValueError) as info:
+        Rig.load(path)
+    msg = str(info.value)
+    assert str(path) in msg and "cam0" in msg and "'fisheye'" in msg and "boolean" in msg, msg
+    path.write_text(_camera_table(fisheye="false"))
+    assert Rig.load(path).names == ("cam0",)
+    path.write_text(_camera_table(fisheye=None))
+    assert Rig.load(path).names == ("cam0",)
 
 
 def test_positive_names_the_argument():

@@ -40,8 +40,12 @@ def rig_from_toml_dict(d: dict[str, Any], source: str = "<dict>", units_scale: f
     A camera is any table holding one of the keys matrix, size, distortions, rotation,
     translation; all five are then required. ``[metadata]``, other tables, and extra keys
     are ignored; ``name`` defaults to the table name; camera order is the file order.
+    ``fisheye``, where present, must be a boolean, and false.
     """
     scale = positive(units_scale, "units_scale")
+    if not isinstance(d, dict):
+        raise ValueError(f"{source}: expected a table of camera tables, got {type(d).__name__} "
+                         f"{d!r:.60}")
     cams = []
     for table, t in d.items():
         is_camera = isinstance(t, dict) and any(k in t for k in _CAMERA_KEYS)
@@ -51,7 +55,11 @@ def rig_from_toml_dict(d: dict[str, Any], source: str = "<dict>", units_scale: f
         where = f"{source}: [{table}] camera {name}"
         if not isinstance(name, str) or not name:
             raise ValueError(f"{where}: key 'name': expected a non-empty string, got {name!r}")
-        if t.get("fisheye", False):
+        fisheye = t.get("fisheye", False)
+        if not isinstance(fisheye, bool):
+            raise ValueError(f"{where}: key 'fisheye': expected a TOML boolean (true or false), "
+                             f"got {fisheye!r}")
+        if fisheye:
             raise ValueError(f"{where}: fisheye calibration is not supported yet")
         for key in _CAMERA_KEYS:
             if key not in t:
