@@ -39,43 +39,19 @@ def bvh_files(bvh_dir) -> list[Path]:
     return files
 
 
-class RenderedMotion:
-    """Frames of a synthetic capture rendered in memory (no files): what the per-frame stages
-    see and what they should find."""
-
-    def __init__(self, motion: str, frames: int = 90, sample: int = 10, **config):
-        import numpy as np
-
-        from hullmocap.synth.config import SynthConfig
-        from hullmocap.synth.generate import build_scene
-        from hullmocap.synth.render import Renderer
-
-        self.config = SynthConfig(motion=motion, frames=frames, **config)
-        self.scene = build_scene(self.config)
-        self.rig = self.scene.rig
-        renderer = Renderer(self.rig, self.scene.room, self.config.seed, self.config.noise_sigma,
-                            self.config.blur_sigma_px)
-        self.backgrounds = [np.stack(b) for b in zip(*(renderer.render_background(i)
-                                                        for i in range(self.config.background_frames)))]
-        F = len(self.scene.motion)
-        self.frame_indices = np.unique(np.linspace(0, F - 1, sample).astype(int))
-        self.images, self.masks, self.shadows = [], [], []
-        for f in self.frame_indices:
-            cams = renderer.render(self.scene.primitives(int(f)), int(f))
-            self.images.append([c.image for c in cams])
-            self.masks.append([c.mask for c in cams])
-            self.shadows.append([c.shadow for c in cams])
-
-
 @pytest.fixture(scope="session")
 def rendered():
-    """``rendered(motion, **config)``: a :class:`RenderedMotion`, built once per session."""
+    """``rendered(motion, **config)``: a :class:`~hullmocap.synth.inmemory.RenderedCapture`
+    of 10 frames spread over 90, built once per session."""
     cache = {}
 
-    def get(motion: str, **config):
-        key = (motion, tuple(sorted(config.items())))
+    def get(motion: str, frames: int = 90, sample: int = 10, **config):
+        from hullmocap.synth.config import SynthConfig
+        from hullmocap.synth.inmemory import RenderedCapture
+
+        key = (motion, frames, sample, tuple(sorted(config.items())))
         if key not in cache:
-            cache[key] = RenderedMotion(motion, **config)
+            cache[key] = RenderedCapture(SynthConfig(motion=motion, frames=frames, **config), sample)
         return cache[key]
 
     return get

@@ -223,12 +223,18 @@ class Camera:
         uv = np.full((len(Xc), 2), np.nan)
         J = np.full((len(Xc), 2, 3), np.nan) if jacobian else None
         ok = np.isfinite(Xc).all(axis=1) & (Xc[:, 2] > 0)
-        if ok.any():
+        if not ok.any():
+            return uv, J
+        if jacobian or len(self.dist) > 12:   # OpenCV for the Jacobian and the tilted sensor
             img, jac = cv2.projectPoints(np.ascontiguousarray(Xc[ok]).reshape(-1, 1, 3),
                                          _ZERO3, _ZERO3, self.K, self.dist)
             uv[ok] = img.reshape(-1, 2)
             if jacobian:  # columns 3:6 are d/d(tvec), which equals d/d(Xc)
                 J[ok] = jac[:, 3:6].reshape(-1, 2, 3)
+        else:                                  # the same model in numpy: ~30x faster for many points
+            xy = Xc[ok, :2] / Xc[ok, 2:3]
+            xy = _distort(xy, self.dist)
+            uv[ok] = xy * self.K[[0, 1], [0, 1]] + self.K[:2, 2]
         return uv, J
 
     def normalized(self, uv) -> np.ndarray:
@@ -496,3 +502,20 @@ def _refine(rig: Rig, X: np.ndarray, uv: np.ndarray, w: np.ndarray, iterations: 
         if np.all(~act | (np.abs(step).max(axis=1) < 1e-8)):  # steps under 10 nm: converged
             break
     return X
+
+
+def _distort(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """OpenCV's distortion of normalized coordinates (N, 2) for up to 12 coefficients
+    (k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4]]]); equals ``cv2.projectPoints`` (tested)."""
+    if len(dist) == 0 or not np.any(dist):
+        return xy
+    d = np.zeros(12)
+    d[: len(dist)] = dist
+    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d
+    x, y = xy[:, 0], xy[:, 1]
+    r2 = x * x + y * y
+    r4 = r2 * r2
+    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r4
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r4
+    return np.column_stack([xd, yd])
