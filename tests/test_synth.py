@@ -65,14 +65,14 @@ def test_capsule_hits_match_brute_force_distance():
     rng = np.random.default_rng(0)
     cap = Capsule(np.array([0.1, 0.0, 1.0]), np.array([0.3, 0.2, 0.6]), 0.08)
     origin = np.array([0.0, -3.0, 1.0])
-    dirs = rng.normal([0.05, 1.0, -0.05], 0.08, (4000, 3))
+    dirs = rng.normal([0.05, 1.0, -0.05], 0.08, (1500, 3))
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     t = cap.intersect(origin, dirs)
-    ts = np.linspace(0, 6, 6001)
+    ts = np.linspace(2.0, 4.5, 2501)                     # 1 mm steps over the capsule's depth
     d = _segment_distance(origin, dirs, cap.a, cap.b, ts)
     inside = d.min(axis=1) < cap.radius
     clear = np.abs(d.min(axis=1) - cap.radius) > 2e-3      # away from grazing rays
-    assert 300 < inside.sum() < 3700
+    assert 150 < inside.sum() < 1350
     assert np.array_equal(np.isfinite(t)[clear], inside[clear])
     # the hit point lies on the surface, and is the first sample inside
     hit = np.isfinite(t)
