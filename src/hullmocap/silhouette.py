@@ -116,20 +116,28 @@ class BackgroundModel:
 
 
 def clean_mask(raw: np.ndarray, config: SilhouetteConfig) -> np.ndarray:
-    """Opening, closing, then the large connected components of a raw foreground mask."""
-    m = raw.astype(np.uint8)
+    """Opening, closing, then the large connected components of a raw foreground mask.
+
+    The components are found inside the bounding box of what the opening left (the person,
+    once isolated noise is gone), which keeps this step cheap.
+    """
+    m = raw.view(np.uint8) if raw.dtype == bool else raw.astype(np.uint8)
     if config.open_radius:
         m = cv2.morphologyEx(m, cv2.MORPH_OPEN, _disk(config.open_radius))
     if config.close_radius:
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _disk(config.close_radius))
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-    if n <= 1:
-        return m.astype(bool)
+    x, y, w, h = cv2.boundingRect(m)
+    out = np.zeros(raw.shape, bool)
+    if w == 0:
+        return out
+    sub = m[y:y + h, x:x + w]
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(sub, connectivity=8)
     area = stats[1:, cv2.CC_STAT_AREA]
     keep_min = max(config.min_component_area, config.min_component_fraction * area.max())
     keep = np.zeros(n, bool)
     keep[1:] = area >= keep_min
-    return keep[labels]
+    out[y:y + h, x:x + w] = labels == 1 + int(np.argmax(area)) if keep.sum() == 1 else keep[labels]
+    return out
 
 
 def _disk(radius: int) -> np.ndarray:
