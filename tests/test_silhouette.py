@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hullmocap.silhouette import (BACKGROUND, FOREGROUND, HIGHLIGHT, SHADOW, BackgroundModel,
-                                  SilhouetteConfig)
+                                  SilhouetteConfig, fit_rig, segment_frame)
 from hullmocap.synth.motions import MOTIONS
 
 SIZE = dict(size=(320, 240), cameras=4)
@@ -134,3 +134,19 @@ def test_bad_input_is_named():
 def test_single_background_frame_uses_the_sigma_floor():
     model = BackgroundModel.fit(np.full((1, 4, 4, 3), 100, np.uint8))
     assert np.all(model.sigma == SilhouetteConfig().sigma_floor)
+
+
+def test_models_for_a_rig_check_counts_and_sizes(rendered):
+    rec = rendered("wave", size=(320, 240), cameras=4)
+    models = fit_rig(rec.rig, rec.backgrounds)
+    masks = segment_frame(models, rec.images[3], frame=3)
+    assert len(masks) == 4 and all(m.shape == (240, 320) for m in masks)
+    with pytest.raises(ValueError, match=r"expected one sequence per camera \(4: cam0, cam1"):
+        fit_rig(rec.rig, rec.backgrounds[:3])
+    small = [bg[:, :120, :160] for bg in rec.backgrounds]
+    with pytest.raises(ValueError, match="background of cam0: frames are 160x120, the calibration says 320x240"):
+        fit_rig(rec.rig, small)
+    with pytest.raises(ValueError, match="expected one per camera"):
+        segment_frame(models, rec.images[3][:2])
+    with pytest.raises(ValueError, match="camera 1 frame 3: expected 320x240"):
+        segment_frame(models, [rec.images[3][0], rec.images[3][1][:-2]] + rec.images[3][2:], frame=3)

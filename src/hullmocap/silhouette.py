@@ -115,6 +115,32 @@ class BackgroundModel:
         return mask
 
 
+def fit_rig(rig, backgrounds, config: SilhouetteConfig | None = None) -> list[BackgroundModel]:
+    """One :class:`BackgroundModel` per camera of ``rig`` from ``backgrounds`` (one sequence of
+    frames per camera, in rig order), checking count and image sizes against the calibration."""
+    backgrounds = list(backgrounds)
+    if len(backgrounds) != len(rig):
+        raise ValueError(f"backgrounds: expected one sequence per camera ({len(rig)}: "
+                         f"{', '.join(rig.names)}), got {len(backgrounds)}")
+    models = []
+    for cam, frames in zip(rig, backgrounds):
+        model = BackgroundModel.fit(frames, config, name=f"background of {cam.name}")
+        if model.shape != (cam.height, cam.width):
+            raise ValueError(f"background of {cam.name}: frames are {model.shape[1]}x{model.shape[0]}, "
+                             f"the calibration says {cam.width}x{cam.height}")
+        models.append(model)
+    return models
+
+
+def segment_frame(models: list[BackgroundModel], images, frame: int | None = None) -> list[np.ndarray]:
+    """Silhouettes (one (H, W) bool per camera) of one frame's ``images`` (one per model)."""
+    images = list(images)
+    if len(images) != len(models):
+        raise ValueError(f"images: expected one per camera ({len(models)}), got {len(images)}")
+    where = "" if frame is None else f" frame {frame}"
+    return [m.segment(img, name=f"camera {i}{where}") for i, (m, img) in enumerate(zip(models, images))]
+
+
 def clean_mask(raw: np.ndarray, config: SilhouetteConfig) -> np.ndarray:
     """Opening, closing, then the large connected components of a raw foreground mask.
 
