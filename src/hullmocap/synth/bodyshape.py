@@ -16,6 +16,8 @@ from .shapes import Capsule, Ellipsoid
 from .skeleton import J, foot_down, normalize, orthogonal_part
 
 SKIN, SHIRT, TROUSERS = 1, 2, 3
+#: how far sleeves and trousers reach over the hand and foot (metres): enough for a solid joint
+OVERLAP = 0.02
 MATERIAL_NAMES = {SKIN: "skin", SHIRT: "shirt", TROUSERS: "trousers"}
 
 #: names of the primitives, in the order :func:`body_primitives` returns them
@@ -87,7 +89,9 @@ def body_primitives(p: np.ndarray, toe_dirs: np.ndarray, dims: BodyDims, shape: 
     head_axes = _frame(up, lateral)          # columns: lateral, front-back, up
     hs = shape.head_semi
     head = Ellipsoid(p[J["head"]], head_axes, np.array(hs))
-    neck_top = p[J["head"]] - 0.5 * hs[2] * up
+    # clothing ends where the skin begins, so that each skin region is whole and its centre is
+    # the feature's joint (the neck's cap reaches just under the chin)
+    neck_top = p[J["head"]] - (hs[2] + 0.2 * shape.neck_radius) * up
     neck = Capsule(p[J["neck"]] - 0.02 * up, neck_top, shape.neck_radius)
     spine = p[J["neck"]] - p[J["pelvis"]]
     torso_axes = _frame(spine, p[J["l_hip"]] - p[J["r_hip"]] + lateral)
@@ -103,7 +107,8 @@ def body_primitives(p: np.ndarray, toe_dirs: np.ndarray, dims: BodyDims, shape: 
         along = normalize(ha - el)
         hand = Ellipsoid(ha, _frame(along, lateral), np.array(
             [shape.hand_radius, shape.hand_radius, np.linalg.norm(ha - wr)]))
-        prims += [(Capsule(sh, el, r.upper_arm), SHIRT), (Capsule(el, wr, r.forearm), SHIRT),
+        sleeve_end = wr - (r.forearm - OVERLAP) * along   # the sleeve ends just past the wrist
+        prims += [(Capsule(sh, el, r.upper_arm), SHIRT), (Capsule(el, sleeve_end, r.forearm), SHIRT),
                   (hand, SKIN)]
     for side in "lr":
         hip, kn, an, ft = (p[J[f"{side}_{n}"]] for n in ("hip", "knee", "ankle", "foot"))
@@ -112,7 +117,8 @@ def body_primitives(p: np.ndarray, toe_dirs: np.ndarray, dims: BodyDims, shape: 
         fs = shape.foot_semi
         foot_axes = np.stack([np.cross(down, toe), toe, -down], axis=1)  # lateral, toe, up
         foot = Ellipsoid(ft, foot_axes, np.array([fs[1], fs[0], fs[2]]))
-        prims += [(Capsule(hip, kn, r.thigh), TROUSERS), (Capsule(kn, an, r.shank), TROUSERS),
+        hem = an - (r.shank - OVERLAP) * normalize(an - kn)   # the trousers end at the ankle
+        prims += [(Capsule(hip, kn, r.thigh), TROUSERS), (Capsule(kn, hem, r.shank), TROUSERS),
                   (foot, SKIN)]
     return prims
 
