@@ -1,0 +1,330 @@
+"""Colour tracking of head, hands and feet, triangulated to 3D (paper section 5).
+
+Per tracked camera and feature, a continuously adaptive mean-shift tracker (OpenCV's
+CAMShift, Bradski 1998) follows the back-projection of a hue-saturation histogram learned
+from that feature's initialization region (:mod:`hullmocap.gvd`), restricted to the silhouette
+(so skin-coloured things in the room are ignored) and to a search window around the predicted
+position. 3D positions come from the rig's triangulation over the cameras that track the
+feature; the RMS reprojection error is the feature's confidence.
+
+Paper mode tracks in the front pair only; ``mode="all"`` tracks in every camera (the other
+cameras start from the init-frame features projected into them).
+
+Failures colour trackers are known for, and what is done about them:
+- **lost** (little back-projection mass in the window, or the feature leaves the silhouette):
+  the camera's tracker is re-detected among the silhouette's skin blobs, nearest to where the
+  3D prediction projects;
+- **merged** (two trackers on one blob: a hand in front of the face, hands together): the one
+  whose 3D prediction is farther from the blob is re-detected;
+- **swapped between cameras** (camera A's left-hand tracker follows the right hand): the pair's
+  triangulation is tried with the two exchanged in one camera; if that fits far better, the
+  trackers are exchanged there.
+Re-initialized features are reported per frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .camera import Rig
+from .joints import FEATURE_NAMES
+
+PAIRS = ((1, 2), (3, 4))   # (l_hand, r_hand), (l_foot, r_foot) in FEATURE_NAMES order
+_TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Settings of the feature trackers (docs/tracking.md)."""
+
+    mode: str = "paper"              # "paper": the front pair; "all": every camera
+    hue_bins: int = 30
+    sat_bins: int = 32
+    hue_tolerance: int = 10          # OpenCV hue units (0-180) around the region's median
+    sat_tolerance: int = 70          # saturation units (0-255)
+    min_value: int = 25              # darker pixels carry no reliable hue
+    search_margin: float = 0.5       # the search window grows by this fraction per side ...
+    search_min_px: int = 6           # ... and at least this many pixels
+    lost_fraction: float = 0.25      # mass below this fraction of the initial mass: lost
+    merge_overlap: float = 0.5       # windows overlapping this much (of the smaller): merged
+    swap_threshold: float = 15.0     # a pair scoring this badly (see _pair_score) is checked ...
+    swap_gain: float = 3.0           # ... and exchanged in a camera when that scores this much better
+    jump_px_per_m: float = 100.0     # 3D jumps count as this many pixels per metre in that score
+    reacquire_px: float = 40.0       # a re-detected blob must lie this close to the prediction
+
+    def __post_init__(self):
+        if self.mode not in ("paper", "all"):
+            raise ValueError(f"tracking mode: expected 'paper' or 'all', got {self.mode!r}")
+
+
+@dataclass
+class FrameFeatures:
+    """One frame's features: ``xyz`` (5, 3) metres (NaN if unknown), ``uv`` (C, 5, 2) pixels in
+    the tracked cameras (NaN where not tracked), ``confidence`` (5,) RMS reprojection error in
+    pixels (NaN where not triangulated), ``reinitialized`` (5,) bool, ``predicted`` (5,) bool
+    (fewer than two cameras: the 3D position is the constant-velocity prediction)."""
+
+    xyz: np.ndarray
+    uv: np.ndarray
+    confidence: np.ndarray
+    reinitialized: np.ndarray
+    predicted: np.ndarray
+
+
+@dataclass
+class _Track:
+    hist: np.ndarray          # hue-saturation histogram, 0..255
+    window: tuple             # x, y, w, h
+    centre: np.ndarray        # (u, v)
+    velocity: np.ndarray      # pixels per frame
+    mass0: float
+    lost: bool = False
+
+
+def skin_histogram(hsv: np.ndarray, region: np.ndarray, config: TrackingConfig):
+    """Hue-saturation histogram (hue_bins, sat_bins) float32 in [0, 255] of the pixels of
+    ``region`` (H, W) bool within the colour interval around the region's median colour, and
+    that interval's pixel mask (paper: "color intervals around these mean colors")."""
+    pix = hsv[region]
+    pix = pix[pix[:, 2] >= config.min_value]
+    if len(pix) < 3:
+        raise ValueError(f"skin region: only {len(pix)} usable pixels")
+    h0, s0 = np.median(pix[:, 0]), np.median(pix[:, 1])
+    dh = np.abs(((hsv[..., 0].astype(int) - int(h0) + 90) % 180) - 90)
+    inside = (region & (dh <= config.hue_tolerance)
+              & (np.abs(hsv[..., 1].astype(int) - int(s0)) <= config.sat_tolerance)
+              & (hsv[..., 2] >= config.min_value))
+    hist = cv2.calcHist([hsv], [0, 1], inside.astype(np.uint8), [config.hue_bins, config.sat_bins],
+                        [0, 180, 0, 256])
+    cv2.normalize(hist, hist, 0, 255, cv2.NORM_MINMAX)
+    return hist, inside
+
+
+class FeatureTracker:
+    """Tracks the five features through a capture; build with :meth:`start`, then call
+    :meth:`update` once per frame with that frame's images and silhouettes (all cameras)."""
+
+    def __init__(self, rig: Rig, cameras: list[int], tracks: list[list[_Track]], xyz: np.ndarray,
+                 config: TrackingConfig):
+        self.rig, self.cameras, self.tracks, self.config = rig, cameras, tracks, config
+        self.sub = rig.subset(cameras)
+        self.xyz = xyz.copy()
+        self.xyz_velocity = np.zeros_like(xyz)
+
+    # -- initialization -----------------------------------------------------------------------
+    @classmethod
+    def start(cls, rig: Rig, front: list[int], images, masks, decompositions,
+              config: TrackingConfig | None = None) -> "FeatureTracker":
+        """Trackers from the init frame: ``images``/``masks`` of every camera, and the GVD
+        ``decompositions`` of the front pair's silhouettes (one per camera in ``front``)."""
+        config = config or TrackingConfig()
+        per_cam = {}
+        for c, dec in zip(front, decompositions):
+            hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
+            per_cam[c] = [cls._track_from_region(hsv, dec.regions[n].mask, config) for n in FEATURE_NAMES]
+        uv = np.stack([[t.centre for t in per_cam[c]] for c in front])
+        xyz = rig.subset(front).triangulate(uv)
+        if np.isnan(xyz).any():
+            raise ValueError("initialization: the front pair's features do not triangulate "
+                             f"({[n for n, x in zip(FEATURE_NAMES, xyz) if np.isnan(x).any()]})")
+        cameras = list(front)
+        if config.mode == "all":
+            for c in range(len(rig)):
+                if c in per_cam:
+                    continue
+                hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
+                per_cam[c] = cls._tracks_from_projection(rig[c], hsv, masks[c], xyz, per_cam[front[0]],
+                                                         rig[front[0]], config)
+            cameras = list(range(len(rig)))
+        return cls(rig, cameras, [per_cam[c] for c in cameras], xyz, config)
+
+    @staticmethod
+    def _track_from_region(hsv, region, config) -> _Track:
+        hist, inside = skin_histogram(hsv, region, config)
+        ys, xs = np.nonzero(inside if inside.any() else region)
+        x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
+        bp = cv2.calcBackProject([hsv], [0, 1], hist, [0, 180, 0, 256], 1)
+        mass = float(bp[region].sum())
+        return _Track(hist, (int(x0), int(y0), int(x1 - x0), int(y1 - y0)),
+                      np.array([xs.mean(), ys.mean()]), np.zeros(2), max(mass, 1.0))
+
+    @classmethod
+    def _tracks_from_projection(cls, cam, hsv, mask, xyz, ref_tracks, ref_cam, config):
+        uv = cam.project(xyz)
+        depth_ref = ref_cam.to_camera(xyz)[:, 2]
+        depth = cam.to_camera(xyz)[:, 2]
+        tracks = []
+        h, w = mask.shape
+        for i, t in enumerate(ref_tracks):
+            r = max(3.0, 0.5 * max(t.window[2], t.window[3]) * depth_ref[i] / depth[i])
+            disk = np.zeros((h, w), np.uint8)
+            if np.all(np.isfinite(uv[i])):
+                cv2.circle(disk, (int(round(uv[i, 0])), int(round(uv[i, 1]))), int(round(r)), 1, -1)
+            region = disk.astype(bool) & mask
+            bp = cv2.calcBackProject([hsv], [0, 1], t.hist, [0, 180, 0, 256], 1)
+            skin = region & (bp > 0)
+            use = skin if skin.sum() >= 3 else region
+            if use.sum() < 3:
+                tracks.append(_Track(t.hist, (0, 0, 1, 1), np.full(2, np.nan), np.zeros(2), t.mass0, lost=True))
+                continue
+            ys, xs = np.nonzero(use)
+            tracks.append(_Track(t.hist, (int(xs.min()), int(ys.min()), int(np.ptp(xs) + 1), int(np.ptp(ys) + 1)),
+                                 np.array([xs.mean(), ys.mean()]), np.zeros(2),
+                                 max(float(bp[use].sum()), 1.0)))
+        return tracks
+
+    # -- per frame ------------------------------------------------------------------------------
+    def update(self, images, masks) -> FrameFeatures:
+        """Track one frame (``images``, ``masks``: one per camera of the rig)."""
+        cfg = self.config
+        C = len(self.cameras)
+        reinit = np.zeros(len(FEATURE_NAMES), bool)
+        predicted_xyz = self.xyz + self.xyz_velocity
+        hsvs = []
+        for k, c in enumerate(self.cameras):
+            hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
+            hsvs.append(hsv)
+            mask8 = masks[c].view(np.uint8)
+            for t in self.tracks[k]:
+                if not t.lost:
+                    self._step(t, hsv, mask8)
+            self._resolve_merges(k, predicted_xyz)
+        uv = np.stack([[t.centre if not t.lost else (np.nan, np.nan) for t in tr] for tr in self.tracks])
+        self._fix_swaps(uv, predicted_xyz)
+        uv = np.stack([[t.centre if not t.lost else (np.nan, np.nan) for t in tr] for tr in self.tracks])
+        xyz = self.sub.triangulate(uv)
+        # re-detect what was lost, guided by the 3D prediction
+        for k, c in enumerate(self.cameras):
+            for i, t in enumerate(self.tracks[k]):
+                if t.lost or not np.all(np.isfinite(xyz[i])):
+                    guess = xyz[i] if np.all(np.isfinite(xyz[i])) else predicted_xyz[i]
+                    if self._reacquire(k, c, i, hsvs[k], masks[c], guess):
+                        reinit[i] = True
+        uv = np.stack([[t.centre if not t.lost else (np.nan, np.nan) for t in tr] for tr in self.tracks])
+        xyz = self.sub.triangulate(uv)
+        err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+        confidence = np.sqrt(np.nanmean(np.where(np.isfinite(uv[..., 0]), err ** 2, np.nan), axis=0))
+        predicted = ~np.isfinite(xyz).all(axis=1)
+        xyz[predicted] = predicted_xyz[predicted]
+        confidence[predicted] = np.nan
+        self.xyz_velocity = np.where(predicted[:, None], self.xyz_velocity * 0.5, xyz - self.xyz)
+        self.xyz = xyz
+        full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
+        full_uv[self.cameras] = uv
+        return FrameFeatures(xyz.copy(), full_uv, confidence, reinit, predicted)
+
+    def _step(self, t: _Track, hsv, mask8) -> None:
+        cfg = self.config
+        h, w = mask8.shape
+        x, y, ww, hh = t.window
+        cx, cy = t.centre + t.velocity
+        mx = max(cfg.search_min_px, cfg.search_margin * ww)
+        my = max(cfg.search_min_px, cfg.search_margin * hh)
+        x0, y0 = int(max(0, cx - ww / 2 - mx)), int(max(0, cy - hh / 2 - my))
+        x1, y1 = int(min(w, cx + ww / 2 + mx + 1)), int(min(h, cy + hh / 2 + my + 1))
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            t.lost = True
+            return
+        bp = cv2.calcBackProject([np.ascontiguousarray(hsv[y0:y1, x0:x1])], [0, 1], t.hist, [0, 180, 0, 256], 1)
+        bp &= mask8[y0:y1, x0:x1] * np.uint8(255)
+        inner = (int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0)), max(int(ww), 1), max(int(hh), 1))
+        inner = (min(inner[0], x1 - x0 - 1), min(inner[1], y1 - y0 - 1),
+                 min(inner[2], x1 - x0 - inner[0]), min(inner[3], y1 - y0 - inner[1]))
+        _, win = cv2.CamShift(bp, inner, _TERM)
+        wx, wy, wwid, whei = win
+        sub = bp[wy:wy + whei, wx:wx + wwid]
+        m = cv2.moments(sub)
+        if wwid < 1 or whei < 1 or m["m00"] < cfg.lost_fraction * t.mass0:
+            t.lost = True
+            return
+        centre = np.array([x0 + wx + m["m10"] / m["m00"], y0 + wy + m["m01"] / m["m00"]])
+        t.velocity = 0.5 * t.velocity + 0.5 * (centre - t.centre)
+        t.centre = centre
+        t.window = (x0 + wx, y0 + wy, wwid, whei)
+
+    def _resolve_merges(self, k: int, predicted_xyz) -> None:
+        tracks = self.tracks[k]
+        cam = self.rig[self.cameras[k]]
+        proj = cam.project(predicted_xyz)
+        for i in range(len(tracks)):
+            for j in range(i + 1, len(tracks)):
+                a, b = tracks[i], tracks[j]
+                if a.lost or b.lost or _overlap(a.window, b.window) < self.config.merge_overlap:
+                    continue
+                da = np.linalg.norm(proj[i] - a.centre)
+                db = np.linalg.norm(proj[j] - b.centre)
+                (a if da > db else b).lost = True
+
+    def _fix_swaps(self, uv, predicted_xyz) -> None:
+        """Exchange a left/right pair's trackers in one camera when that makes the pair
+        consistent again: as found, the pair reprojects badly or jumps away from its 3D
+        prediction, and exchanged it fits much better. (Reprojection alone cannot tell: with
+        cameras at one height, both hands lie on nearly the same epipolar line.)"""
+        if len(self.cameras) < 2:
+            return
+        cfg = self.config
+        for i, j in PAIRS:
+            base = _pair_score(self.sub, uv, i, j, predicted_xyz, cfg)
+            if base < cfg.swap_threshold:
+                continue
+            best, best_k = base, None
+            for k in range(len(self.cameras)):
+                alt = uv.copy()
+                alt[k, [i, j]] = alt[k, [j, i]]
+                e = _pair_score(self.sub, alt, i, j, predicted_xyz, cfg)
+                if e < best:
+                    best, best_k = e, k
+            if best_k is not None and best * cfg.swap_gain < base:
+                tr = self.tracks[best_k]
+                tr[i], tr[j] = tr[j], tr[i]
+                tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist   # keep each feature's colours
+
+    def _reacquire(self, k, c, i, hsv, mask, guess) -> bool:
+        t = self.tracks[k][i]
+        cam = self.rig[c]
+        target = cam.project(guess[None])[0]
+        if not np.all(np.isfinite(target)):
+            return False
+        bp = cv2.calcBackProject([hsv], [0, 1], t.hist, [0, 180, 0, 256], 1)
+        blobs = (bp > 32) & mask
+        n, labels, stats, cents = cv2.connectedComponentsWithStats(blobs.astype(np.uint8), connectivity=8)
+        best, best_d = None, self.config.reacquire_px
+        taken = [o.window for o in self.tracks[k] if o is not t and not o.lost]
+        for b in range(1, n):
+            if stats[b, cv2.CC_STAT_AREA] < 3:
+                continue
+            d = np.linalg.norm(cents[b] - target)
+            box = tuple(int(v) for v in stats[b, :4])
+            if d < best_d and all(_overlap(box, o) < self.config.merge_overlap for o in taken):
+                best, best_d = b, d
+        if best is None:
+            t.lost = True
+            t.centre = target
+            return False
+        t.window = tuple(int(v) for v in stats[best, :4])
+        t.centre = cents[best].copy()
+        t.velocity = np.zeros(2)
+        t.lost = False
+        return True
+
+
+def _overlap(a, b) -> float:
+    """Intersection area over the smaller window's area."""
+    ix = max(0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    iy = max(0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    small = max(1, min(a[2] * a[3], b[2] * b[3]))
+    return ix * iy / small
+
+
+def _pair_score(rig: Rig, uv, i, j, predicted_xyz, cfg: TrackingConfig) -> float:
+    """How badly a left/right pair fits: worst reprojection error (pixels) plus its worst 3D
+    distance from the prediction, in pixels at ``cfg.jump_px_per_m``."""
+    pts = rig.triangulate(uv[:, [i, j]], refine=False)
+    if not np.all(np.isfinite(pts)):
+        return np.inf
+    err = float(np.nanmax(rig.reprojection_error(pts, uv[:, [i, j]])))
+    jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))
+    return err + cfg.jump_px_per_m * jump
