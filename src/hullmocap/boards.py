@@ -220,9 +220,9 @@ def parse_board(text: str) -> Board:
         head = text.strip().split(":")[0].lower()
         hint = ""
         if head == "checkerboard" and text.count(":") != 2:
-            hint = " (a checkerboard takes 2 fields after 'checkerboard:')"
+            hint = " (a checkerboard takes COLSxROWS and SQUARE_M)"
         elif head == "charuco" and text.count(":") != 4:
-            hint = " (a ChArUco board takes 4 fields after 'charuco:')"
+            hint = " (a ChArUco board takes COLSxROWS, SQUARE_M, MARKER_M and DICT)"
         elif head not in ("checkerboard", "charuco"):
             hint = f" (unknown kind {head!r})"
         raise ValueError(f"board: {_EXPECTED}; got {text!r}{hint}")
@@ -272,7 +272,8 @@ class Detection:
     method : str
         ``"sb"``, ``"classic"`` (checkerboard detectors) or ``"charuco"``, ``"charuco-legacy"``.
     inverted : bool
-        True when the board was found in the inverted image (printed in inverse polarity).
+        True when the board was found in the inverted image (a ChArUco board printed in inverse
+        polarity; a checkerboard detector may find an inverted print without it).
     blur_px : float
         Measured edge width in pixels (the larger of the two edge directions; a sharp board
         gives about 2, a Gaussian blur of sigma s about 2.5 s).
@@ -609,8 +610,7 @@ def diagnose(board: Board, image) -> str:
                 if ok:
                     what = ("COLSxROWS counts inner corners, one fewer than squares along each side"
                             if dc < 0 else "COLSxROWS counts inner corners")
-                    return (f"a checkerboard:{size[0]}x{size[1]} board is in the image "
-                            f"({what})")
+                    return f"a checkerboard:{size[0]}x{size[1]} board is in the image ({what})"
         for fam in _FAMILIES[:4]:
             ids = _markers(gray, fam)
             if len(ids) >= 2:
