@@ -88,5 +88,8 @@ def synth(out: Path, config_file: Path | None, overwrite: bool, joint_map: Path 
                f"{summary['total_s']:.1f} s in all")
 
 
+from .commands_calibrate import calibrate; main.add_command(calibrate)  # noqa: E402, E702
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

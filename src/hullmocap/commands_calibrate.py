@@ -1,0 +1,143 @@
+"""``hullmocap calibrate``: camera intrinsics from board images or videos, and imports of other
+tools' calibrations, into calibration.toml (docs/calibration.md). Thin: parses, calls
+:mod:`hullmocap.intrinsics` / :mod:`hullmocap.calib_import`, prints."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+import cv2
+
+from .boards import DEFAULT_MAX_BLUR_PX
+
+_OUT_HELP = "calibration.toml to write or update (other cameras in it are kept)."
+
+
+def _size(text: str | None) -> tuple[int, int] | None:
+    if text is None:
+        return None
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise click.BadParameter(f"expected WIDTHxHEIGHT such as 1920x1080, got {text!r}",
+                                 param_hint="--size") from None
+    if w <= 0 or h <= 0:
+        raise click.BadParameter(f"expected positive WIDTHxHEIGHT, got {text!r}", param_hint="--size")
+    return w, h
+
+
+def _fail(exc: BaseException) -> click.ClickException:
+    if isinstance(exc, cv2.error):
+        text = str(exc).strip().splitlines()
+        return click.ClickException(f"OpenCV failed: {text[-1] if text else exc}")
+    return click.ClickException(str(exc))
+
+
+def _update(out: Path, cameras, keep_pose: bool) -> list[str]:
+    """Write ``cameras`` into ``out`` (atomically), replacing cameras of the same name and keeping
+    the others in their order; returns notes for the user."""
+    from .camera import Camera, Rig
+
+    notes = []
+    existing = list(Rig.load(out).cameras) if out.exists() else []
+    names = [c.name for c in existing]
+    for cam in cameras:
+        if cam.name in names:
+            i = names.index(cam.name)
+            old = existing[i]
+            if keep_pose and (old.rvec.any() or old.t_cam_world.any()):
+                cam = Camera.from_rvec(cam.name, cam.K, cam.dist, cam.size, old.rvec, old.t_cam_world)
+                notes.append(f"kept the pose of camera {cam.name!r} from {out}; its intrinsics "
+                             "changed, so calibrate the rig again")
+            existing[i] = cam
+            notes.append(f"camera {cam.name!r}: replaced in {out}")
+        else:
+            existing.append(cam)
+            names.append(cam.name)
+            notes.append(f"camera {cam.name!r}: added to {out}")
+    Rig(tuple(existing)).dump(out)
+    return notes
+
+
+@click.group()
+def calibrate() -> None:
+    """Calibrate cameras, or import calibrations from other tools (docs/calibration.md)."""
+
+
+@calibrate.command("intrinsics")
+@click.argument("sources", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--board", "-b", required=True,
+              help="checkerboard:COLSxROWS:SQUARE_M (inner corners) or "
+                   "charuco:COLSxROWS:SQUARE_M:MARKER_M:DICT (squares); metres.")
+@click.option("--camera", "-c", "camera_name", required=True,
+              help="Camera name in calibration.toml (names its videos/<name>.mp4).")
+@click.option("--out", "-o", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("calibration.toml"), show_default=True, help=_OUT_HELP)
+@click.option("--size", "-s", default=None,
+              help="Expected image size WIDTHxHEIGHT; images of another size are refused.")
+@click.option("--every", type=int, default=None,
+              help="Videos: examine every N-th frame. [about 200 frames per video]")
+@click.option("--max-views", type=int, default=40, show_default=True,
+              help="Use at most this many views, chosen for coverage and pose.")
+@click.option("--max-blur", type=float, default=DEFAULT_MAX_BLUR_PX, show_default=True,
+              help="Refuse views whose board edges are wider than this, pixels.")
+@click.option("--fix-k3", is_flag=True, help="Hold k3 at 0 (few views, or a narrow lens).")
+@click.option("--fix-aspect", is_flag=True, help="Hold fx = fy.")
+@click.option("--zero-tangent", is_flag=True, help="Hold p1 = p2 = 0.")
+def intrinsics(sources, board, camera_name, out, size, every, max_views, max_blur, fix_k3,
+               fix_aspect, zero_tangent) -> None:
+    """Calibrate one camera's intrinsics from SOURCES: images, folders of images or videos of a
+    calibration board. Writes the camera into calibration.toml (identity pose for a new one)."""
+    from .boards import parse_board
+    from .intrinsics import calibrate_intrinsics
+
+    try:
+        parsed = parse_board(board)
+        with click.progressbar(length=1, label=f"finding {parsed.spec}", file=sys.stderr) as bar:
+            def progress(done, total):
+                bar.length = total or done
+                bar.update(done - bar.pos)
+            result = calibrate_intrinsics(list(sources), parsed, size=_size(size), every=every,
+                                          max_views=max_views, max_blur_px=max_blur,
+                                          fix_k3=fix_k3, fix_aspect_ratio=fix_aspect,
+                                          zero_tangent=zero_tangent, progress=progress)
+        notes = _update(out, [result.camera(camera_name)], keep_pose=True)
+    except (ValueError, FileNotFoundError, cv2.error) as exc:
+        raise _fail(exc) from None
+    click.echo(f"camera {camera_name}: {result.summary()}")
+    for n in notes:
+        click.echo(n)
+
+
+@calibrate.command("import")
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "-o", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("calibration.toml"), show_default=True, help=_OUT_HELP)
+@click.option("--units", "-u", default="m", show_default=True,
+              help="Units of the file's translations: m, cm, mm, or board:SQUARE_M for a "
+                   "calibration in board squares (anipose).")
+@click.option("--size", "-s", default=None,
+              help="Image size WIDTHxHEIGHT, for files that do not record it.")
+@click.option("--name", "names", default=None,
+              help="New camera names, comma-separated, one per camera in file order.")
+@click.option("--extrinsics", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="OpenCV stereo: the file with R and T (camera 2 from camera 1).")
+def import_(file, out, units, size, names, extrinsics) -> None:
+    """Import FILE: an anipose/aniposelib/Pose2Sim calibration.toml, OpenCV YAML/XML intrinsics
+    (e.g. left_intrinsics.yml) or a Middlebury _par.txt, into calibration.toml in metres."""
+    from .calib_import import import_calibration
+
+    try:
+        rig = import_calibration(file, units, size=_size(size), extrinsics=extrinsics,
+                                 names=None if names is None else [n.strip() for n in names.split(",")])
+        notes = _update(out, list(rig), keep_pose=False)
+    except (ValueError, FileNotFoundError, cv2.error) as exc:
+        raise _fail(exc) from None
+    click.echo(f"imported {len(rig)} camera{'s' if len(rig) != 1 else ''} from {file}:")
+    for c in rig:
+        click.echo(f"  {c.name}: {c.width}x{c.height}, fx {c.K[0, 0]:.2f}, fy {c.K[1, 1]:.2f}, "
+                   f"cx {c.K[0, 2]:.2f}, cy {c.K[1, 2]:.2f}, centre {[round(v, 4) for v in c.center.tolist()]} m")
+    for n in notes:
+        click.echo(n)
