@@ -32,7 +32,8 @@ import numpy as np
 from .camera import Rig
 from .joints import FEATURE_NAMES
 
-PAIRS = ((1, 2), (3, 4))   # (l_hand, r_hand), (l_foot, r_foot) in FEATURE_NAMES order
+PAIRS = ((1, 2), (3, 4))
+_DILATE = np.ones((5, 5), np.uint8)   # (l_hand, r_hand), (l_foot, r_foot) in FEATURE_NAMES order
 _TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)
 
 
@@ -54,6 +55,7 @@ class TrackingConfig:
     swap_gain: float = 3.0           # ... and exchanged in a camera when that scores this much better
     jump_px_per_m: float = 100.0     # 3D jumps count as this many pixels per metre in that score
     reacquire_px: float = 40.0       # a re-detected blob must lie this close to the prediction
+    max_growth: float = 2.5          # a window never grows beyond this times its initial size
 
     def __post_init__(self):
         if self.mode not in ("paper", "all"):
@@ -82,6 +84,8 @@ class _Track:
     velocity: np.ndarray      # pixels per frame
     mass0: float
     lost: bool = False
+    size0: tuple = (0, 0)     # the window's size at initialization
+    lost_frames: int = 0
 
 
 def skin_histogram(hsv: np.ndarray, region: np.ndarray, config: TrackingConfig):
@@ -144,12 +148,13 @@ class FeatureTracker:
     @staticmethod
     def _track_from_region(hsv, region, config) -> _Track:
         hist, inside = skin_histogram(hsv, region, config)
-        ys, xs = np.nonzero(inside if inside.any() else region)
+        ys, xs = np.nonzero(region)
         x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
         bp = cv2.calcBackProject([hsv], [0, 1], hist, [0, 180, 0, 256], 1)
         mass = float(bp[region].sum())
         return _Track(hist, (int(x0), int(y0), int(x1 - x0), int(y1 - y0)),
-                      np.array([xs.mean(), ys.mean()]), np.zeros(2), max(mass, 1.0))
+                      np.array([xs.mean(), ys.mean()]), np.zeros(2), max(mass, 1.0),
+                      size0=(int(x1 - x0), int(y1 - y0)))
 
     @classmethod
     def _tracks_from_projection(cls, cam, hsv, mask, xyz, ref_tracks, ref_cam, config):
@@ -171,18 +176,17 @@ class FeatureTracker:
                 tracks.append(_Track(t.hist, (0, 0, 1, 1), np.full(2, np.nan), np.zeros(2), t.mass0, lost=True))
                 continue
             ys, xs = np.nonzero(use)
-            tracks.append(_Track(t.hist, (int(xs.min()), int(ys.min()), int(np.ptp(xs) + 1), int(np.ptp(ys) + 1)),
-                                 np.array([xs.mean(), ys.mean()]), np.zeros(2),
-                                 max(float(bp[use].sum()), 1.0)))
+            box = (int(xs.min()), int(ys.min()), int(np.ptp(xs) + 1), int(np.ptp(ys) + 1))
+            tracks.append(_Track(t.hist, box, np.array([xs.mean(), ys.mean()]), np.zeros(2),
+                                 max(float(bp[use].sum()), 1.0), size0=box[2:]))
         return tracks
 
     # -- per frame ------------------------------------------------------------------------------
     def update(self, images, masks) -> FrameFeatures:
         """Track one frame (``images``, ``masks``: one per camera of the rig)."""
-        cfg = self.config
-        C = len(self.cameras)
         reinit = np.zeros(len(FEATURE_NAMES), bool)
         predicted_xyz = self.xyz + self.xyz_velocity
+        self._inside = [cv2.dilate(m.view(np.uint8), _DILATE) for m in masks]
         hsvs = []
         for k, c in enumerate(self.cameras):
             hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
@@ -192,29 +196,65 @@ class FeatureTracker:
                 if not t.lost:
                     self._step(t, hsv, mask8)
             self._resolve_merges(k, predicted_xyz)
-        uv = np.stack([[t.centre if not t.lost else (np.nan, np.nan) for t in tr] for tr in self.tracks])
-        self._fix_swaps(uv, predicted_xyz)
-        uv = np.stack([[t.centre if not t.lost else (np.nan, np.nan) for t in tr] for tr in self.tracks])
-        xyz = self.sub.triangulate(uv)
-        # re-detect what was lost, guided by the 3D prediction
-        for k, c in enumerate(self.cameras):
+        self._fix_swaps(self._uv(), predicted_xyz)
+        uv = self._uv()
+        xyz = self.sub.triangulate(uv, refine=False)
+        self._drop_inconsistent(uv, xyz, predicted_xyz)
+        for k, c in enumerate(self.cameras):          # re-detect what is lost
             for i, t in enumerate(self.tracks[k]):
-                if t.lost or not np.all(np.isfinite(xyz[i])):
-                    guess = xyz[i] if np.all(np.isfinite(xyz[i])) else predicted_xyz[i]
-                    if self._reacquire(k, c, i, hsvs[k], masks[c], guess):
-                        reinit[i] = True
-        uv = np.stack([[t.centre if not t.lost else (np.nan, np.nan) for t in tr] for tr in self.tracks])
+                if t.lost and self._reacquire(k, c, i, hsvs[k], masks[c], predicted_xyz[i]):
+                    reinit[i] = True
+        uv = self._uv()
         xyz = self.sub.triangulate(uv)
         err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
-        confidence = np.sqrt(np.nanmean(np.where(np.isfinite(uv[..., 0]), err ** 2, np.nan), axis=0))
+        with np.errstate(invalid="ignore"):
+            confidence = np.sqrt(np.nanmean(np.where(np.isfinite(uv[..., 0]), err ** 2, np.nan), axis=0)) \
+                if np.isfinite(uv).any() else np.full(len(FEATURE_NAMES), np.nan)
         predicted = ~np.isfinite(xyz).all(axis=1)
         xyz[predicted] = predicted_xyz[predicted]
+        seen = np.isfinite(uv[..., 0])
+        for i in np.flatnonzero(predicted & (seen.sum(axis=0) == 1)):
+            k = int(np.flatnonzero(seen[:, i])[0])     # one camera: the point of its ray
+            cam = self.sub[k]                           # nearest to the prediction
+            ray = cam.rays(uv[k, i][None])[0]
+            xyz[i] = cam.center + max(0.0, (xyz[i] - cam.center) @ ray) * ray
         confidence[predicted] = np.nan
         self.xyz_velocity = np.where(predicted[:, None], self.xyz_velocity * 0.5, xyz - self.xyz)
         self.xyz = xyz
         full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
         full_uv[self.cameras] = uv
         return FrameFeatures(xyz.copy(), full_uv, confidence, reinit, predicted)
+
+    def _uv(self) -> np.ndarray:
+        """Tracked centres (C_tracked, 5, 2), NaN where lost."""
+        return np.stack([[t.centre if not t.lost else (np.nan, np.nan) for t in tr] for tr in self.tracks])
+
+    def _misses(self, points: np.ndarray) -> np.ndarray:
+        """For each point (N, 3): how many of the rig's cameras see it outside their
+        (slightly dilated) silhouette; a point of the body lies inside every one."""
+        out = np.zeros(len(points), int)
+        for cam, inside in zip(self.rig, self._inside):
+            uv = cam.project(points)
+            h, w = inside.shape
+            ok = np.isfinite(uv).all(axis=1)
+            col = np.clip(np.floor(np.nan_to_num(uv[:, 0]) + 0.5).astype(int), 0, w - 1)
+            row = np.clip(np.floor(np.nan_to_num(uv[:, 1]) + 0.5).astype(int), 0, h - 1)
+            in_image = ok & (uv[:, 0] > -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] > -0.5) & (uv[:, 1] < h - 0.5)
+            out += in_image & (inside[row, col] == 0)
+        return out
+
+    def _drop_inconsistent(self, uv, xyz, predicted_xyz) -> None:
+        """A feature triangulated outside a silhouette has a tracker on the wrong blob: drop
+        the camera whose observation lies farther from where the prediction projects."""
+        ok = np.isfinite(xyz).all(axis=1)
+        if not ok.any():
+            return
+        misses = np.zeros(len(xyz), int)
+        misses[ok] = self._misses(xyz[ok])
+        for i in np.flatnonzero(misses > 0):
+            dev = [np.linalg.norm(uv[k, i] - self.sub[k].project(predicted_xyz[i][None])[0])
+                   if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.cameras))]
+            self.tracks[int(np.argmax(dev))][i].lost = True
 
     def _step(self, t: _Track, hsv, mask8) -> None:
         cfg = self.config
@@ -234,7 +274,7 @@ class FeatureTracker:
         inner = (min(inner[0], x1 - x0 - 1), min(inner[1], y1 - y0 - 1),
                  min(inner[2], x1 - x0 - inner[0]), min(inner[3], y1 - y0 - inner[1]))
         _, win = cv2.CamShift(bp, inner, _TERM)
-        wx, wy, wwid, whei = win
+        wx, wy, wwid, whei = _clamp_window(win, t.size0, cfg.max_growth, bp.shape)
         sub = bp[wy:wy + whei, wx:wx + wwid]
         m = cv2.moments(sub)
         if wwid < 1 or whei < 1 or m["m00"] < cfg.lost_fraction * t.mass0:
@@ -267,14 +307,14 @@ class FeatureTracker:
             return
         cfg = self.config
         for i, j in PAIRS:
-            base = _pair_score(self.sub, uv, i, j, predicted_xyz, cfg)
+            base = _pair_score(self.sub, uv, i, j, predicted_xyz, cfg, self._misses)
             if base < cfg.swap_threshold:
                 continue
             best, best_k = base, None
             for k in range(len(self.cameras)):
                 alt = uv.copy()
                 alt[k, [i, j]] = alt[k, [j, i]]
-                e = _pair_score(self.sub, alt, i, j, predicted_xyz, cfg)
+                e = _pair_score(self.sub, alt, i, j, predicted_xyz, cfg, self._misses)
                 if e < best:
                     best, best_k = e, k
             if best_k is not None and best * cfg.swap_gain < base:
@@ -283,32 +323,66 @@ class FeatureTracker:
                 tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist   # keep each feature's colours
 
     def _reacquire(self, k, c, i, hsv, mask, guess) -> bool:
+        """Re-detect feature ``i`` in tracked camera ``k`` among the silhouette's skin blobs: the
+        blob that, with the other cameras' observations of the feature, triangulates inside
+        every silhouette and nearest the prediction ``guess`` (3,); or, seen nowhere else, the
+        blob nearest where the prediction projects."""
         t = self.tracks[k][i]
         cam = self.rig[c]
-        target = cam.project(guess[None])[0]
-        if not np.all(np.isfinite(target)):
-            return False
+        cfg = self.config
         bp = cv2.calcBackProject([hsv], [0, 1], t.hist, [0, 180, 0, 256], 1)
-        blobs = (bp > 32) & mask
-        n, labels, stats, cents = cv2.connectedComponentsWithStats(blobs.astype(np.uint8), connectivity=8)
-        best, best_d = None, self.config.reacquire_px
+        blobs = ((bp > 32) & mask).astype(np.uint8)
         taken = [o.window for o in self.tracks[k] if o is not t and not o.lost]
+        for x, y, w, h in taken:          # what other trackers hold is no candidate, so a hand
+            blobs[y:y + h, x:x + w] = 0   # touching the head becomes a blob of its own
+        n, labels, stats, cents = cv2.connectedComponentsWithStats(blobs, connectivity=8)
+        others = [kk for kk in range(len(self.cameras)) if kk != k and not self.tracks[kk][i].lost]
+        trust = 1.0 / (1.0 + t.lost_frames / 5.0)        # an old prediction counts less
+        target = cam.project(guess[None])[0]
+        best, best_score = None, cfg.reacquire_px * (1 + 0.1 * min(t.lost_frames, 20))
         for b in range(1, n):
-            if stats[b, cv2.CC_STAT_AREA] < 3:
-                continue
-            d = np.linalg.norm(cents[b] - target)
             box = tuple(int(v) for v in stats[b, :4])
-            if d < best_d and all(_overlap(box, o) < self.config.merge_overlap for o in taken):
-                best, best_d = b, d
+            if stats[b, cv2.CC_STAT_AREA] < 3 or any(_overlap(box, o) >= cfg.merge_overlap for o in taken):
+                continue
+            if others:
+                uv = np.full((len(self.cameras), 1, 2), np.nan)
+                uv[k, 0] = cents[b]
+                for kk in others:
+                    uv[kk, 0] = self.tracks[kk][i].centre
+                X = self.sub.triangulate(uv, refine=False)
+                if not np.isfinite(X).all():
+                    continue
+                err = float(np.nanmax(self.sub.reprojection_error(X, uv)))
+                score = err + 25.0 * self._misses(X)[0] + trust * cfg.jump_px_per_m * float(np.linalg.norm(X[0] - guess))
+            elif np.all(np.isfinite(target)):
+                score = float(np.linalg.norm(cents[b] - target))
+            else:
+                continue
+            if score < best_score:
+                best, best_score = b, score
         if best is None:
-            t.lost = True
-            t.centre = target
+            t.lost_frames += 1
             return False
         t.window = tuple(int(v) for v in stats[best, :4])
         t.centre = cents[best].copy()
         t.velocity = np.zeros(2)
         t.lost = False
+        t.lost_frames = 0
         return True
+
+
+def _clamp_window(win, size0, growth, shape):
+    """CAMShift's window, no larger than ``growth`` times the initial size (it would otherwise
+    swallow a neighbouring skin blob), around its own centre, inside the image."""
+    x, y, w, h = win
+    mw = max(8, int(growth * size0[0]))
+    mh = max(8, int(growth * size0[1]))
+    if w > mw:
+        x, w = x + (w - mw) // 2, mw
+    if h > mh:
+        y, h = y + (h - mh) // 2, mh
+    x, y = max(0, min(x, shape[1] - 1)), max(0, min(y, shape[0] - 1))
+    return x, y, max(1, min(w, shape[1] - x)), max(1, min(h, shape[0] - y))
 
 
 def _overlap(a, b) -> float:
@@ -319,12 +393,13 @@ def _overlap(a, b) -> float:
     return ix * iy / small
 
 
-def _pair_score(rig: Rig, uv, i, j, predicted_xyz, cfg: TrackingConfig) -> float:
-    """How badly a left/right pair fits: worst reprojection error (pixels) plus its worst 3D
-    distance from the prediction, in pixels at ``cfg.jump_px_per_m``."""
+def _pair_score(rig: Rig, uv, i, j, predicted_xyz, cfg: TrackingConfig, misses) -> float:
+    """How badly a left/right pair fits: worst reprojection error (pixels), 25 pixels per
+    camera whose silhouette misses a point (``misses(points)``), and its worst 3D distance from
+    the prediction, in pixels at ``cfg.jump_px_per_m``."""
     pts = rig.triangulate(uv[:, [i, j]], refine=False)
     if not np.all(np.isfinite(pts)):
         return np.inf
     err = float(np.nanmax(rig.reprojection_error(pts, uv[:, [i, j]])))
     jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))
-    return err + cfg.jump_px_per_m * jump
+    return err + 25.0 * int(misses(pts).sum()) + cfg.jump_px_per_m * jump
