@@ -158,7 +158,8 @@ def test_bad_files_say_what_is_wrong(tmp_path):
     with pytest.raises(ValueError, match="other.yml: no camera matrix: .*the file has foo, bar"):
         import_calibration(tmp_path / "other.yml")
     (tmp_path / "shape.yml").write_text("camera_matrix: [1, 2, 3]\nimage_size: [64, 48]\n")
-    with pytest.raises(ValueError, match=r"key 'camera_matrix': expected a 3x3 camera matrix, got shape \(3,\)"):
+    with pytest.raises(ValueError,
+                       match=r"key 'camera_matrix': expected a 3x3 camera matrix, got shape \(3,\)"):
         import_calibration(tmp_path / "shape.yml")
     (tmp_path / "skew.yml").write_text("K: [[500, 1, 320], [0, 500, 240], [0, 0, 1]]\n"
                                        "image_size: [640, 480]\n")

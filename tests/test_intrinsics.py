@@ -69,7 +69,8 @@ def test_coverage_grid_and_warnings_name_the_empty_regions(left_views):
     assert res.coverage.shape == (3, 4) and res.coverage.sum() == 13 * 54
     assert res.coverage[0, 0] == 0 and res.coverage[1, 0] == 0      # the left camera's gap
     warn = [w for w in res.warnings if w.startswith("poor coverage")]
-    assert warn and "top left" in warn[0] and "middle left" in warn[0]
+    assert warn and "fewer than 5 corners in 3 of 12 regions" in warn[0]
+    assert "(top left, middle left, bottom left)" in warn[0]
     text = res.summary()
     assert "RMS reprojection error 0.1" in text and "fx = 533." in text and "+-" in text
     assert "warning: poor coverage" in text
@@ -215,3 +216,32 @@ def test_cli_errors_are_one_line(left_files, tmp_path):
                              "--camera", "c", "--size", "big"])
     assert r.exit_code == 2 and "expected WIDTHxHEIGHT" in r.output
     assert not out.exists()
+
+
+def test_charuco_views_of_a_known_camera_give_its_intrinsics():
+    """A ChArUco board rendered by OpenCV, seen by a known pinhole camera from 12 poses: the flat
+    image warped by the board-to-image homography K [r1 r2 t] (at 4x, then averaged down, so
+    that edges are area-sampled): the calibration recovers K."""
+    board = parse_board("charuco:7x5:0.04:0.03:DICT_4X4_50")
+    ppm = 2500.0
+    w, h = int(7 * 0.04 * ppm), int(5 * 0.04 * ppm)
+    flat = board.opencv_board().generateImage((w, h), marginSize=0, borderBits=1)
+    flat = cv2.copyMakeBorder(flat, 60, 60, 60, 60, cv2.BORDER_CONSTANT, value=255)
+    # board point (x, y) metres -> flat pixel-centre coordinates (x * ppm - 0.5 + 60, ...)
+    S = np.array([[ppm, 0, 59.5], [0, ppm, 59.5], [0, 0, 1]])
+    up = np.array([[4.0, 0, 1.5], [0, 4.0, 1.5], [0, 0, 1]])     # pixel centres, 4x image
+    K = np.array([[700.0, 0, 330.0], [0, 700.0, 235.0], [0, 0, 1]])
+    rng = np.random.default_rng(0)
+    images = []
+    for _ in range(12):
+        R = cv2.Rodrigues(rng.uniform(-0.5, 0.5, 3))[0]        # the printed side faces the camera
+        t = rng.uniform([-0.08, -0.06, 0.45], [0.08, 0.06, 0.7]) - R @ [0.14, 0.10, 0.0]
+        H = up @ K @ np.column_stack([R[:, 0], R[:, 1], t]) @ np.linalg.inv(S)
+        big = cv2.warpPerspective(flat, H, (2560, 1920), flags=cv2.INTER_LINEAR, borderValue=128)
+        images.append(cv2.resize(big, (640, 480), interpolation=cv2.INTER_AREA))
+    res = calibrate_intrinsics(images, board)
+    assert len(res.used) == 12, res.rejected
+    got = res.K[[0, 1, 0, 1], [0, 1, 2, 2]]
+    assert np.all(np.abs(got[:2] / 700.0 - 1) < 0.005), got       # measured 0.01 %
+    assert np.all(np.abs(got[2:] - [330.0, 235.0]) < 2.0), got     # measured 1.5 px
+    assert res.rms < 0.15

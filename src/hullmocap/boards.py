@@ -117,7 +117,8 @@ class Board:
                                  f"({self.square:g} m), got {self.marker:g} m")
             names = _dictionaries()
             if self.dictionary not in names:
-                known = ", ".join(sorted(n for n in names if not n.endswith(("h11", "h10", "h5", "h9", "h12"))))
+                lower = ("h5", "h9", "h10", "h11", "h12")    # AprilTag spellings listed twice
+                known = ", ".join(sorted(n for n in names if not n.endswith(lower)))
                 raise ValueError(f"board DICT: expected an OpenCV ArUco dictionary ({known}), got "
                                  f"{self.dictionary!r}")
             n_markers = (self.cols * self.rows) // 2

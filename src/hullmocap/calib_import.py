@@ -74,9 +74,11 @@ def read_middlebury(path: str | os.PathLike, size: tuple[int, int] | None = None
         if cam_size is None:
             img = cv2.imread(str(path.parent / name), cv2.IMREAD_UNCHANGED)
             if img is None:
-                raise ValueError(f"{path}: line {i}: cannot read {path.parent / name} for its size; pass size=")
+                raise ValueError(f"{path}: line {i}: cannot read {path.parent / name} for its size; "
+                                 "pass size (--size WxH)")
             cam_size = (img.shape[1], img.shape[0])
-        # the files' rotations are orthonormal to ~1e-9; re-orthonormalize so Camera accepts them
+        # the dino's rotations are orthonormal to 1.4e-6 only; the nearest rotation is used, so
+        # P = K [R | t] agrees with the file's to about 1e-6 (relative), not better
         U, _, Vt = np.linalg.svd(R)
         R = U @ Vt
         cams.append(Camera(Path(name).stem, K, None, cam_size, R, t))

@@ -130,8 +130,8 @@ def import_(file, out, units, size, names, extrinsics) -> None:
     from .calib_import import import_calibration
 
     try:
-        rig = import_calibration(file, units, size=_size(size), extrinsics=extrinsics,
-                                 names=None if names is None else [n.strip() for n in names.split(",")])
+        names = None if names is None else [n.strip() for n in names.split(",")]
+        rig = import_calibration(file, units, size=_size(size), extrinsics=extrinsics, names=names)
         notes = _update(out, list(rig), keep_pose=False)
     except (ValueError, FileNotFoundError, cv2.error) as exc:
         raise _fail(exc) from None

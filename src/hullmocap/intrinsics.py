@@ -23,7 +23,7 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Iterator, Sequence
+from typing import Callable, Iterable, Sequence
 
 import cv2
 import numpy as np
@@ -633,13 +633,14 @@ def _too_few(board: Board, found, rejected, tried) -> str:
 
 def _warnings(K, std, rms, n_views, coverage, grid, tilts, size, board) -> list[str]:
     out = []
+    few = max(1, board.n_corners // 10)          # a tenth of a board: hardly covered
     empty = [(j, i) for j in range(coverage.shape[0]) for i in range(coverage.shape[1])
-             if coverage[j, i] == 0]
+             if coverage[j, i] < few]
     if empty:
         names = ", ".join(_cell_name(j, i, grid) for j, i in empty)
-        out.append(f"poor coverage: no corners in {len(empty)} of {coverage.size} regions of the "
-                   f"image ({names}); distortion there is extrapolated: add views with the board "
-                   "in those regions, near the edges and corners of the image")
+        out.append(f"poor coverage: fewer than {few} corners in {len(empty)} of {coverage.size} "
+                   f"regions of the image ({names}); distortion there is extrapolated: add views "
+                   "with the board in those regions, near the edges and corners of the image")
     if n_views < 10:
         out.append(f"only {n_views} views: 15 to 40 views at different positions and tilts give "
                    "a steadier calibration")
