@@ -196,23 +196,30 @@ class FeatureTracker:
                 if not t.lost:
                     self._step(t, hsv, mask8)
             self._resolve_merges(k, predicted_xyz)
-        self._fix_swaps(self._uv(), predicted_xyz)
         uv = self._uv()
         xyz = self.sub.triangulate(uv, refine=False)
-        self._drop_inconsistent(uv, xyz, predicted_xyz)
+        misses = self._misses_where_finite(xyz)
+        if self._fix_swaps(uv, xyz, misses, predicted_xyz):
+            uv = self._uv()
+            xyz = self.sub.triangulate(uv, refine=False)
+            misses = self._misses_where_finite(xyz)
+        self._drop_inconsistent(uv, misses, predicted_xyz)
+        lost_any = False
         for k, c in enumerate(self.cameras):          # re-detect what is lost
             for i, t in enumerate(self.tracks[k]):
-                if t.lost and self._reacquire(k, c, i, hsvs[k], masks[c], predicted_xyz[i]):
-                    reinit[i] = True
-        uv = self._uv()
-        xyz = self.sub.triangulate(uv)
+                if t.lost:
+                    lost_any = True
+                    if self._reacquire(k, c, i, hsvs[k], masks[c], predicted_xyz[i]):
+                        reinit[i] = True
+        if lost_any:
+            uv = self._uv()
+            xyz = self.sub.triangulate(uv, refine=False)
         err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
-        with np.errstate(invalid="ignore"):
-            confidence = np.sqrt(np.nanmean(np.where(np.isfinite(uv[..., 0]), err ** 2, np.nan), axis=0)) \
-                if np.isfinite(uv).any() else np.full(len(FEATURE_NAMES), np.nan)
+        seen = np.isfinite(uv[..., 0])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            confidence = np.sqrt(np.where(seen, err ** 2, 0.0).sum(axis=0) / seen.sum(axis=0))
         predicted = ~np.isfinite(xyz).all(axis=1)
         xyz[predicted] = predicted_xyz[predicted]
-        seen = np.isfinite(uv[..., 0])
         for i in np.flatnonzero(predicted & (seen.sum(axis=0) == 1)):
             k = int(np.flatnonzero(seen[:, i])[0])     # one camera: the point of its ray
             cam = self.sub[k]                           # nearest to the prediction
@@ -243,14 +250,16 @@ class FeatureTracker:
             out += in_image & (inside[row, col] == 0)
         return out
 
-    def _drop_inconsistent(self, uv, xyz, predicted_xyz) -> None:
+    def _misses_where_finite(self, xyz) -> np.ndarray:
+        ok = np.isfinite(xyz).all(axis=1)
+        misses = np.zeros(len(xyz), int)
+        if ok.any():
+            misses[ok] = self._misses(xyz[ok])
+        return misses
+
+    def _drop_inconsistent(self, uv, misses, predicted_xyz) -> None:
         """A feature triangulated outside a silhouette has a tracker on the wrong blob: drop
         the camera whose observation lies farther from where the prediction projects."""
-        ok = np.isfinite(xyz).all(axis=1)
-        if not ok.any():
-            return
-        misses = np.zeros(len(xyz), int)
-        misses[ok] = self._misses(xyz[ok])
         for i in np.flatnonzero(misses > 0):
             dev = [np.linalg.norm(uv[k, i] - self.sub[k].project(predicted_xyz[i][None])[0])
                    if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.cameras))]
@@ -298,16 +307,22 @@ class FeatureTracker:
                 db = np.linalg.norm(proj[j] - b.centre)
                 (a if da > db else b).lost = True
 
-    def _fix_swaps(self, uv, predicted_xyz) -> None:
+    def _fix_swaps(self, uv, xyz, misses, predicted_xyz) -> bool:
         """Exchange a left/right pair's trackers in one camera when that makes the pair
-        consistent again: as found, the pair reprojects badly or jumps away from its 3D
-        prediction, and exchanged it fits much better. (Reprojection alone cannot tell: with
-        cameras at one height, both hands lie on nearly the same epipolar line.)"""
+        consistent again: as found, the pair reprojects badly, leaves a silhouette or jumps
+        away from its 3D prediction, and exchanged it fits much better. (Reprojection alone
+        cannot tell: with cameras at one height, both hands lie on nearly the same epipolar
+        line.) Returns whether anything was exchanged."""
         if len(self.cameras) < 2:
-            return
+            return False
         cfg = self.config
+        err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+        changed = False
         for i, j in PAIRS:
-            base = _pair_score(self.sub, uv, i, j, predicted_xyz, cfg, self._misses)
+            if not np.isfinite(xyz[[i, j]]).all():
+                continue
+            base = (float(np.nanmax(err[:, [i, j]])) + 25.0 * int(misses[[i, j]].sum())
+                    + cfg.jump_px_per_m * float(np.max(np.linalg.norm(xyz[[i, j]] - predicted_xyz[[i, j]], axis=1))))
             if base < cfg.swap_threshold:
                 continue
             best, best_k = base, None
@@ -321,6 +336,8 @@ class FeatureTracker:
                 tr = self.tracks[best_k]
                 tr[i], tr[j] = tr[j], tr[i]
                 tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist   # keep each feature's colours
+                changed = True
+        return changed
 
     def _reacquire(self, k, c, i, hsv, mask, guess) -> bool:
         """Re-detect feature ``i`` in tracked camera ``k`` among the silhouette's skin blobs: the
