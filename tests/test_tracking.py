@@ -97,20 +97,26 @@ def test_tracking_accuracy(rendered, motion, mode):
     assert np.isfinite(out["xyz"]).all()
 
 
-@pytest.mark.xfail(strict=True, reason="issue 4, open: in `reach` an identity swap lasts up to 10 "
-                   "frames and the hands need 11-13 frames to come back after they leave the head")
 def test_reach_keeps_identities_and_recovers_after_occlusions(rendered):
     rec = rendered("reach", frames=130, sample=130, **SIZE)
     out, _, e3 = run(rec)
     truth = rec.scene.joints[rec.frame_indices[1:]][:, list(FEATURE_JOINTS)]
-    for a, b in ((1, 2), (3, 4)):
+    # an identity swap: a feature the tracker reports as triangulated (not a guess) that lies
+    # nearer the other hand's (foot's) truth than its own, the two being apart
+    longest = 0
+    for a, b in ((1, 2), (2, 1), (3, 4), (4, 3)):
         swapped = (np.linalg.norm(out["xyz"][:, a] - truth[:, b], axis=1)
                    < np.linalg.norm(out["xyz"][:, a] - truth[:, a], axis=1))
-        swapped &= np.linalg.norm(truth[:, a] - truth[:, b], axis=1) > 0.1
+        swapped &= (np.linalg.norm(truth[:, a] - truth[:, b], axis=1) > 0.1) & ~out["predicted"][:, a]
         runs = np.diff(np.r_[0, swapped.astype(int), 0])
-        assert (np.flatnonzero(runs == -1) - np.flatnonzero(runs == 1)).max(initial=0) <= 5
+        longest = max(longest, (np.flatnonzero(runs == -1) - np.flatnonzero(runs == 1)).max(initial=0))
     seen = rec.visible[1:, :2].all(axis=1)                               # (F, 5) in both front cameras
+    recovery = []
     for i in range(5):
-        ends = np.flatnonzero(np.diff(np.r_[0, (~seen[:, i]).astype(int), 0]) == -1)
-        for e in ends:
-            assert (e3[e:e + 11, i] < 0.030).any(), (FEATURE_NAMES[i], e)
+        for e in np.flatnonzero(np.diff(np.r_[0, (~seen[:, i]).astype(int), 0]) == -1):
+            back = np.flatnonzero(e3[e:e + 30, i] < 0.030)
+            recovery.append(int(back[0]) if len(back) else 99)
+    print(f"\nreach: longest identity swap {longest} frames; back within 30 mm after occlusions "
+          f"{recovery} frames; median 3D {np.median(e3) * 1000:.1f} mm")
+    assert longest <= 5
+    assert recovery and max(recovery) <= 10

@@ -219,14 +219,17 @@ class FeatureTracker:
         with np.errstate(invalid="ignore", divide="ignore"):
             confidence = np.sqrt(np.where(seen, err ** 2, 0.0).sum(axis=0) / seen.sum(axis=0))
         predicted = ~np.isfinite(xyz).all(axis=1)
-        xyz[predicted] = predicted_xyz[predicted]
+        xyz[predicted] = self.xyz[predicted]
         for i in np.flatnonzero(predicted & (seen.sum(axis=0) == 1)):
             k = int(np.flatnonzero(seen[:, i])[0])     # one camera: the point of its ray
             cam = self.sub[k]                           # nearest to the prediction
             ray = cam.rays(uv[k, i][None])[0]
             xyz[i] = cam.center + max(0.0, (xyz[i] - cam.center) @ ray) * ray
         confidence[predicted] = np.nan
-        self.xyz_velocity = np.where(predicted[:, None], self.xyz_velocity * 0.5, xyz - self.xyz)
+        # only a triangulated position moves the prediction on: a guess (one view, or none)
+        # feeding its own velocity would run away
+        self.xyz_velocity = np.where(predicted[:, None], 0.0, xyz - self.xyz)
+        xyz = np.where(predicted[:, None] & ~(seen.sum(axis=0) == 1)[:, None], self.xyz, xyz)
         self.xyz = xyz
         full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
         full_uv[self.cameras] = uv
