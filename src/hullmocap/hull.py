@@ -46,16 +46,22 @@ def voxel_pixels(rig: Rig, grid: VoxelGrid, footprint: int = 1) -> np.ndarray:
     centres = grid.centres()
     lut = np.full((len(rig), len(centres), 2), UNSEEN, np.int32)
     for c, cam in enumerate(rig):
-        w, h = cam.size
-        uv = cam.project(centres)
-        with np.errstate(invalid="ignore"):
-            ok = (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < h - 0.5)
-            if footprint % 2:
-                top_left = np.floor(uv + 0.5) - (footprint - 1) // 2
-            else:
-                top_left = np.floor(uv) - (footprint // 2 - 1)
+        ok, top_left = footprints(cam, centres, footprint)
         lut[c, ok] = top_left[ok][:, ::-1].astype(np.int32)
     return lut
+
+
+def footprints(cam, points: np.ndarray, footprint: int) -> tuple[np.ndarray, np.ndarray]:
+    """Whether ``cam`` sees each point (N,) and the (u, v) of its footprint's top-left pixel (N, 2)."""
+    w, h = cam.size
+    uv = cam.project(points)
+    with np.errstate(invalid="ignore"):
+        seen = (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < h - 0.5)
+        if footprint % 2:
+            top_left = np.floor(uv + 0.5) - (footprint - 1) // 2
+        else:
+            top_left = np.floor(uv) - (footprint // 2 - 1)
+    return seen, top_left
 
 
 def check_masks(rig: Rig, masks: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -161,13 +167,7 @@ def carve_naive(rig: Rig, grid: VoxelGrid, masks: Sequence[np.ndarray],
     views = np.zeros(len(centres), int)
     for cam, m in zip(rig, masks):
         h, w = m.shape
-        uv = cam.project(centres)
-        with np.errstate(invalid="ignore"):
-            seen = (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < h - 0.5)
-            if footprint % 2:
-                top_left = np.floor(uv + 0.5) - (footprint - 1) // 2
-            else:
-                top_left = np.floor(uv) - (footprint // 2 - 1)
+        seen, top_left = footprints(cam, centres, footprint)
         inside = np.zeros(len(centres), bool)
         col0, row0 = top_left[seen, 0].astype(int), top_left[seen, 1].astype(int)
         hit = np.zeros(len(col0), bool)

@@ -281,7 +281,7 @@ class FeatureTracker:
             t.lost = True
             return
         bp = cv2.calcBackProject([np.ascontiguousarray(hsv[y0:y1, x0:x1])], [0, 1], t.hist, [0, 180, 0, 256], 1)
-        bp &= mask8[y0:y1, x0:x1] * np.uint8(255)
+        np.multiply(bp, mask8[y0:y1, x0:x1], out=bp)      # the silhouette only (mask is 0/1)
         inner = (int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0)), max(int(ww), 1), max(int(hh), 1))
         inner = (min(inner[0], x1 - x0 - 1), min(inner[1], y1 - y0 - 1),
                  min(inner[2], x1 - x0 - inner[0]), min(inner[3], y1 - y0 - inner[1]))
