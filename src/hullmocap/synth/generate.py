@@ -19,6 +19,7 @@ import os
 import shutil
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
@@ -168,10 +169,11 @@ def build_scene(config: SynthConfig) -> SynthScene:
 
 
 class _FrameWriter:
-    """Writes frames of one camera as an image folder or an MP4 video."""
+    """Writes frames of one camera as an image folder or an MP4 video; PNGs are encoded and
+    written on ``pool`` (OpenCV releases the GIL), while the next frame renders."""
 
-    def __init__(self, folder: Path, cam: str, fmt: str, fps: float, size, grey=False):
-        self.fmt, self.count = fmt, 0
+    def __init__(self, folder: Path, cam: str, fmt: str, fps: float, size, pool=None):
+        self.fmt, self.count, self.pool, self.pending = fmt, 0, pool, []
         if fmt == "png":
             self.dir = folder / cam
             self.dir.mkdir(parents=True, exist_ok=True)
@@ -184,12 +186,19 @@ class _FrameWriter:
 
     def write(self, image: np.ndarray) -> None:
         if self.fmt == "png":
-            write_png(self.dir / f"{self.count:06d}.png", image)
+            path = self.dir / f"{self.count:06d}.png"
+            if self.pool is None:
+                write_png(path, image)
+            else:
+                self.pending.append(self.pool.submit(write_png, path, image))
         else:
             self.video.write(image)
         self.count += 1
 
     def close(self) -> None:
+        for job in self.pending:
+            job.result()            # re-raises a failed write
+        self.pending.clear()
         if self.fmt != "png":
             self.video.release()
 
@@ -236,7 +245,6 @@ def generate_capture(out: str | os.PathLike, config: SynthConfig, overwrite: boo
 
 def _write_all(root: Path, scene: SynthScene, progress) -> float:
     config, rig = scene.config, scene.rig
-    F, C = len(scene.motion), len(rig)
     rig.dump(root / "calibration.toml")
     write_toml(root / "capture.toml", {
         "fps": float(config.fps), "front_cameras": list(rig.names[:2]),
@@ -249,15 +257,24 @@ def _write_all(root: Path, scene: SynthScene, progress) -> float:
     write_toml(truth / "synth.toml", config.to_toml_dict(),
                header="every parameter of the synthetic generator (`hullmocap synth --config`)")
     renderer = Renderer(rig, scene.room, config.seed, config.noise_sigma, config.blur_sigma_px)
-    bg = [_FrameWriter(root / "background", cam, config.format, config.fps, config.size) for cam in rig.names]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        return _render_all(root, truth, scene, renderer, pool, progress)
+
+
+def _render_all(root: Path, truth: Path, scene: SynthScene, renderer: Renderer, pool, progress) -> float:
+    config, rig = scene.config, scene.rig
+    F, C = len(scene.motion), len(rig)
+    bg = [_FrameWriter(root / "background", cam, config.format, config.fps, config.size, pool)
+          for cam in rig.names]
     for i in range(config.background_frames):
         for writer, image in zip(bg, renderer.render_background(i)):
             writer.write(image)
     for writer in bg:
         writer.close()
-    videos = [_FrameWriter(root / "videos", cam, config.format, config.fps, config.size) for cam in rig.names]
-    masks = [_FrameWriter(truth / "masks", cam, "png", config.fps, config.size) for cam in rig.names]
-    shadows = [_FrameWriter(truth / "shadow", cam, "png", config.fps, config.size) for cam in rig.names]
+    videos = [_FrameWriter(root / "videos", cam, config.format, config.fps, config.size, pool)
+              for cam in rig.names]
+    masks = [_FrameWriter(truth / "masks", cam, "png", config.fps, config.size, pool) for cam in rig.names]
+    shadows = [_FrameWriter(truth / "shadow", cam, "png", config.fps, config.size, pool) for cam in rig.names]
     vis_frac = np.zeros((C, F, len(FEATURE_NAMES)))
     render_s = 0.0
     for f in range(F):
