@@ -105,7 +105,7 @@ def decompose(mask: np.ndarray, left_dir, name: str = "silhouette") -> Decomposi
         raise NotInitPose(f"no person in {name} (silhouette {len(rows)} px tall)")
     top, bottom = rows[0], rows[-1]
     H = bottom - top + 1
-    skel, dist = medial_axis(_smooth(body), return_distance=True)
+    skel, dist = medial_axis(_smooth(body), return_distance=True, rng=0)   # ties broken reproducibly
     branches = _terminal_branches(skel, dist, max(3.0, MIN_PROTRUSION * H))
     if len(branches) != 5:
         raise NotInitPose(f"{len(branches)} extremities in {name}, expected 5 (head, hands, feet)")

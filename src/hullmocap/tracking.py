@@ -199,11 +199,13 @@ class FeatureTracker:
         uv = self._uv()
         xyz = self.sub.triangulate(uv, refine=False)
         misses = self._misses_where_finite(xyz)
-        if self._fix_swaps(uv, xyz, misses, predicted_xyz):
+        err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+        if self._fix_swaps(uv, xyz, err, misses, predicted_xyz):
             uv = self._uv()
             xyz = self.sub.triangulate(uv, refine=False)
             misses = self._misses_where_finite(xyz)
-        self._drop_inconsistent(uv, misses, predicted_xyz)
+            err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+        dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
         lost_any = False
         for k, c in enumerate(self.cameras):          # re-detect what is lost
             for i, t in enumerate(self.tracks[k]):
@@ -211,10 +213,10 @@ class FeatureTracker:
                     lost_any = True
                     if self._reacquire(k, c, i, hsvs[k], masks[c], predicted_xyz[i]):
                         reinit[i] = True
-        if lost_any:
+        if lost_any or dropped:
             uv = self._uv()
             xyz = self.sub.triangulate(uv, refine=False)
-        err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+            err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
         seen = np.isfinite(uv[..., 0])
         with np.errstate(invalid="ignore", divide="ignore"):
             confidence = np.sqrt(np.where(seen, err ** 2, 0.0).sum(axis=0) / seen.sum(axis=0))
@@ -237,20 +239,25 @@ class FeatureTracker:
 
     def _uv(self) -> np.ndarray:
         """Tracked centres (C_tracked, 5, 2), NaN where lost."""
-        return np.stack([[t.centre if not t.lost else (np.nan, np.nan) for t in tr] for tr in self.tracks])
+        uv = np.full((len(self.tracks), len(FEATURE_NAMES), 2), np.nan)
+        for k, tracks in enumerate(self.tracks):
+            for i, t in enumerate(tracks):
+                if not t.lost:
+                    uv[k, i] = t.centre
+        return uv
 
     def _misses(self, points: np.ndarray) -> np.ndarray:
         """For each point (N, 3): how many of the rig's cameras see it outside their
         (slightly dilated) silhouette; a point of the body lies inside every one."""
         out = np.zeros(len(points), int)
         for cam, inside in zip(self.rig, self._inside):
-            uv = cam.project(points)
             h, w = inside.shape
-            ok = np.isfinite(uv).all(axis=1)
-            col = np.clip(np.floor(np.nan_to_num(uv[:, 0]) + 0.5).astype(int), 0, w - 1)
-            row = np.clip(np.floor(np.nan_to_num(uv[:, 1]) + 0.5).astype(int), 0, h - 1)
-            in_image = ok & (uv[:, 0] > -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] > -0.5) & (uv[:, 1] < h - 0.5)
-            out += in_image & (inside[row, col] == 0)
+            uv = np.floor(cam.project(points) + 0.5)
+            with np.errstate(invalid="ignore"):
+                ok = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+            if ok.any():
+                px = uv[ok].astype(int)
+                out[ok] += inside[px[:, 1], px[:, 0]] == 0
         return out
 
     def _misses_where_finite(self, xyz) -> np.ndarray:
@@ -260,13 +267,15 @@ class FeatureTracker:
             misses[ok] = self._misses(xyz[ok])
         return misses
 
-    def _drop_inconsistent(self, uv, misses, predicted_xyz) -> None:
+    def _drop_inconsistent(self, uv, misses, predicted_xyz) -> bool:
         """A feature triangulated outside a silhouette has a tracker on the wrong blob: drop
-        the camera whose observation lies farther from where the prediction projects."""
+        the camera whose observation lies farther from where the prediction projects.
+        Returns whether any tracker was dropped."""
         for i in np.flatnonzero(misses > 0):
             dev = [np.linalg.norm(uv[k, i] - self.sub[k].project(predicted_xyz[i][None])[0])
                    if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.cameras))]
             self.tracks[int(np.argmax(dev))][i].lost = True
+        return bool((misses > 0).any())
 
     def _step(self, t: _Track, hsv, mask8) -> None:
         cfg = self.config
@@ -299,18 +308,19 @@ class FeatureTracker:
 
     def _resolve_merges(self, k: int, predicted_xyz) -> None:
         tracks = self.tracks[k]
-        cam = self.rig[self.cameras[k]]
-        proj = cam.project(predicted_xyz)
+        proj = None
         for i in range(len(tracks)):
             for j in range(i + 1, len(tracks)):
                 a, b = tracks[i], tracks[j]
                 if a.lost or b.lost or _overlap(a.window, b.window) < self.config.merge_overlap:
                     continue
+                if proj is None:
+                    proj = self.rig[self.cameras[k]].project(predicted_xyz)
                 da = np.linalg.norm(proj[i] - a.centre)
                 db = np.linalg.norm(proj[j] - b.centre)
                 (a if da > db else b).lost = True
 
-    def _fix_swaps(self, uv, xyz, misses, predicted_xyz) -> bool:
+    def _fix_swaps(self, uv, xyz, err, misses, predicted_xyz) -> bool:
         """Exchange a left/right pair's trackers in one camera when that makes the pair
         consistent again: as found, the pair reprojects badly, leaves a silhouette or jumps
         away from its 3D prediction, and exchanged it fits much better. (Reprojection alone
@@ -319,7 +329,6 @@ class FeatureTracker:
         if len(self.cameras) < 2:
             return False
         cfg = self.config
-        err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
         changed = False
         for i, j in PAIRS:
             if not np.isfinite(xyz[[i, j]]).all():
