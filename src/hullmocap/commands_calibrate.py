@@ -141,3 +141,56 @@ def import_(file, out, units, size, names, extrinsics) -> None:
                    f"cx {c.K[0, 2]:.2f}, cy {c.K[1, 2]:.2f}, centre {[round(v, 4) for v in c.center.tolist()]} m")
     for n in notes:
         click.echo(n)
+
+
+@calibrate.command("rig")
+@click.argument("videos_dir", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--board", "-b", required=True,
+              help="checkerboard:COLSxROWS:SQUARE_M (inner corners) or "
+                   "charuco:COLSxROWS:SQUARE_M:MARKER_M:DICT (squares); metres.")
+@click.option("--out", "-o", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("calibration.toml"), show_default=True, help=_OUT_HELP)
+@click.option("--intrinsics", "-i", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="calibration.toml with every camera's intrinsics (calibrate intrinsics); its "
+                   "cameras name the videos. Without it they are estimated from the board views.")
+@click.option("--floor-frame", "-f", "floor_frames", type=int, multiple=True,
+              help="A frame where the board lies on the floor, printed side up: the world's origin "
+                   "(its corner 0), x axis and floor (z = 0, Z up). Repeat for boards laid in "
+                   "several places (floor plane through all). Without it: the first camera's frame.")
+@click.option("--every", type=int, default=1, show_default=True, help="Examine every N-th frame.")
+@click.option("--refine-intrinsics/--fixed-intrinsics", default=None,
+              help="Adjust fx, fy, cx, cy, k1, k2 with the rig. [refined without --intrinsics]")
+@click.option("--views", "views_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Folder for a picture per camera with the world axes and the other cameras. "
+                   "[OUT's folder/<OUT name>_views]")
+def rig(videos_dir, board, out, intrinsics, floor_frames, every, refine_intrinsics, views_dir) -> None:
+    """Calibrate the whole rig from VIDEOS_DIR: a synchronized video (<cam>.mp4) or image folder
+    (<cam>/) per camera of a board seen by several cameras at once. Writes every camera, with
+    its pose, into calibration.toml (docs/calibration.md, "Calibrating the rig")."""
+    from .boards import parse_board
+    from .calib_rig import calibrate_rig, detect_in_folder, picture_frames, write_rig_views
+    from .camera import Rig
+
+    try:
+        parsed = parse_board(board)
+        cams = Rig.load(intrinsics) if intrinsics is not None else None
+        with click.progressbar(length=1, label=f"finding {parsed.spec}", file=sys.stderr) as bar:
+            def progress(done, total):
+                bar.length = total
+                bar.update(done - bar.pos)
+            found = detect_in_folder(videos_dir, parsed, names=None if cams is None else cams.names,
+                                     every=every, include=floor_frames, progress=progress)
+        result = calibrate_rig(found.detections, parsed, cams, image_sizes=found.sizes,
+                               refine_intrinsics=refine_intrinsics,
+                               floor_frame=list(floor_frames) or None)
+        notes = _update(out, list(result.rig), keep_pose=False)
+        views_dir = views_dir or out.parent / f"{out.stem}_views"
+        frames = picture_frames(result, list(floor_frames) or None)
+        pictures = write_rig_views(result.rig, {n: found.read(n, f) for n, f in frames.items()},
+                                   views_dir)
+    except (ValueError, FileNotFoundError, cv2.error) as exc:
+        raise _fail(exc) from None
+    click.echo(result.summary())
+    for n in notes:
+        click.echo(n)
+    click.echo(f"pictures: {len(pictures)} in {views_dir}")
