@@ -419,3 +419,25 @@ def test_cli_errors_are_one_clear_line(board_folder, monkeypatch, tmp_path):
     r = CliRunner().invoke(main, ["calibrate", "rig", str(tmp_path / "nowhere"), "--board",
                                   "checkerboard:8x5:0.12"])
     assert r.exit_code == 1 and "nowhere: no such folder" in r.output
+
+
+def test_detect_in_folder_uses_the_frames_common_to_all_cameras(board_folder, tmp_path, caplog):
+    import shutil
+    from hullmocap.calib_rig import detect_in_folder
+
+    folder, cap = board_folder
+    videos = tmp_path / "videos"
+    shutil.copytree(folder / "videos", videos)
+    (videos / "cam3" / "000008.png").unlink()
+    board = boards.parse_board("checkerboard:8x5:0.12")
+    with caplog.at_level("WARNING"):
+        found = detect_in_folder(videos, board, every=3, include=[4], detect=_detect)
+    assert "cam0 9, cam1 9, cam2 9, cam3 8" in caplog.text and "first 8" in caplog.text
+    assert found.names == ("cam0", "cam1", "cam2", "cam3") and found.frames == (0, 3, 4, 6)
+    assert all(sorted(d) == [0, 3, 4, 6] for d in found.detections.values())
+    assert found.sizes["cam1"] == (320, 240)
+    assert np.array_equal(found.read("cam2", 6), cap.images[2][6])
+    with pytest.raises(ValueError, match=r"frame 8: not in the videos \(they have 8 frames"):
+        detect_in_folder(videos, board, include=[8], detect=_detect)
+    with pytest.raises(FileNotFoundError, match=r"expected videos or image folders of at least 2"):
+        detect_in_folder(videos / "cam0", board)

@@ -623,7 +623,7 @@ def _segment(cam: Camera, a: np.ndarray, b: np.ndarray, n: int = 24) -> np.ndarr
         hi = (0.05 - za) / (zb - za)
     s = np.linspace(lo, hi, n)[:, None]
     uv = cam.project(a + s * (b - a))
-    return uv[np.isfinite(uv).all(axis=1)]
+    return uv[np.isfinite(uv).all(axis=1) & (np.abs(uv) < 1e5).all(axis=1)]
 
 
 def draw_rig_view(rig: Rig, camera: str | int, image: np.ndarray, axis_length: float = 0.5) -> np.ndarray:
@@ -643,9 +643,8 @@ def draw_rig_view(rig: Rig, camera: str | int, image: np.ndarray, axis_length: f
         pts = np.round(uv * 16).astype(np.int32).reshape(-1, 1, 2)
         cv2.polylines(img, [pts], False, colour, 2 * scale, cv2.LINE_AA, shift=4)
         tip = uv[-1]
-        if np.all(np.abs(tip) < 1e5):
-            cv2.putText(img, label, (int(tip[0]) + 3, int(tip[1]) - 3), cv2.FONT_HERSHEY_SIMPLEX,
-                        0.4 * scale, colour, scale, cv2.LINE_AA)
+        cv2.putText(img, label, (int(tip[0]) + 3, int(tip[1]) - 3), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.4 * scale, colour, scale, cv2.LINE_AA)
     for other in rig:
         if other.name == cam.name:
             continue
