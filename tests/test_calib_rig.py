@@ -24,28 +24,12 @@ from hullmocap.synth.board import BoardSynthConfig, board_poses, render_board_ca
 RING = BoardSynthConfig(size=(640, 480), frames=20, seed=1)
 
 
-_BOARDS_DETECT = boards.detect
-
-
-def _detect(board, image):
-    """boards.detect, trying OpenCV's SB detector on the plain image first: boards.detect runs SB
-    with CALIB_CB_NORMALIZE_IMAGE, which misses most boards under ~150 px wide in these
-    frames (found without it); boards' own corner order and refinement are kept."""
-    gray = boards.to_gray(image)
-    ok, c = cv2.findChessboardCornersSB(gray, (board.cols, board.rows), flags=cv2.CALIB_CB_ACCURACY)
-    if ok:
-        c = boards._canonical_order(gray, c.reshape(-1, 2).astype(np.float64), board)
-        return SimpleNamespace(corners=boards._refine(gray, c, board), ids=board.ids,
-                               image_size=image.shape[1::-1])
-    return _BOARDS_DETECT(board, image)
-
-
 @pytest.fixture(scope="session")
 def ring():
     """The rendered ring capture, its board and detections (frames with the board in view)."""
     cap = render_board_capture(RING)
     board = boards.parse_board(RING.board)
-    dets = {name: {f: _detect(board, cap.images[c][f]) for f in range(RING.frames)
+    dets = {name: {f: boards.detect(board, cap.images[c][f]) for f in range(RING.frames)
                    if cap.in_view[c, f]} for c, name in enumerate(cap.rig.names)}
     truth = transform_rig(cap.rig, FLOOR_FROM_BOARD @ np.linalg.inv(cap.world_from_board[0]))
     return SimpleNamespace(cap=cap, board=board, dets=dets, truth=truth,
@@ -388,7 +372,6 @@ def test_cli_calibrates_the_rig_and_draws_the_pictures(board_folder, monkeypatch
     from hullmocap.cli import main
 
     folder, cap = board_folder
-    monkeypatch.setattr(boards, "detect", _detect)
     out = tmp_path / "calibration.toml"
     r = CliRunner().invoke(main, ["calibrate", "rig", str(folder / "videos"), "--board",
                                   "checkerboard:8x5:0.12", "--intrinsics",
@@ -409,7 +392,6 @@ def test_cli_errors_are_one_clear_line(board_folder, monkeypatch, tmp_path):
     from hullmocap.cli import main
 
     folder, _ = board_folder
-    monkeypatch.setattr(boards, "detect", _detect)
     out = tmp_path / "calibration.toml"
     r = CliRunner().invoke(main, ["calibrate", "rig", str(folder / "videos"), "--board",
                                   "checkerboard:9x6:0.1", "--every", "4", "--out", str(out)])
@@ -431,13 +413,13 @@ def test_detect_in_folder_uses_the_frames_common_to_all_cameras(board_folder, tm
     (videos / "cam3" / "000008.png").unlink()
     board = boards.parse_board("checkerboard:8x5:0.12")
     with caplog.at_level("WARNING"):
-        found = detect_in_folder(videos, board, every=3, include=[4], detect=_detect)
+        found = detect_in_folder(videos, board, every=3, include=[4], detect=boards.detect)
     assert "cam0 9, cam1 9, cam2 9, cam3 8" in caplog.text and "first 8" in caplog.text
     assert found.names == ("cam0", "cam1", "cam2", "cam3") and found.frames == (0, 3, 4, 6)
     assert all(sorted(d) == [0, 3, 4, 6] for d in found.detections.values())
     assert found.sizes["cam1"] == (320, 240)
     assert np.array_equal(found.read("cam2", 6), cap.images[2][6])
     with pytest.raises(ValueError, match=r"frame 8: not in the videos \(they have 8 frames"):
-        detect_in_folder(videos, board, include=[8], detect=_detect)
+        detect_in_folder(videos, board, include=[8], detect=boards.detect)
     with pytest.raises(FileNotFoundError, match=r"expected videos or image folders of at least 2"):
         detect_in_folder(videos / "cam0", board)

@@ -378,13 +378,15 @@ def detect_explained(board: Board, image, *, max_blur_px: float = DEFAULT_MAX_BL
 def _find_checkerboard(gray: np.ndarray, board: Board):
     size = (board.cols, board.rows)
     n = board.n_corners
-    attempts = (("sb", False), ("sb", True), ("classic", False), ("classic", True))
-    for method, inverted in attempts:
+    # SB on the plain image first: with CALIB_CB_NORMALIZE_IMAGE it misses small boards in
+    # otherwise clean frames (most boards under ~150 px wide in the synthetic ring captures)
+    attempts = (("sb", False, 0), ("sb", False, cv2.CALIB_CB_NORMALIZE_IMAGE),
+                ("sb", True, cv2.CALIB_CB_NORMALIZE_IMAGE), ("classic", False, 0), ("classic", True, 0))
+    for method, inverted, normalize in attempts:
         img = 255 - gray if inverted else gray
         try:
             if method == "sb":
-                ok, c = cv2.findChessboardCornersSB(
-                    img, size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_ACCURACY)
+                ok, c = cv2.findChessboardCornersSB(img, size, flags=normalize | cv2.CALIB_CB_ACCURACY)
             else:
                 ok, c = cv2.findChessboardCorners(
                     img, size, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
