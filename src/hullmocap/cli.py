@@ -10,6 +10,7 @@ from pathlib import Path
 import click
 
 from . import __version__
+from .commands_calibrate import calibrate
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -88,7 +89,7 @@ def synth(out: Path, config_file: Path | None, overwrite: bool, joint_map: Path 
                f"{summary['total_s']:.1f} s in all")
 
 
-from .commands_calibrate import calibrate; main.add_command(calibrate)  # noqa: E402, E702
+main.add_command(calibrate)
 
 
 if __name__ == "__main__":  # pragma: no cover
