@@ -10,6 +10,8 @@ from typing import Any
 
 import json
 import math
+import shutil
+from contextlib import contextmanager
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -109,6 +111,31 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
             os.unlink(tmp)
         except OSError:
             pass
+        raise
+
+
+@contextmanager
+def atomic_folder(out: str | os.PathLike, overwrite: bool = False):
+    """Build a folder atomically: yields a temporary folder beside ``out``, which replaces
+    ``out`` only when the ``with`` block completes; on any exception (Ctrl-C included) it is
+    removed and an existing ``out`` stays as it was. An existing ``out`` is a
+    ``FileExistsError`` unless ``overwrite``."""
+    out = Path(out)
+    if out.exists() and not overwrite:
+        raise FileExistsError(f"{out}: already exists (pass overwrite=True / --overwrite to replace it)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        yield tmp
+        if out.exists():
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            os.replace(out, old)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
         raise
 
 

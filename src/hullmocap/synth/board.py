@@ -39,15 +39,12 @@ from __future__ import annotations
 
 import io
 import os
-import shutil
-import tempfile
 from dataclasses import asdict, dataclass, fields
-from pathlib import Path
 
 import numpy as np
 
 from ..camera import Rig
-from ..fileio import atomic_write_bytes, write_toml
+from ..fileio import atomic_folder, atomic_write_bytes, write_toml
 from .cameras import ring_rig
 from .config import _check_type
 from .generate import write_png
@@ -347,13 +344,8 @@ def generate_board_capture(out: str | os.PathLike, config: BoardSynthConfig = Bo
     Built under a temporary name beside ``out`` and renamed into place when complete; an
     existing ``out`` is replaced only with ``overwrite=True``. Returns the capture.
     """
-    out = Path(out)
-    if out.exists() and not overwrite:
-        raise FileExistsError(f"{out}: already exists (pass overwrite=True to replace it)")
-    cap = render_board_capture(config)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
-    try:
+    with atomic_folder(out, overwrite) as tmp:      # refuses an existing out before any work
+        cap = render_board_capture(config)
         for name, frames in zip(cap.rig.names, cap.images):
             folder = tmp / "videos" / name
             folder.mkdir(parents=True)
@@ -369,14 +361,4 @@ def generate_board_capture(out: str | os.PathLike, config: BoardSynthConfig = Bo
         atomic_write_bytes(truth / "board.npz", buf.getvalue())
         write_toml(truth / "board_synth.toml", config.to_toml_dict(),
                    header=f"synthetic board capture (hullmocap.synth.board); board {config.board}")
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return cap

@@ -16,8 +16,6 @@ from __future__ import annotations
 import io
 import logging
 import os
-import shutil
-import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
@@ -29,7 +27,7 @@ import numpy as np
 
 from ..body import BodyDims
 from ..camera import Rig
-from ..fileio import atomic_write_bytes, write_toml
+from ..fileio import atomic_folder, atomic_write_bytes, write_toml
 from ..joints import FEATURE_NAMES, JOINT_NAMES
 from .bodyshape import BodyShape, body_primitives, lowest_point
 from .cameras import ring_rig
@@ -219,25 +217,11 @@ def generate_capture(out: str | os.PathLike, config: SynthConfig, overwrite: boo
     ``bytes`` (size on disk).
     """
     out = Path(out)
-    if out.exists() and not overwrite:
-        raise FileExistsError(f"{out}: already exists (pass overwrite=True / --overwrite to replace it)")
     t0 = time.perf_counter()
-    scene = build_scene(config)
-    rig, F = scene.rig, len(scene.motion)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
-    try:
+    with atomic_folder(out, overwrite) as tmp:      # refuses an existing out before any work
+        scene = build_scene(config)
+        rig, F = scene.rig, len(scene.motion)
         render_s = _write_all(tmp, scene, progress)
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     size = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
     return {"frames": F, "cameras": len(rig), "render_s": render_s,
             "total_s": time.perf_counter() - t0, "bytes": size}
