@@ -92,5 +92,60 @@ def synth(out: Path, config_file: Path | None, overwrite: bool, joint_map: Path 
 main.add_command(calibrate)
 
 
+@main.command("sync")
+@click.argument("capture", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--max-lag", type=int, default=30, show_default=True,
+              help="Offsets searched: up to this many frames either side of the reference camera.")
+@click.option("--frames", type=int, default=None,
+              help="Use only the first N frames of each video. [all]")
+@click.option("--no-refine", is_flag=True,
+              help="Motion energy only: no silhouette-consistency stage (no calibration needed).")
+@click.option("--write", is_flag=True,
+              help="Write the offsets to CAPTURE/capture.toml [sync] offsets.")
+@click.option("--force", is_flag=True, help="With --write: also write offsets of low confidence.")
+def sync_command(capture: Path, max_lag: int, frames: int | None, no_refine: bool, write: bool,
+                 force: bool) -> None:
+    """Estimate the frame offset of each camera of CAPTURE from the silhouettes' motion
+    (docs/sync.md). Capture frame k is video frame k + offset; the first camera is the
+    reference (offset 0)."""
+    from .sync import SyncConfig, estimate_offsets, write_offsets
+
+    def one_line(exc: Exception) -> str:
+        return "; ".join(part.strip(" -") for part in str(exc).splitlines() if part.strip())
+
+    try:
+        with click.progressbar(length=1, label="silhouettes", file=sys.stderr) as bar:
+            def progress(done, total):
+                bar.length = total
+                bar.update(done - bar.pos)
+            result = estimate_offsets(capture, max_lag=max_lag, frames=frames,
+                                      config=SyncConfig(refine=not no_refine), progress=progress)
+    except (ValueError, FileNotFoundError) as exc:
+        raise click.ClickException(one_line(exc)) from None
+    how = "silhouette consistency" if result.refined else "motion energy only"
+    click.echo(f"{'camera':<12} {'offset':>6}  confidence   ({how}; capture frame k = video "
+               f"frame k + offset)")
+    for cam in result.cameras:
+        conf = "reference" if cam == result.reference else f"{result.confidence[cam]:.2f}"
+        flag = "  LOW" if cam in result.low_confidence else ""
+        click.echo(f"{cam:<12} {result.offsets[cam]:>+6d}  {conf}{flag}")
+    for note in result.notes:
+        click.echo(f"note: {note}", err=True)
+    low = result.low_confidence
+    if low:
+        click.echo(f"warning: low confidence (below {result.threshold:.2f}) for "
+                   f"{', '.join(low)}: check these offsets (docs/sync.md)", err=True)
+    if write:
+        if low and not force:
+            raise click.ClickException(
+                f"offsets not written: low confidence for {', '.join(low)} (below "
+                f"{result.threshold:.2f}); pass --force to write them anyway")
+        try:
+            path = write_offsets(capture, result.offsets)
+        except (ValueError, FileNotFoundError) as exc:
+            raise click.ClickException(one_line(exc)) from None
+        click.echo(f"wrote [sync] offsets to {path}")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()
