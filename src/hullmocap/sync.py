@@ -81,6 +81,7 @@ class SyncConfig:
     background_frames: int = 30   # empty-scene frames (evenly spread) for each background model
     refine: bool = True           # stage 2 (silhouette consistency); needs calibration.toml
     refine_frames: int = 16       # frames of strong motion scored (as many again held out)
+    polish_frames: int = 48       # ... for the +-1 polish and the confidence
     refine_radius: int = 2        # R: fine search +-R around coarse candidates (grid step 2R+1)
     candidate_peaks: int = 3      # stage-1 peaks per camera among the coarse candidates
     energy_weight: float = 1.0    # stage 1's mean pair correlation, weighed into the polish
@@ -94,7 +95,7 @@ class SyncConfig:
 
     def __post_init__(self):
         ints = {"gap": 1, "min_overlap": 5, "min_separation": 1, "background_frames": 1,
-                "refine_frames": 2, "refine_radius": 0, "candidate_peaks": 1, "voxels": 8,
+                "refine_frames": 2, "polish_frames": 2, "refine_radius": 0, "candidate_peaks": 1, "voxels": 8,
                 "bootstrap": 10}
         for key, low in ints.items():
             v = getattr(self, key)
@@ -585,11 +586,11 @@ def _stage2(names, consistency: _Consistency, masks: dict[str, _Masks], curves: 
             out[i] = -cfg.energy_weight * (float(np.mean(r)) if r else 0.0)
         return out
 
-    def use_frames(offs: Mapping[str, int]) -> bool:
+    def use_frames(offs: Mapping[str, int], count: int, spacing: int = 2) -> bool:
         """Score the frames of strongest motion that every camera has at ``offs``: twice
-        ``refine_frames`` of them, alternately for choosing the offsets and, held out, for the
+        ``count`` of them, alternately for choosing the offsets and, held out, for the
         confidence. Returns whether they changed."""
-        both = _select_frames(e_ref, offs, n_frames, 2 * cfg.refine_frames)
+        both = _select_frames(e_ref, offs, n_frames, 2 * count, spacing)
         frames, held = both[::2], both[1::2]
         changed = frames != state.get("frames")
         state.update(frames=frames, held=held, need=max(2, len(frames) // 2))
@@ -674,7 +675,7 @@ def _stage2(names, consistency: _Consistency, masks: dict[str, _Masks], curves: 
     #    camera whose best offset stands out most; then each again against all others. The
     #    scored frames are chosen for the stage-1 offsets and chosen again (then the cameras
     #    placed again) for the offsets found.
-    use_frames(offsets1)
+    use_frames(offsets1, cfg.refine_frames)
     offsets, left = {ref: 0}, list(names[1:])
     if len(left) >= 2:
         axes = {c: consistency.axes[index[c]] for c in names}
@@ -702,11 +703,14 @@ def _stage2(names, consistency: _Consistency, masks: dict[str, _Masks], curves: 
         left.remove(cam)
         keep_near(offsets)          # the others' candidates stay cached for the next round
     offsets = replace_each(offsets)
-    if use_frames(offsets):
+    if use_frames(offsets, cfg.refine_frames):
         offsets = replace_each(offsets)
         keep_near(offsets)
     # 2. polish: every camera (the reference too, by moving all others) by +-1 frame; jointly
-    #    (all 3^(C-1) combinations) up to 5 cameras, else one camera at a time
+    #    (all 3^(C-1) combinations) up to 5 cameras, else one camera at a time; on more
+    #    frames (`polish_frames`), since +-1 frame is a small difference among segmentation
+    #    errors (a limb missing in one camera for a few frames)
+    use_frames(offsets, cfg.polish_frames, spacing=1)
     for _ in range(4):
         if len(names) <= 5:
             configs = [{ref: 0, **{c: offsets[c] + d for c, d in zip(names[1:], move)}}
