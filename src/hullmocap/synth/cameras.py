@@ -1,8 +1,15 @@
 """A ring of synthetic cameras around the capture volume, cam0 and cam1 being the front pair.
 
 The person starts facing +Y; the front pair stands at azimuths 90 deg -+ ``front_half_angle``
-(cam0 on the person's right, cam1 on their left), the other cameras evenly spread over the rest
-of the circle. Each camera looks at the volume centre; its focal length is chosen so that the
+(cam0 on the person's right, cam1 on their left). The other cameras are placed by ``layout``:
+
+- ``"ring"``: evenly spread over the rest of the circle. With 4 cameras this puts each back
+  camera almost opposite a front one (azimuths 60, 120, 220, 320 deg): opposite cameras see
+  nearly the same silhouette, so the hull is carved from about two directions only and is fat
+  front to back (too fat for the torso PCA to find the shoulder line).
+- ``"axes"``: the cameras' viewing axes (azimuth modulo 180 deg) evenly spread
+  over the half circle the front pair leaves, each camera on the back half of the ring (4
+  cameras: 60, 120, 200, 340 deg), as one would place cameras for a visual hull. Each camera looks at the volume centre; its focal length is chosen so that the
 whole capture volume is in view with a margin (so every camera sees every voxel).
 """
 
@@ -13,20 +20,30 @@ import numpy as np
 from ..camera import Camera, Rig
 
 
-def ring_azimuths(n: int, front_half_angle: float) -> np.ndarray:
-    """Azimuths (radians, from +X toward +Y) of ``n`` >= 2 ring cameras."""
+LAYOUTS = ("axes", "ring")
+
+
+def ring_azimuths(n: int, front_half_angle: float, layout: str = "axes") -> np.ndarray:
+    """Azimuths (radians, from +X toward +Y) of ``n`` >= 2 ring cameras (module docstring)."""
     if n < 2:
         raise ValueError(f"cameras: expected at least 2, got {n}")
+    if layout not in LAYOUTS:
+        raise ValueError(f"camera layout: expected one of {LAYOUTS}, got {layout!r}")
     half = min(front_half_angle, np.pi / n)
     front = [np.pi / 2 - half, np.pi / 2 + half]
-    arc = 2 * np.pi - 2 * half
-    rest = [np.pi / 2 + half + arc * j / (n - 1) for j in range(1, n - 1)]
+    if layout == "ring":
+        arc = 2 * np.pi - 2 * half
+        rest = [np.pi / 2 + half + arc * j / (n - 1) for j in range(1, n - 1)]
+    else:
+        span = np.pi - 2 * half             # the axes the front pair leaves free
+        axes = [np.pi / 2 + half + span * j / (n - 1) for j in range(1, n - 1)]
+        rest = [a % np.pi + np.pi for a in axes]          # each camera on the back half
     return np.array(front + rest)
 
 
 def ring_rig(n: int, size: tuple[int, int], volume_min, volume_max, distance: float = 3.6,
              height: float = 1.7, front_half_angle: float = np.radians(30),
-             margin_px: float = 4.0, distortion=None) -> Rig:
+             margin_px: float = 4.0, distortion=None, layout: str = "ring") -> Rig:
     """The ring rig (see module docstring). ``distortion``: (C, 5) or (5,) OpenCV coefficients."""
     vmin, vmax = np.asarray(volume_min, float), np.asarray(volume_max, float)
     target = (vmin + vmax) / 2
@@ -34,7 +51,7 @@ def ring_rig(n: int, size: tuple[int, int], volume_min, volume_max, distance: fl
                         for z in (vmin[2], vmax[2])])
     w, h = size
     cams = []
-    for i, az in enumerate(ring_azimuths(n, front_half_angle)):
+    for i, az in enumerate(ring_azimuths(n, front_half_angle, layout)):
         eye = np.array([distance * np.cos(az), distance * np.sin(az), height])
         probe = Camera.look_at(f"cam{i}", eye, target, size, fx=1.0)
         xc = probe.to_camera(corners)

@@ -36,6 +36,8 @@ class SynthConfig:
     camera_distance: float = 4.5       # metres from the volume's vertical axis
     camera_height: float = 1.6         # metres above the floor
     front_half_angle_deg: float = 30.0  # front pair at 90 deg -+ this azimuth
+    camera_layout: str = "ring"        # the other cameras: "axes" (viewing axes spread) or
+    #                                    "ring" (evenly spread azimuths; docs/synth.md)
     distortion_k1: float = 0.0         # radial distortion of every camera (e.g. -0.1 barrel)
     noise_sigma: float = 2.0           # sensor noise, grey levels (0-255)
     blur_sigma_px: float = 0.6         # lens blur (Gaussian sigma, pixels) before the noise
@@ -57,6 +59,7 @@ class SynthConfig:
                 raise ValueError(f"synth {key}: expected {expected}, got {getattr(self, key)!r}")
         need(isinstance(self.frames, int) and self.frames >= 1, "frames", "an integer >= 1")
         need(self.fps > 0, "fps", "a positive number")
+        need(self.camera_layout in ("axes", "ring"), "camera_layout", '"axes" or "ring"')
         need(self.seed >= 0, "seed", "an integer >= 0")
         need(isinstance(self.cameras, int) and self.cameras >= 2, "cameras", "an integer >= 2")
         need(len(self.size) == 2 and all(isinstance(v, int) and v >= 16 for v in self.size),

@@ -161,7 +161,8 @@ def build_scene(config: SynthConfig) -> SynthScene:
         distortion = np.array([config.distortion_k1, 0.0, 0.0, 0.0, 0.0])
     rig = ring_rig(config.cameras, tuple(config.size), config.volume_min, config.volume_max,
                    distance=config.camera_distance, height=config.camera_height,
-                   front_half_angle=np.radians(config.front_half_angle_deg), distortion=distortion)
+                   front_half_angle=np.radians(config.front_half_angle_deg), distortion=distortion,
+                   layout=config.camera_layout)
     room = Room(light=tuple(config.light), shadow_strength=config.shadow_strength)
     return SynthScene(config, dims, shape, motion, positions(dims, motion), init_frames, rig, room)
 

@@ -1,0 +1,400 @@
+"""Fitting the two-layer skeleton (:mod:`hullmocap.skeleton`) to one frame's visual hull and
+tracked head, hands and feet, using the fit of the previous frame (paper section 7).
+
+Per frame, in this order:
+
+1. **Torso orientation** (7.1): PCA of the hull voxels inside a cylinder around the spine as
+   it was placed at t-1 (radius ``radii.torso``, from the neck down ``neck_pelvis``, plus a
+   margin). The eigenvector nearest the previous up is the spine, the one nearest the previous
+   right the shoulder line; signs follow the previous frame.
+2. **Layer 1** (7.2): the root at the tracked head; the neck ``head_neck`` below it (paper: straight
+   down in the world); shoulders and pelvis rigid in the torso frame; the hips level and keeping
+   their initial heading (paper: the pelvis rotation is the inverse neck rotation); the layer-1
+   limbs run from shoulders and hips to the tracked hands and feet.
+3. **Layer 2** (7.3): per limb, ``phi`` by the cosine theorem; ``rho`` by sampling
+   ``match(rho) = n^4`` (``n`` cylinder samples inside occupied voxels) at ``angles`` equally
+   spaced values in [rho(t-1) - s, rho(t-1) + s], result the match-weighted mean; a limb whose
+   layer-1 length is above ``straight`` of its full length passes rho(t-1) on.
+
+``mode="paper"`` does exactly that. ``mode="improved"`` (the default) switches on, each
+separately switchable in :class:`FitConfig` and measured against paper mode (docs/fitting.md):
+
+- ``neck_on_axis``: the head is a ball joint on the neck: the neck is the point of the torso's
+  PCA axis at ``head_neck`` from the head (the head-to-neck offset tilts with the head instead
+  of staying upright);
+- ``pelvis_follows_torso``: the hips turn and tilt with the torso frame (the paper keeps their
+  initial world orientation, so it cannot follow a turn);
+- ``ankle_model``: the tracked foot centre lies ahead of and below the ankle (body.toml
+  ``[ankle]``), so the knee-to-foot distance changes with ankle flexion. A foot whose centre
+  is within ``floor_height`` of the floor is taken as flat on it, toes along the pelvis's
+  forward: its ankle is then ``foot_forward`` behind and ``foot_down`` above the foot centre,
+  and the leg is fitted hip -> ankle (thigh, ``knee_ankle``); a raised foot keeps the paper's
+  model (foot at a right angle to the shank, knee to foot centre = ``shank``);
+- ``wide_search``: when the best match fills fewer than ``wide_below`` of the samples, rho is
+  searched over the whole circle (recovers from a wrong rho(t-1) instead of keeping it).
+
+The joints written out are a rigid skeleton: every bone of the standard skeleton keeps its
+length (the foot joint is at ``shank`` from the knee, toward the tracked foot centre), so that
+``joints.npz`` and ``motion.bvh`` agree exactly.
+
+Written by hand (numpy): no library fits this model; the per-frame work is a few hundred small
+array operations and one vectorized occupancy lookup per limb.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+from .body import BodyDims
+from .grid import VoxelGrid
+from .joints import FEATURE_INDEX, JOINT_INDEX as JI
+from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cylinder_offsets,
+                       cylinder_points, elbow_circle, limb_lengths, limb_radii, limb_reference,
+                       normalize, place_limb, rho_basis, rho_of_middle)
+
+MODES = ("paper", "improved")
+IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "wide_search")
+
+#: flags of a fitted frame (bit field, joints.npz ``flags``)
+FLAG_RHO_CARRIED = 2
+FLAG_EMPTY_HULL = 4
+FLAG_FEATURE_MISSING = 8
+FLAG_LOW_SCORE = 16
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """Skeleton-fitting settings (``[fit]`` of config.toml). Angles in degrees.
+
+    An improvement left at ``None`` follows the mode (on in ``improved``, off in ``paper``)."""
+
+    mode: str = "improved"
+    samples: int = 64                # cylinder samples per limb structure (both segments)
+    angles: int = 16                 # nu: rho values sampled per limb and frame
+    search_deg: float = 30.0         # s: half-width of the rho search interval
+    straight: float = 0.98           # layer-1 length / full limb length above which rho is carried
+    torso_margin: float = 1.25       # torso cylinder radius = radii.torso * this
+    min_torso_voxels: int = 20       # fewer torso voxels: keep the previous torso frame
+    sample_radius: float = 0.8       # cylinder samples fill this fraction of each limb radius
+    wide_below: float = 0.5          # wide_search: best share of samples inside that triggers it
+    low_score: float = 0.5           # share of samples inside below which a limb is flagged
+    floor_height: float = 0.07       # ankle_model: foot centre below this (m) counts as flat on the floor
+    neck_on_axis: bool | None = None
+    pelvis_follows_torso: bool | None = None
+    ankle_model: bool | None = None
+    wide_search: bool | None = None
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f"fit mode: expected one of {MODES}, got {self.mode!r}")
+        for name, low in (("samples", 2), ("angles", 1), ("min_torso_voxels", 3)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"fit {name}: expected an integer >= {low}, got {v!r}")
+        for name, lo, hi in (("search_deg", 0.0, 180.0), ("straight", 0.5, 1.0),
+                             ("torso_margin", 0.5, 3.0), ("sample_radius", 0.0, 1.0),
+                             ("wide_below", 0.0, 1.0), ("low_score", 0.0, 1.0),
+                             ("floor_height", 0.0, 1.0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+                raise ValueError(f"fit {name}: expected a number in [{lo}, {hi}], got {v!r}")
+        for name in IMPROVEMENTS:
+            v = getattr(self, name)
+            if v is not None and not isinstance(v, bool):
+                raise ValueError(f"fit {name}: expected true, false or unset, got {v!r}")
+
+    def uses(self, improvement: str) -> bool:
+        """Whether ``improvement`` (one of IMPROVEMENTS) is on."""
+        v = getattr(self, improvement)
+        return (self.mode == "improved") if v is None else v
+
+    def resolved(self) -> "FitConfig":
+        """The same configuration with every improvement set explicitly (for config.toml)."""
+        return replace(self, **{k: self.uses(k) for k in IMPROVEMENTS})
+
+
+@dataclass
+class FitState:
+    """What the fit carries from frame to frame (checkpointed by the runner).
+
+    ``torso``, ``pelvis`` (3, 3) world_from_body frames; ``neck`` (3,) metres; ``rho`` (4,)
+    radians."""
+
+    torso: np.ndarray
+    pelvis: np.ndarray
+    neck: np.ndarray
+    rho: np.ndarray
+
+    def copy(self) -> "FitState":
+        return FitState(*(getattr(self, f.name).copy() for f in fields(self)))
+
+
+@dataclass
+class FrameFit:
+    """One fitted frame.
+
+    ``positions`` (15, 3) standard joints, metres; ``spine`` (3,) the mid-spine point (BVH
+    Spine); ``torso``, ``pelvis`` (3, 3) frames; ``hinges`` (4, 3) unit elbow/knee axes;
+    ``phi``, ``rho``, ``score`` (4,): flexion and rho in radians, share of cylinder samples
+    inside the hull; ``flags`` int bit field (FLAG_*)."""
+
+    positions: np.ndarray
+    spine: np.ndarray
+    torso: np.ndarray
+    pelvis: np.ndarray
+    hinges: np.ndarray
+    phi: np.ndarray
+    rho: np.ndarray
+    score: np.ndarray
+    flags: int = 0
+    torso_voxels: int = 0
+
+
+def body_frame(right: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The frame (3, 3) with columns right, forward, up from an up (3,) and a rough right (3,)
+    (made orthogonal to up)."""
+    up = normalize(up)
+    right = normalize(right - (right @ up) * up)
+    return np.stack([right, np.cross(up, right), up], 1)
+
+
+class Occupancy:
+    """Fast point-in-hull lookups on one frame's occupancy (X, Y, Z) bool of ``grid``."""
+
+    def __init__(self, grid: VoxelGrid, occupancy: np.ndarray):
+        self.grid = grid
+        self.occ = occupancy
+        self.flat = occupancy.reshape(-1)
+        self.origin = np.asarray(grid.origin, float)
+        self.size = float(grid.voxel_size)
+        self.shape = np.asarray(grid.shape)
+        self.strides = np.array([grid.shape[1] * grid.shape[2], grid.shape[2], 1])
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """(...,) bool: points (..., 3) that fall in an occupied voxel."""
+        ijk = np.floor((points - self.origin) / self.size).astype(np.int64)
+        ok = np.all((ijk >= 0) & (ijk < self.shape), axis=-1)
+        idx = np.where(ok, ijk @ self.strides, 0)
+        return ok & self.flat[idx]
+
+    def points_in_box(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Centres (N, 3) of occupied voxels whose indices lie in the box [lo, hi] metres."""
+        a = np.clip(np.floor((lo - self.origin) / self.size).astype(int), 0, self.shape)
+        b = np.clip(np.ceil((hi - self.origin) / self.size).astype(int) + 1, 0, self.shape)
+        sub = self.occ[a[0]:b[0], a[1]:b[1], a[2]:b[2]]
+        ijk = np.argwhere(sub) + a
+        return self.origin + (ijk + 0.5) * self.size
+
+
+class SkeletonFitter:
+    """Fits the two-layer skeleton frame by frame (module docstring).
+
+    ``start(features, occupancy)`` on the initialization frame, then ``fit(features,
+    occupancy)`` on each following frame. ``features``: (5, 3) metres in FEATURE_NAMES order
+    (NaN rows for a feature that could not be triangulated: its previous position is used and
+    the frame flagged); ``occupancy``: (X, Y, Z) bool on ``grid``.
+    """
+
+    def __init__(self, dims: BodyDims, grid: VoxelGrid, config: FitConfig = FitConfig()):
+        self.dims, self.grid, self.config = dims, grid, config
+        self.lengths = limb_lengths(dims)
+        self.radii = limb_radii(dims) * config.sample_radius
+        self.pattern = cylinder_offsets(config.samples)
+        s = config.search_deg * math.pi / 180
+        self.offsets = np.linspace(-s, s, config.angles) if config.angles > 1 else np.zeros(1)
+        self.state: FitState | None = None
+        self._last_features: np.ndarray | None = None
+
+    # -- public ---------------------------------------------------------------------------
+    def start(self, features: np.ndarray, occupancy: np.ndarray) -> FrameFit:
+        """Fit the initialization frame (paper section 3: standing, facing the front cameras,
+        arms spread, legs apart): upright torso, right from the left hand to the right hand,
+        every limb straight with rho 0."""
+        f = self._features(features, initial=True)
+        head, lh, rh = f[FEATURE_INDEX["head"]], f[FEATURE_INDEX["l_hand"]], f[FEATURE_INDEX["r_hand"]]
+        right = rh - lh
+        right[2] = 0.0
+        if np.linalg.norm(right) < 1e-6:
+            raise ValueError("fit start: the hands are at the same place; not an initialization pose")
+        torso = body_frame(right, UP)
+        neck = head - self.dims.segments.head_neck * UP
+        self.state = FitState(torso, torso.copy(), neck, np.zeros(4))
+        return self.fit(features, occupancy, _keep_torso=True)
+
+    def fit(self, features: np.ndarray, occupancy: np.ndarray, torso: tuple | None = None,
+            middles: np.ndarray | None = None, _keep_torso: bool = False) -> FrameFit:
+        """Fit one frame from the state of the previous one; advances the state.
+
+        For the model floor (:mod:`hullmocap.floor`), perfect inputs can replace measurements:
+        ``torso`` (frame (3, 3), a point (3,) of the spine axis) replaces the PCA, and
+        ``middles`` (4, 3) true elbow and knee positions give each limb the rho that puts its
+        elbow/knee nearest them instead of the search."""
+        if self.state is None:
+            raise RuntimeError("SkeletonFitter.fit: call start() on the initialization frame first")
+        cfg, st, seg = self.config, self.state, self.dims.segments
+        feats = self._features(features)
+        flags = FLAG_FEATURE_MISSING if self._missing else 0
+        occ = Occupancy(self.grid, self.grid.check(occupancy))
+        # 1. torso
+        n_torso = 0
+        if torso is not None:
+            frame, axis_point = np.asarray(torso[0], float), np.asarray(torso[1], float)
+        elif _keep_torso:
+            frame, axis_point = st.torso, st.neck
+        else:
+            frame, axis_point, n_torso = self._torso_pca(occ)
+            if frame is None:
+                frame, axis_point = st.torso, st.neck
+                flags |= FLAG_EMPTY_HULL
+        up, right = frame[:, 2], frame[:, 0]
+        head = feats[FEATURE_INDEX["head"]]
+        # 2. layer 1
+        if cfg.uses("neck_on_axis"):
+            neck = _sphere_line(head, seg.head_neck, axis_point, up)
+        else:
+            neck = head - seg.head_neck * UP
+        pelvis_pos = neck - seg.neck_pelvis * up
+        pelvis = body_frame(right, up) if cfg.uses("pelvis_follows_torso") else st.pelvis
+        p = np.zeros((15, 3))
+        p[JI["head"]], p[JI["neck"]], p[JI["pelvis"]] = head, neck, pelvis_pos
+        p[JI["l_shoulder"]] = neck - seg.neck_shoulder * right
+        p[JI["r_shoulder"]] = neck + seg.neck_shoulder * right
+        p[JI["l_hip"]] = pelvis_pos - seg.pelvis_hip * pelvis[:, 0]
+        p[JI["r_hip"]] = pelvis_pos + seg.pelvis_hip * pelvis[:, 0]
+        ends = {0: "l_hand", 1: "r_hand", 2: "l_foot", 3: "r_foot"}
+        # 3. layer 2
+        hinges, phi, rhos, score = np.zeros((4, 3)), np.zeros(4), np.zeros(4), np.zeros(4)
+        for limb, (r, m, e) in enumerate(LIMB_JOINT_INDEX):
+            target = feats[FEATURE_INDEX[ends[limb]]]
+            ref, fb = limb_reference(limb, frame, pelvis)
+            upper, lower = self.lengths[limb]
+            reach_to, circle_lower = target, lower
+            if limb in LEGS and cfg.uses("ankle_model") and target[2] <= cfg.floor_height:
+                reach_to, circle_lower = self._flat_foot_ankle(target, pelvis), self.dims.ankle.knee_ankle
+            given = None
+            if middles is not None:
+                given = rho_of_middle(p[r], reach_to, np.asarray(middles[limb], float), ref, fb)
+            pose, sc, carried = self._layer2(limb, p[r], reach_to, upper, circle_lower, ref, fb,
+                                             st.rho[limb], occ, given)
+            if carried:
+                flags |= FLAG_RHO_CARRIED
+            if sc < cfg.low_score and not carried:
+                flags |= FLAG_LOW_SCORE
+            p[m] = pose.middle
+            p[e] = pose.middle + lower * normalize(target - pose.middle)
+            hinges[limb], phi[limb], rhos[limb], score[limb] = pose.hinge, pose.phi, pose.rho, sc
+        self.state = FitState(frame.copy(), pelvis.copy(), neck.copy(), rhos.copy())
+        spine = 0.5 * (neck + pelvis_pos)
+        return FrameFit(p, spine, frame.copy(), pelvis.copy(), hinges, phi, rhos, score, flags, n_torso)
+
+    # -- steps ----------------------------------------------------------------------------
+    def _features(self, features, initial: bool = False) -> np.ndarray:
+        f = np.asarray(features, float)
+        if f.shape != (5, 3):
+            raise ValueError(f"features: expected shape (5, 3) metres (head, l_hand, r_hand, "
+                             f"l_foot, r_foot), got {f.shape}")
+        bad = ~np.all(np.isfinite(f), axis=1)
+        self._missing = bool(bad.any())
+        if bad.any():
+            if initial or self._last_features is None:
+                raise ValueError("features: every feature must be known in the initialization "
+                                 f"frame; missing: {np.flatnonzero(bad).tolist()}")
+            f = np.where(bad[:, None], self._last_features, f)
+        self._last_features = f.copy()
+        return f
+
+    def _torso_pca(self, occ: Occupancy):
+        """(frame, axis point, voxel count) of the torso voxels, or (None, None, n)."""
+        st, seg, cfg = self.state, self.dims.segments, self.config
+        up0, top = st.torso[:, 2], st.neck
+        bottom = top - seg.neck_pelvis * up0
+        radius = self.dims.radii.torso * cfg.torso_margin
+        lo = np.minimum(top, bottom) - radius
+        hi = np.maximum(top, bottom) + radius
+        pts = occ.points_in_box(lo, hi)
+        if len(pts):
+            rel = pts - top
+            along = rel @ (-up0)
+            perp = rel + along[:, None] * up0
+            keep = (along >= 0) & (along <= seg.neck_pelvis) & (np.einsum("ij,ij->i", perp, perp) <= radius * radius)
+            pts = pts[keep]
+        n = len(pts)
+        if n < cfg.min_torso_voxels:
+            return None, None, n
+        centre = pts.mean(axis=0)
+        cov = np.cov((pts - centre).T)
+        _, vecs = np.linalg.eigh(cov)
+        vecs = vecs[:, ::-1]                      # descending variance
+        k_up = int(np.argmax(np.abs(vecs.T @ up0)))
+        up = vecs[:, k_up] * np.sign(vecs[:, k_up] @ up0)
+        rest = [k for k in range(3) if k != k_up]
+        right0 = st.torso[:, 0]
+        k_r = rest[int(np.argmax(np.abs(vecs[:, rest].T @ right0)))]
+        right = vecs[:, k_r] * np.sign(vecs[:, k_r] @ right0)
+        return body_frame(right, up), centre, n
+
+    def _layer2(self, limb, root, target, upper, lower, ref, fb, rho_prev, occ, given):
+        """(LimbPose, score, carried) of one limb."""
+        cfg = self.config
+        v = target - root
+        d = float(np.linalg.norm(v))
+        reach = d / (upper + lower)
+        if given is not None:
+            pose = place_limb(root, target, given, upper, lower, ref, fb)
+            return pose, self._score(limb, pose.root, pose.middle, target, occ), False
+        if reach >= cfg.straight:
+            pose = place_limb(root, target, rho_prev, upper, lower, ref, fb)
+            return pose, self._score(limb, pose.root, pose.middle, target, occ), True
+        axis = v / d
+        e0, e1 = rho_basis(axis, ref, fb)
+        x, r = elbow_circle(d, upper, lower)
+        xi = rho_prev + self.offsets
+        n = self._counts(limb, root, target, axis, e0, e1, x, r, xi, occ)
+        if cfg.uses("wide_search") and n.max() < cfg.wide_below * cfg.samples:
+            wide = rho_prev + np.linspace(-math.pi, math.pi, 2 * cfg.angles, endpoint=False)
+            nw = self._counts(limb, root, target, axis, e0, e1, x, r, wide, occ)
+            if nw.max() > n.max():
+                xi = wide[int(np.argmax(nw))] + self.offsets
+                n = self._counts(limb, root, target, axis, e0, e1, x, r, xi, occ)
+        match = n.astype(float) ** 4
+        total = match.sum()
+        rho = float((xi * match).sum() / total) if total > 0 else float(rho_prev)
+        rho = math.remainder(rho, 2 * math.pi)
+        pose = place_limb(root, target, rho, upper, lower, ref, fb)
+        return pose, self._score(limb, pose.root, pose.middle, target, occ), False
+
+    def _counts(self, limb, root, target, axis, e0, e1, x, r, xi, occ) -> np.ndarray:
+        """Cylinder samples inside the hull (len(xi),) for elbow angles ``xi``."""
+        u = np.cos(xi)[:, None] * e0 + np.sin(xi)[:, None] * e1
+        elbows = root + x * axis + r * u                         # (A, 3)
+        half = len(self.pattern) // 2
+        pa = cylinder_points(np.broadcast_to(root, elbows.shape), elbows, self.radii[limb, 0], self.pattern[:half])
+        pb = cylinder_points(elbows, np.broadcast_to(target, elbows.shape), self.radii[limb, 1], self.pattern[half:])
+        return occ.inside(pa).sum(axis=1) + occ.inside(pb).sum(axis=1)
+
+    def _score(self, limb, root, middle, end, occ) -> float:
+        half = len(self.pattern) // 2
+        pa = cylinder_points(root, middle, self.radii[limb, 0], self.pattern[:half])
+        pb = cylinder_points(middle, end, self.radii[limb, 1], self.pattern[half:])
+        return float((occ.inside(pa).sum() + occ.inside(pb).sum()) / len(self.pattern))
+
+    def _flat_foot_ankle(self, foot: np.ndarray, pelvis: np.ndarray) -> np.ndarray:
+        """The ankle (3,) of a foot flat on the floor, toes along the pelvis's forward."""
+        toe = pelvis[:, 1].copy()
+        toe[2] = 0.0
+        toe = normalize(toe)
+        a = self.dims.ankle
+        return foot - a.foot_forward * toe + a.foot_down * UP
+
+
+def _sphere_line(centre: np.ndarray, radius: float, point: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """The point of the line ``point + s * direction`` at ``radius`` from ``centre`` on the
+    side opposite ``direction`` (below the head along the spine); the nearest line point where
+    the line passes further away."""
+    w = centre - point
+    s = float(w @ direction)
+    disc = radius * radius - (float(w @ w) - s * s)
+    return point + (s - math.sqrt(max(disc, 0.0))) * direction
