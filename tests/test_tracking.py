@@ -11,7 +11,10 @@ from hullmocap.gvd import NotInitPose, check_init_pose, decompose, front_facing,
 from hullmocap.joints import FEATURE_JOINTS, FEATURE_NAMES
 from hullmocap.silhouette import fit_rig, segment_frame
 from hullmocap.synth.motions import MOTIONS
-from hullmocap.tracking import TrackingConfig
+from hullmocap.camera import Camera, Rig
+from hullmocap.tracking import FeatureTracker, TrackingConfig
+from hullmocap.tracking_geometry import RigGeometry
+from hullmocap.tracking_reference import ReferenceTracker
 
 SIZE = dict(size=(320, 240), cameras=4)
 
@@ -120,3 +123,85 @@ def test_reach_keeps_identities_and_recovers_after_occlusions(rendered):
           f"{recovery} frames; median 3D {np.median(e3) * 1000:.1f} mm")
     assert longest <= 5
     assert recovery and max(recovery) <= 10
+
+
+# -- the optimized tracker against the straightforward one (tracking_reference) ------------------
+
+def _both(rec, mode):
+    masks = silhouettes(rec)
+    out = []
+    for cls in (FeatureTracker, ReferenceTracker):
+        tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
+                                 TrackingConfig(mode=mode))
+        tracker.__class__ = cls                # the same start; that class's per-frame code
+        out.append(stack(track_sequence(tracker, zip(rec.images[1:], masks[1:]))))
+    return out
+
+
+@pytest.mark.parametrize("motion, mode, frames", [("step", "paper", 90), ("squat", "all", 90),
+                                                  ("reach", "paper", 130)])
+def test_optimized_tracker_gives_the_reference_trackers_results(rendered, motion, mode, frames):
+    # captures with re-detections, dropped trackers and swap checks (step: 10 re-detections in
+    # paper mode, squat: 102 in all mode, reach: hands crossing at the head)
+    fast, ref = _both(rendered(motion, frames=frames, sample=frames, **SIZE), mode)
+    assert ref["reinitialized"].any()
+    for key in ("reinitialized", "predicted"):
+        assert np.array_equal(fast[key], ref[key]), key
+    for key in ("xyz", "uv", "confidence"):
+        np.testing.assert_allclose(fast[key], ref[key], rtol=0, atol=1e-9, err_msg=key)
+
+
+def _geometry_rig(dist):
+    rng = np.random.default_rng(0)
+    cams = []
+    for i, a in enumerate(np.linspace(0, 2 * np.pi, 4, endpoint=False)):
+        eye = [3 * np.cos(a), 3 * np.sin(a), 1.5 + 0.2 * i]
+        cams.append(Camera.look_at(f"cam{i}", eye, [0, 0, 1], (320, 240), 300 * rng.uniform(0.9, 1.1),
+                                   dist=dist))
+    return Rig(tuple(cams))
+
+
+@pytest.mark.parametrize("dist", [None, [-0.2, 0.05, 0.001, -0.002, 0.01]])
+def test_tracking_geometry_agrees_with_the_rig(dist):
+    rig = _geometry_rig(dist)
+    rng = np.random.default_rng(0)
+    geo = RigGeometry(rig, [1, 3])
+    for _ in range(50):
+        X = rng.uniform([-1, -1, 0], [1, 1, 2], (5, 3))
+        X[rng.random(5) < 0.2] = np.nan
+        if rng.random() < 0.3:
+            X[0] = rig[0].center + 0.5 * (rig[0].center - [0, 0, 1])       # behind camera 0
+        for c, cam in enumerate(rig):
+            np.testing.assert_array_equal(geo.project(c, X), cam.project(X))
+        uv = rig.subset([1, 3]).project(np.nan_to_num(X)) + rng.normal(0, 1.0, (2, 5, 2))
+        uv[rng.random((2, 5)) < 0.15] = np.nan
+        np.testing.assert_array_equal(geo.triangulate(uv), rig.subset([1, 3]).triangulate(uv, refine=False))
+
+
+def test_silhouette_misses_equal_a_test_against_dilated_masks():
+    import cv2
+    rig = _geometry_rig(None)
+    geo = RigGeometry(rig, [0, 1])
+    rng = np.random.default_rng(0)
+    masks = []
+    for _ in rig:
+        m = np.zeros((240, 320), np.uint8)
+        for _ in range(6):
+            cv2.circle(m, (int(rng.integers(0, 320)), int(rng.integers(0, 240))), int(rng.integers(2, 40)), 1, -1)
+        masks.append(m.astype(bool))
+    dilated = [cv2.dilate(m.view(np.uint8), np.ones((5, 5), np.uint8)) for m in masks]
+    uv = rng.uniform([-5, -5], [325, 245], (len(rig), 400, 2))
+    uv[:, ::7] = np.nan
+    uv[:, 1::50] = [0.0, 0.0]                                           # corners and borders
+    uv[:, 2::50] = [319.49, 239.49]
+    uv[:, 3::50] = [-0.5, 120.0]
+    uv[:, 4::50] = [319.5, 120.0]                                       # just outside
+    expected = np.zeros(uv.shape[1], int)
+    for c, d in enumerate(dilated):
+        px = np.floor(uv[c] + 0.5)
+        with np.errstate(invalid="ignore"):
+            ok = (px[:, 0] >= 0) & (px[:, 0] < 320) & (px[:, 1] >= 0) & (px[:, 1] < 240)
+        p = px[ok].astype(int)
+        expected[ok] += d[p[:, 1], p[:, 0]] == 0
+    assert 0 < expected.sum() and (expected < len(rig)).any()
+    np.testing.assert_array_equal(geo.misses(uv, masks), expected)

@@ -31,10 +31,11 @@ import numpy as np
 
 from .camera import Rig
 from .joints import FEATURE_NAMES
+from .tracking_geometry import RigGeometry
 
-PAIRS = ((1, 2), (3, 4))
-_DILATE = np.ones((5, 5), np.uint8)   # (l_hand, r_hand), (l_foot, r_foot) in FEATURE_NAMES order
+PAIRS = ((1, 2), (3, 4))           # (l_hand, r_hand), (l_foot, r_foot) in FEATURE_NAMES order
 _TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)
+_RANGES = [0, 180, 0, 256]
 
 
 @dataclass(frozen=True)
@@ -115,6 +116,7 @@ class FeatureTracker:
                  config: TrackingConfig):
         self.rig, self.cameras, self.tracks, self.config = rig, cameras, tracks, config
         self.sub = rig.subset(cameras)
+        self._geo = RigGeometry(rig, cameras)
         self.xyz = xyz.copy()
         self.xyz_velocity = np.zeros_like(xyz)
 
@@ -182,60 +184,88 @@ class FeatureTracker:
         return tracks
 
     # -- per frame ------------------------------------------------------------------------------
+    # The per-frame work is small (five windows of a few hundred pixels per camera), so what
+    # counts is what is done per call: HSV only inside each search window, the silhouette test
+    # on the few pixels a point projects to (not a dilated copy of every mask), one projection
+    # of the triangulated points into every camera serving both the silhouette test and the
+    # reprojection error, and the geometry without the rig's input checks
+    # (:mod:`hullmocap.tracking_geometry`). The same results as the straightforward version
+    # kept in :mod:`hullmocap.tracking_reference`.
     def update(self, images, masks) -> FrameFeatures:
         """Track one frame (``images``, ``masks``: one per camera of the rig)."""
         reinit = np.zeros(len(FEATURE_NAMES), bool)
         predicted_xyz = self.xyz + self.xyz_velocity
-        self._inside = [cv2.dilate(m.view(np.uint8), _DILATE) for m in masks]
-        hsvs = []
+        self._masks = masks
+        self._pred_uv = {}                  # the prediction projected, per tracked camera, on demand
         for k, c in enumerate(self.cameras):
-            hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
-            hsvs.append(hsv)
-            mask8 = masks[c].view(np.uint8)
+            image, mask8 = images[c], masks[c].view(np.uint8)
             for t in self.tracks[k]:
                 if not t.lost:
-                    self._step(t, hsv, mask8)
+                    self._step(t, image, mask8)
             self._resolve_merges(k, predicted_xyz)
         uv = self._uv()
-        xyz = self.sub.triangulate(uv, refine=False)
-        misses = self._misses_where_finite(xyz)
-        err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+        xyz, err, misses = self._triangulate_and_check(uv)
         if self._fix_swaps(uv, xyz, err, misses, predicted_xyz):
             uv = self._uv()
-            xyz = self.sub.triangulate(uv, refine=False)
-            misses = self._misses_where_finite(xyz)
-            err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+            xyz, err, misses = self._triangulate_and_check(uv)
         dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
         lost_any = False
+        hsvs = {}
         for k, c in enumerate(self.cameras):          # re-detect what is lost
             for i, t in enumerate(self.tracks[k]):
                 if t.lost:
                     lost_any = True
+                    if k not in hsvs:
+                        hsvs[k] = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
                     if self._reacquire(k, c, i, hsvs[k], masks[c], predicted_xyz[i]):
                         reinit[i] = True
         if lost_any or dropped:
             uv = self._uv()
-            xyz = self.sub.triangulate(uv, refine=False)
-            err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+            xyz, err, _ = self._triangulate_and_check(uv, silhouettes=False)
         seen = np.isfinite(uv[..., 0])
+        n_seen = seen.sum(axis=0)
         with np.errstate(invalid="ignore", divide="ignore"):
-            confidence = np.sqrt(np.where(seen, err ** 2, 0.0).sum(axis=0) / seen.sum(axis=0))
+            confidence = np.sqrt(np.where(seen, err ** 2, 0.0).sum(axis=0) / n_seen)
         predicted = ~np.isfinite(xyz).all(axis=1)
-        xyz[predicted] = self.xyz[predicted]
-        for i in np.flatnonzero(predicted & (seen.sum(axis=0) == 1)):
-            k = int(np.flatnonzero(seen[:, i])[0])     # one camera: the point of its ray
-            cam = self.sub[k]                           # nearest to the prediction
-            ray = cam.rays(uv[k, i][None])[0]
-            xyz[i] = cam.center + max(0.0, (xyz[i] - cam.center) @ ray) * ray
-        confidence[predicted] = np.nan
-        # only a triangulated position moves the prediction on: a guess (one view, or none)
-        # feeding its own velocity would run away
-        self.xyz_velocity = np.where(predicted[:, None], 0.0, xyz - self.xyz)
-        xyz = np.where(predicted[:, None] & ~(seen.sum(axis=0) == 1)[:, None], self.xyz, xyz)
+        if predicted.any():
+            xyz[predicted] = self.xyz[predicted]
+            for i in np.flatnonzero(predicted & (n_seen == 1)):
+                k = int(np.flatnonzero(seen[:, i])[0])     # one camera: the point of its ray
+                cam = self.sub[k]                           # nearest to the prediction
+                ray = cam.rays(uv[k, i][None])[0]
+                xyz[i] = cam.center + max(0.0, (xyz[i] - cam.center) @ ray) * ray
+            confidence[predicted] = np.nan
+            # only a triangulated position moves the prediction on: a guess (one view, or none)
+            # feeding its own velocity would run away
+            self.xyz_velocity = np.where(predicted[:, None], 0.0, xyz - self.xyz)
+            xyz = np.where(predicted[:, None] & ~(n_seen == 1)[:, None], self.xyz, xyz)
+        else:
+            self.xyz_velocity = xyz - self.xyz
         self.xyz = xyz
         full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
         full_uv[self.cameras] = uv
         return FrameFeatures(xyz.copy(), full_uv, confidence, reinit, predicted)
+
+    def _triangulate_and_check(self, uv, silhouettes: bool = True):
+        """Triangulate the tracked centres ``uv`` (C_tracked, 5, 2): positions (5, 3) (NaN with
+        fewer than two views), reprojection errors (C_tracked, 5) (NaN where not triangulated
+        or not seen) and, with ``silhouettes``, how many cameras' silhouettes miss each
+        position (5,) (else None)."""
+        xyz = self._geo.triangulate(uv)
+        proj = self._geo.project_all(xyz)
+        err = np.linalg.norm(proj[self.cameras] - uv, axis=-1)
+        return xyz, err, (self._geo.misses(proj, self._masks) if silhouettes else None)
+
+    def _misses(self, points: np.ndarray) -> np.ndarray:
+        """For each point (N, 3): how many of the rig's cameras see it outside their
+        (slightly dilated) silhouette; a point of the body lies inside every one."""
+        return self._geo.misses_of_points(points, self._masks)
+
+    def _predicted_uv(self, k: int, predicted_xyz) -> np.ndarray:
+        """The 3D prediction (5, 3) projected into tracked camera ``k``: (5, 2), once a frame."""
+        if k not in self._pred_uv:
+            self._pred_uv[k] = self._geo.project(self.cameras[k], predicted_xyz)
+        return self._pred_uv[k]
 
     def _uv(self) -> np.ndarray:
         """Tracked centres (C_tracked, 5, 2), NaN where lost."""
@@ -246,42 +276,25 @@ class FeatureTracker:
                     uv[k, i] = t.centre
         return uv
 
-    def _misses(self, points: np.ndarray) -> np.ndarray:
-        """For each point (N, 3): how many of the rig's cameras see it outside their
-        (slightly dilated) silhouette; a point of the body lies inside every one."""
-        out = np.zeros(len(points), int)
-        for cam, inside in zip(self.rig, self._inside):
-            h, w = inside.shape
-            uv = np.floor(cam.project(points) + 0.5)
-            with np.errstate(invalid="ignore"):
-                ok = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
-            if ok.any():
-                px = uv[ok].astype(int)
-                out[ok] += inside[px[:, 1], px[:, 0]] == 0
-        return out
-
-    def _misses_where_finite(self, xyz) -> np.ndarray:
-        ok = np.isfinite(xyz).all(axis=1)
-        misses = np.zeros(len(xyz), int)
-        if ok.any():
-            misses[ok] = self._misses(xyz[ok])
-        return misses
-
     def _drop_inconsistent(self, uv, misses, predicted_xyz) -> bool:
         """A feature triangulated outside a silhouette has a tracker on the wrong blob: drop
         the camera whose observation lies farther from where the prediction projects.
         Returns whether any tracker was dropped."""
-        for i in np.flatnonzero(misses > 0):
-            dev = [np.linalg.norm(uv[k, i] - self.sub[k].project(predicted_xyz[i][None])[0])
+        bad = np.flatnonzero(misses > 0)
+        for i in bad:
+            dev = [np.linalg.norm(uv[k, i] - self._predicted_uv(k, predicted_xyz)[i])
                    if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.cameras))]
             self.tracks[int(np.argmax(dev))][i].lost = True
-        return bool((misses > 0).any())
+        return len(bad) > 0
 
-    def _step(self, t: _Track, hsv, mask8) -> None:
+    def _step(self, t: _Track, image, mask8) -> None:
+        """One CAMShift step of track ``t`` in ``image`` (H, W, 3) BGR, the silhouette ``mask8``
+        (H, W) uint8 0/1; HSV is computed for the search window only."""
         cfg = self.config
         h, w = mask8.shape
         x, y, ww, hh = t.window
-        cx, cy = t.centre + t.velocity
+        cx = t.centre[0] + t.velocity[0]
+        cy = t.centre[1] + t.velocity[1]
         mx = max(cfg.search_min_px, cfg.search_margin * ww)
         my = max(cfg.search_min_px, cfg.search_margin * hh)
         x0, y0 = int(max(0, cx - ww / 2 - mx)), int(max(0, cy - hh / 2 - my))
@@ -289,33 +302,33 @@ class FeatureTracker:
         if x1 - x0 < 2 or y1 - y0 < 2:
             t.lost = True
             return
-        bp = cv2.calcBackProject([np.ascontiguousarray(hsv[y0:y1, x0:x1])], [0, 1], t.hist, [0, 180, 0, 256], 1)
+        hsv = cv2.cvtColor(image[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
+        bp = cv2.calcBackProject([hsv], [0, 1], t.hist, _RANGES, 1)
         np.multiply(bp, mask8[y0:y1, x0:x1], out=bp)      # the silhouette only (mask is 0/1)
-        inner = (int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0)), max(int(ww), 1), max(int(hh), 1))
-        inner = (min(inner[0], x1 - x0 - 1), min(inner[1], y1 - y0 - 1),
-                 min(inner[2], x1 - x0 - inner[0]), min(inner[3], y1 - y0 - inner[1]))
+        ix, iy = int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0))
+        inner = (min(ix, x1 - x0 - 1), min(iy, y1 - y0 - 1),
+                 min(max(int(ww), 1), x1 - x0 - ix), min(max(int(hh), 1), y1 - y0 - iy))
         _, win = cv2.CamShift(bp, inner, _TERM)
         wx, wy, wwid, whei = _clamp_window(win, t.size0, cfg.max_growth, bp.shape)
-        sub = bp[wy:wy + whei, wx:wx + wwid]
-        m = cv2.moments(sub)
-        if wwid < 1 or whei < 1 or m["m00"] < cfg.lost_fraction * t.mass0:
+        m = cv2.moments(bp[wy:wy + whei, wx:wx + wwid])
+        m00 = m["m00"]
+        if wwid < 1 or whei < 1 or m00 < cfg.lost_fraction * t.mass0:
             t.lost = True
             return
-        centre = np.array([x0 + wx + m["m10"] / m["m00"], y0 + wy + m["m01"] / m["m00"]])
+        centre = np.array([x0 + wx + m["m10"] / m00, y0 + wy + m["m01"] / m00])
         t.velocity = 0.5 * t.velocity + 0.5 * (centre - t.centre)
         t.centre = centre
         t.window = (x0 + wx, y0 + wy, wwid, whei)
 
     def _resolve_merges(self, k: int, predicted_xyz) -> None:
         tracks = self.tracks[k]
-        proj = None
+        limit = self.config.merge_overlap
         for i in range(len(tracks)):
             for j in range(i + 1, len(tracks)):
                 a, b = tracks[i], tracks[j]
-                if a.lost or b.lost or _overlap(a.window, b.window) < self.config.merge_overlap:
+                if a.lost or b.lost or _overlap(a.window, b.window) < limit:
                     continue
-                if proj is None:
-                    proj = self.rig[self.cameras[k]].project(predicted_xyz)
+                proj = self._predicted_uv(k, predicted_xyz)
                 da = np.linalg.norm(proj[i] - a.centre)
                 db = np.linalg.norm(proj[j] - b.centre)
                 (a if da > db else b).lost = True
@@ -330,18 +343,20 @@ class FeatureTracker:
             return False
         cfg = self.config
         changed = False
+        jumps = np.linalg.norm(xyz - predicted_xyz, axis=1)      # NaN where not triangulated
+        worst_err = np.where(np.isnan(err), -np.inf, err).max(axis=0)   # over the views
         for i, j in PAIRS:
-            if not np.isfinite(xyz[[i, j]]).all():
+            if np.isnan(jumps[i]) or np.isnan(jumps[j]):
                 continue
-            base = (float(np.nanmax(err[:, [i, j]])) + 25.0 * int(misses[[i, j]].sum())
-                    + cfg.jump_px_per_m * float(np.max(np.linalg.norm(xyz[[i, j]] - predicted_xyz[[i, j]], axis=1))))
+            base = (float(max(worst_err[i], worst_err[j])) + 25.0 * int(misses[i] + misses[j])
+                    + cfg.jump_px_per_m * float(max(jumps[i], jumps[j])))
             if base < cfg.swap_threshold:
                 continue
             best, best_k = base, None
             for k in range(len(self.cameras)):
                 alt = uv.copy()
                 alt[k, [i, j]] = alt[k, [j, i]]
-                e = _pair_score(self.sub, alt, i, j, predicted_xyz, cfg, self._misses)
+                e = self._pair_score(alt, i, j, predicted_xyz)
                 if e < best:
                     best, best_k = e, k
             if best_k is not None and best * cfg.swap_gain < base:
@@ -351,15 +366,28 @@ class FeatureTracker:
                 changed = True
         return changed
 
+    def _pair_score(self, uv, i, j, predicted_xyz) -> float:
+        """How badly a left/right pair fits: worst reprojection error (pixels), 25 pixels per
+        camera whose silhouette misses a point, and its worst 3D distance from the prediction,
+        in pixels at ``jump_px_per_m``."""
+        pair = uv[:, [i, j]]
+        pts = self._geo.triangulate(pair)
+        if not np.all(np.isfinite(pts)):
+            return np.inf
+        proj = self._geo.project_all(pts)
+        err = float(np.nanmax(np.linalg.norm(proj[self.cameras] - pair, axis=-1)))
+        jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))
+        return (err + 25.0 * int(self._geo.misses(proj, self._masks).sum())
+                + self.config.jump_px_per_m * jump)
+
     def _reacquire(self, k, c, i, hsv, mask, guess) -> bool:
         """Re-detect feature ``i`` in tracked camera ``k`` among the silhouette's skin blobs: the
         blob that, with the other cameras' observations of the feature, triangulates inside
         every silhouette and nearest the prediction ``guess`` (3,); or, seen nowhere else, the
-        blob nearest where the prediction projects."""
+        blob nearest where the prediction projects. ``hsv``: the whole image in HSV."""
         t = self.tracks[k][i]
-        cam = self.rig[c]
         cfg = self.config
-        bp = cv2.calcBackProject([hsv], [0, 1], t.hist, [0, 180, 0, 256], 1)
+        bp = cv2.calcBackProject([hsv], [0, 1], t.hist, _RANGES, 1)
         blobs = ((bp > 32) & mask).astype(np.uint8)
         taken = [o.window for o in self.tracks[k] if o is not t and not o.lost]
         for x, y, w, h in taken:          # what other trackers hold is no candidate, so a hand
@@ -367,28 +395,34 @@ class FeatureTracker:
         n, labels, stats, cents = cv2.connectedComponentsWithStats(blobs, connectivity=8)
         others = [kk for kk in range(len(self.cameras)) if kk != k and not self.tracks[kk][i].lost]
         trust = 1.0 / (1.0 + t.lost_frames / 5.0)        # an old prediction counts less
-        target = cam.project(guess[None])[0]
+        cand = [b for b in range(1, n) if stats[b, cv2.CC_STAT_AREA] >= 3
+                and not any(_overlap(tuple(int(v) for v in stats[b, :4]), o) >= cfg.merge_overlap
+                            for o in taken)]
         best, best_score = None, cfg.reacquire_px * (1 + 0.1 * min(t.lost_frames, 20))
-        for b in range(1, n):
-            box = tuple(int(v) for v in stats[b, :4])
-            if stats[b, cv2.CC_STAT_AREA] < 3 or any(_overlap(box, o) >= cfg.merge_overlap for o in taken):
-                continue
-            if others:
-                uv = np.full((len(self.cameras), 1, 2), np.nan)
-                uv[k, 0] = cents[b]
-                for kk in others:
-                    uv[kk, 0] = self.tracks[kk][i].centre
-                X = self.sub.triangulate(uv, refine=False)
-                if not np.isfinite(X).all():
+        if cand and others:           # every candidate triangulated with the other views at once
+            uv = np.full((len(self.cameras), len(cand), 2), np.nan)
+            uv[k] = cents[cand]
+            for kk in others:
+                uv[kk] = self.tracks[kk][i].centre
+            X = self._geo.triangulate(uv)
+            proj = self._geo.project_all(X)
+            err = np.linalg.norm(proj[self.cameras] - uv, axis=-1)
+            err = np.where(np.isnan(err), -np.inf, err).max(axis=0)          # over the views
+            miss = self._geo.misses(proj, self._masks)
+            for n_, b in enumerate(cand):
+                if not np.isfinite(X[n_]).all():
                     continue
-                err = float(np.nanmax(self.sub.reprojection_error(X, uv)))
-                score = err + 25.0 * self._misses(X)[0] + trust * cfg.jump_px_per_m * float(np.linalg.norm(X[0] - guess))
-            elif np.all(np.isfinite(target)):
-                score = float(np.linalg.norm(cents[b] - target))
-            else:
-                continue
-            if score < best_score:
-                best, best_score = b, score
+                score = (float(err[n_]) + 25.0 * miss[n_]
+                         + trust * cfg.jump_px_per_m * float(np.linalg.norm(X[n_] - guess)))
+                if score < best_score:
+                    best, best_score = b, score
+        elif cand:
+            target = self._geo.project(c, guess[None])[0]
+            if np.all(np.isfinite(target)):
+                for b in cand:
+                    score = float(np.linalg.norm(cents[b] - target))
+                    if score < best_score:
+                        best, best_score = b, score
         if best is None:
             t.lost_frames += 1
             return False
@@ -420,15 +454,3 @@ def _overlap(a, b) -> float:
     iy = max(0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
     small = max(1, min(a[2] * a[3], b[2] * b[3]))
     return ix * iy / small
-
-
-def _pair_score(rig: Rig, uv, i, j, predicted_xyz, cfg: TrackingConfig, misses) -> float:
-    """How badly a left/right pair fits: worst reprojection error (pixels), 25 pixels per
-    camera whose silhouette misses a point (``misses(points)``), and its worst 3D distance from
-    the prediction, in pixels at ``cfg.jump_px_per_m``."""
-    pts = rig.triangulate(uv[:, [i, j]], refine=False)
-    if not np.all(np.isfinite(pts)):
-        return np.inf
-    err = float(np.nanmax(rig.reprojection_error(pts, uv[:, [i, j]])))
-    jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))
-    return err + 25.0 * int(misses(pts).sum()) + cfg.jump_px_per_m * jump

@@ -1,0 +1,277 @@
+"""The tracker's per-frame code as it was before it was optimized: the oracle the tests hold the
+fast :class:`hullmocap.tracking.FeatureTracker` to, and the benchmark's baseline.
+
+Plain and obvious: the whole image converted to HSV per camera, the silhouettes dilated whole,
+every consistency check through :class:`hullmocap.camera.Rig`'s ``project`` and
+``triangulate``. Initialization is shared with the fast tracker (``ReferenceTracker.start``);
+every per-frame method is overridden here, so nothing of the fast path runs. Same results as the
+fast tracker up to floating-point rounding (``tests/test_tracking.py``).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from .camera import Rig
+from .joints import FEATURE_NAMES
+from .tracking import PAIRS, FeatureTracker, FrameFeatures, TrackingConfig, _Track
+
+_DILATE = np.ones((5, 5), np.uint8)
+_TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)
+
+
+class ReferenceTracker(FeatureTracker):
+    """:class:`~hullmocap.tracking.FeatureTracker` with the straightforward per-frame code."""
+
+    # -- per frame (reference) ----------------------------------------------------------------
+    def update(self, images, masks) -> FrameFeatures:
+        """Track one frame (``images``, ``masks``: one per camera of the rig)."""
+        reinit = np.zeros(len(FEATURE_NAMES), bool)
+        predicted_xyz = self.xyz + self.xyz_velocity
+        self._inside = [cv2.dilate(m.view(np.uint8), _DILATE) for m in masks]
+        hsvs = []
+        for k, c in enumerate(self.cameras):
+            hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
+            hsvs.append(hsv)
+            mask8 = masks[c].view(np.uint8)
+            for t in self.tracks[k]:
+                if not t.lost:
+                    self._step(t, hsv, mask8)
+            self._resolve_merges(k, predicted_xyz)
+        uv = self._uv()
+        xyz = self.sub.triangulate(uv, refine=False)
+        misses = self._misses_where_finite(xyz)
+        err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+        if self._fix_swaps(uv, xyz, err, misses, predicted_xyz):
+            uv = self._uv()
+            xyz = self.sub.triangulate(uv, refine=False)
+            misses = self._misses_where_finite(xyz)
+            err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+        dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
+        lost_any = False
+        for k, c in enumerate(self.cameras):          # re-detect what is lost
+            for i, t in enumerate(self.tracks[k]):
+                if t.lost:
+                    lost_any = True
+                    if self._reacquire(k, c, i, hsvs[k], masks[c], predicted_xyz[i]):
+                        reinit[i] = True
+        if lost_any or dropped:
+            uv = self._uv()
+            xyz = self.sub.triangulate(uv, refine=False)
+            err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+        seen = np.isfinite(uv[..., 0])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            confidence = np.sqrt(np.where(seen, err ** 2, 0.0).sum(axis=0) / seen.sum(axis=0))
+        predicted = ~np.isfinite(xyz).all(axis=1)
+        xyz[predicted] = self.xyz[predicted]
+        for i in np.flatnonzero(predicted & (seen.sum(axis=0) == 1)):
+            k = int(np.flatnonzero(seen[:, i])[0])     # one camera: the point of its ray
+            cam = self.sub[k]                           # nearest to the prediction
+            ray = cam.rays(uv[k, i][None])[0]
+            xyz[i] = cam.center + max(0.0, (xyz[i] - cam.center) @ ray) * ray
+        confidence[predicted] = np.nan
+        # only a triangulated position moves the prediction on: a guess (one view, or none)
+        # feeding its own velocity would run away
+        self.xyz_velocity = np.where(predicted[:, None], 0.0, xyz - self.xyz)
+        xyz = np.where(predicted[:, None] & ~(seen.sum(axis=0) == 1)[:, None], self.xyz, xyz)
+        self.xyz = xyz
+        full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
+        full_uv[self.cameras] = uv
+        return FrameFeatures(xyz.copy(), full_uv, confidence, reinit, predicted)
+
+    def _uv(self) -> np.ndarray:
+        """Tracked centres (C_tracked, 5, 2), NaN where lost."""
+        uv = np.full((len(self.tracks), len(FEATURE_NAMES), 2), np.nan)
+        for k, tracks in enumerate(self.tracks):
+            for i, t in enumerate(tracks):
+                if not t.lost:
+                    uv[k, i] = t.centre
+        return uv
+
+    def _misses(self, points: np.ndarray) -> np.ndarray:
+        """For each point (N, 3): how many of the rig's cameras see it outside their
+        (slightly dilated) silhouette; a point of the body lies inside every one."""
+        out = np.zeros(len(points), int)
+        for cam, inside in zip(self.rig, self._inside):
+            h, w = inside.shape
+            uv = np.floor(cam.project(points) + 0.5)
+            with np.errstate(invalid="ignore"):
+                ok = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+            if ok.any():
+                px = uv[ok].astype(int)
+                out[ok] += inside[px[:, 1], px[:, 0]] == 0
+        return out
+
+    def _misses_where_finite(self, xyz) -> np.ndarray:
+        ok = np.isfinite(xyz).all(axis=1)
+        misses = np.zeros(len(xyz), int)
+        if ok.any():
+            misses[ok] = self._misses(xyz[ok])
+        return misses
+
+    def _drop_inconsistent(self, uv, misses, predicted_xyz) -> bool:
+        """A feature triangulated outside a silhouette has a tracker on the wrong blob: drop
+        the camera whose observation lies farther from where the prediction projects.
+        Returns whether any tracker was dropped."""
+        for i in np.flatnonzero(misses > 0):
+            dev = [np.linalg.norm(uv[k, i] - self.sub[k].project(predicted_xyz[i][None])[0])
+                   if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.cameras))]
+            self.tracks[int(np.argmax(dev))][i].lost = True
+        return bool((misses > 0).any())
+
+    def _step(self, t: _Track, hsv, mask8) -> None:
+        cfg = self.config
+        h, w = mask8.shape
+        x, y, ww, hh = t.window
+        cx, cy = t.centre + t.velocity
+        mx = max(cfg.search_min_px, cfg.search_margin * ww)
+        my = max(cfg.search_min_px, cfg.search_margin * hh)
+        x0, y0 = int(max(0, cx - ww / 2 - mx)), int(max(0, cy - hh / 2 - my))
+        x1, y1 = int(min(w, cx + ww / 2 + mx + 1)), int(min(h, cy + hh / 2 + my + 1))
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            t.lost = True
+            return
+        bp = cv2.calcBackProject([np.ascontiguousarray(hsv[y0:y1, x0:x1])], [0, 1], t.hist, [0, 180, 0, 256], 1)
+        np.multiply(bp, mask8[y0:y1, x0:x1], out=bp)      # the silhouette only (mask is 0/1)
+        inner = (int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0)), max(int(ww), 1), max(int(hh), 1))
+        inner = (min(inner[0], x1 - x0 - 1), min(inner[1], y1 - y0 - 1),
+                 min(inner[2], x1 - x0 - inner[0]), min(inner[3], y1 - y0 - inner[1]))
+        _, win = cv2.CamShift(bp, inner, _TERM)
+        wx, wy, wwid, whei = _clamp_window(win, t.size0, cfg.max_growth, bp.shape)
+        sub = bp[wy:wy + whei, wx:wx + wwid]
+        m = cv2.moments(sub)
+        if wwid < 1 or whei < 1 or m["m00"] < cfg.lost_fraction * t.mass0:
+            t.lost = True
+            return
+        centre = np.array([x0 + wx + m["m10"] / m["m00"], y0 + wy + m["m01"] / m["m00"]])
+        t.velocity = 0.5 * t.velocity + 0.5 * (centre - t.centre)
+        t.centre = centre
+        t.window = (x0 + wx, y0 + wy, wwid, whei)
+
+    def _resolve_merges(self, k: int, predicted_xyz) -> None:
+        tracks = self.tracks[k]
+        proj = None
+        for i in range(len(tracks)):
+            for j in range(i + 1, len(tracks)):
+                a, b = tracks[i], tracks[j]
+                if a.lost or b.lost or _overlap(a.window, b.window) < self.config.merge_overlap:
+                    continue
+                if proj is None:
+                    proj = self.rig[self.cameras[k]].project(predicted_xyz)
+                da = np.linalg.norm(proj[i] - a.centre)
+                db = np.linalg.norm(proj[j] - b.centre)
+                (a if da > db else b).lost = True
+
+    def _fix_swaps(self, uv, xyz, err, misses, predicted_xyz) -> bool:
+        """Exchange a left/right pair's trackers in one camera when that makes the pair
+        consistent again: as found, the pair reprojects badly, leaves a silhouette or jumps
+        away from its 3D prediction, and exchanged it fits much better. (Reprojection alone
+        cannot tell: with cameras at one height, both hands lie on nearly the same epipolar
+        line.) Returns whether anything was exchanged."""
+        if len(self.cameras) < 2:
+            return False
+        cfg = self.config
+        changed = False
+        for i, j in PAIRS:
+            if not np.isfinite(xyz[[i, j]]).all():
+                continue
+            base = (float(np.nanmax(err[:, [i, j]])) + 25.0 * int(misses[[i, j]].sum())
+                    + cfg.jump_px_per_m * float(np.max(np.linalg.norm(xyz[[i, j]] - predicted_xyz[[i, j]], axis=1))))
+            if base < cfg.swap_threshold:
+                continue
+            best, best_k = base, None
+            for k in range(len(self.cameras)):
+                alt = uv.copy()
+                alt[k, [i, j]] = alt[k, [j, i]]
+                e = _pair_score(self.sub, alt, i, j, predicted_xyz, cfg, self._misses)
+                if e < best:
+                    best, best_k = e, k
+            if best_k is not None and best * cfg.swap_gain < base:
+                tr = self.tracks[best_k]
+                tr[i], tr[j] = tr[j], tr[i]
+                tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist   # keep each feature's colours
+                changed = True
+        return changed
+
+    def _reacquire(self, k, c, i, hsv, mask, guess) -> bool:
+        """Re-detect feature ``i`` in tracked camera ``k`` among the silhouette's skin blobs: the
+        blob that, with the other cameras' observations of the feature, triangulates inside
+        every silhouette and nearest the prediction ``guess`` (3,); or, seen nowhere else, the
+        blob nearest where the prediction projects."""
+        t = self.tracks[k][i]
+        cam = self.rig[c]
+        cfg = self.config
+        bp = cv2.calcBackProject([hsv], [0, 1], t.hist, [0, 180, 0, 256], 1)
+        blobs = ((bp > 32) & mask).astype(np.uint8)
+        taken = [o.window for o in self.tracks[k] if o is not t and not o.lost]
+        for x, y, w, h in taken:          # what other trackers hold is no candidate, so a hand
+            blobs[y:y + h, x:x + w] = 0   # touching the head becomes a blob of its own
+        n, labels, stats, cents = cv2.connectedComponentsWithStats(blobs, connectivity=8)
+        others = [kk for kk in range(len(self.cameras)) if kk != k and not self.tracks[kk][i].lost]
+        trust = 1.0 / (1.0 + t.lost_frames / 5.0)        # an old prediction counts less
+        target = cam.project(guess[None])[0]
+        best, best_score = None, cfg.reacquire_px * (1 + 0.1 * min(t.lost_frames, 20))
+        for b in range(1, n):
+            box = tuple(int(v) for v in stats[b, :4])
+            if stats[b, cv2.CC_STAT_AREA] < 3 or any(_overlap(box, o) >= cfg.merge_overlap for o in taken):
+                continue
+            if others:
+                uv = np.full((len(self.cameras), 1, 2), np.nan)
+                uv[k, 0] = cents[b]
+                for kk in others:
+                    uv[kk, 0] = self.tracks[kk][i].centre
+                X = self.sub.triangulate(uv, refine=False)
+                if not np.isfinite(X).all():
+                    continue
+                err = float(np.nanmax(self.sub.reprojection_error(X, uv)))
+                score = err + 25.0 * self._misses(X)[0] + trust * cfg.jump_px_per_m * float(np.linalg.norm(X[0] - guess))
+            elif np.all(np.isfinite(target)):
+                score = float(np.linalg.norm(cents[b] - target))
+            else:
+                continue
+            if score < best_score:
+                best, best_score = b, score
+        if best is None:
+            t.lost_frames += 1
+            return False
+        t.window = tuple(int(v) for v in stats[best, :4])
+        t.centre = cents[best].copy()
+        t.velocity = np.zeros(2)
+        t.lost = False
+        t.lost_frames = 0
+        return True
+
+
+def _clamp_window(win, size0, growth, shape):
+    """CAMShift's window, no larger than ``growth`` times the initial size (it would otherwise
+    swallow a neighbouring skin blob), around its own centre, inside the image."""
+    x, y, w, h = win
+    mw = max(8, int(growth * size0[0]))
+    mh = max(8, int(growth * size0[1]))
+    if w > mw:
+        x, w = x + (w - mw) // 2, mw
+    if h > mh:
+        y, h = y + (h - mh) // 2, mh
+    x, y = max(0, min(x, shape[1] - 1)), max(0, min(y, shape[0] - 1))
+    return x, y, max(1, min(w, shape[1] - x)), max(1, min(h, shape[0] - y))
+
+
+def _overlap(a, b) -> float:
+    """Intersection area over the smaller window's area."""
+    ix = max(0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    iy = max(0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    small = max(1, min(a[2] * a[3], b[2] * b[3]))
+    return ix * iy / small
+
+
+def _pair_score(rig: Rig, uv, i, j, predicted_xyz, cfg: TrackingConfig, misses) -> float:
+    """How badly a left/right pair fits: worst reprojection error (pixels), 25 pixels per
+    camera whose silhouette misses a point (``misses(points)``), and its worst 3D distance from
+    the prediction, in pixels at ``cfg.jump_px_per_m``."""
+    pts = rig.triangulate(uv[:, [i, j]], refine=False)
+    if not np.all(np.isfinite(pts)):
+        return np.inf
+    err = float(np.nanmax(rig.reprojection_error(pts, uv[:, [i, j]])))
+    jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))
+    return err + 25.0 * int(misses(pts).sum()) + cfg.jump_px_per_m * jump
