@@ -31,7 +31,8 @@ from .joints import JOINT_INDEX, JOINT_NAMES, LIMB_NAMES
 
 __all__ = ["BVH_JOINTS", "BVH_PARENTS", "JOINT_TO_BVH", "END_SITES", "REST",
            "rest_offsets", "end_site_offsets", "spine_position", "standard_rotations",
-           "standard_inputs", "local_rotations", "global_rotations", "check_rotations", "forward_kinematics"]
+           "standard_inputs", "local_rotations", "global_rotations", "check_rotations",
+           "forward_kinematics", "REST_HINGES"]
 
 _X, _Y, _Z = np.eye(3)
 #: rest hinge axes per limb (LIMB_NAMES order): the flexion is a positive rotation about them
