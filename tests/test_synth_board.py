@@ -154,3 +154,49 @@ def test_generate_board_capture_writes_images_and_truth(tmp_path):
         generate_board_capture(out, config)
     generate_board_capture(out, config, overwrite=True)
     assert not list(tmp_path.glob(".boards*"))
+
+
+def test_cli_synth_motion_board_then_calibrate_rig(tmp_path):
+    """`hullmocap synth OUT --motion board` writes the capture; the command it prints calibrates
+    the rig; its board_synth.toml renders the same capture again; options of person captures
+    are refused by name."""
+    import shlex
+
+    from click.testing import CliRunner
+
+    from hullmocap.cli import main
+
+    out = tmp_path / "board"
+    run = CliRunner().invoke(main, ["synth", str(out), "--motion", "board", "--frames", "8",
+                                    "--size", "320x240", "--seed", "3"])
+    assert run.exit_code == 0, run.output
+    config = replace(SMALL, frames=8)
+    truth = Rig.load(out / "truth" / "calibration.toml")
+    for got, want in zip(truth, config.rig()):
+        np.testing.assert_allclose(got.P, want.P, rtol=1e-9)
+    assert sorted(p.name for p in (out / "videos").iterdir()) == list(truth.names)
+    assert all(len(list((out / "videos" / n).iterdir())) == 8 for n in truth.names)
+    assert BoardSynthConfig.load(out / "truth" / "board_synth.toml") == config
+
+    line = next(ln for ln in run.stdout.splitlines() if "calibrate rig" in ln)
+    args = shlex.split(line.split("hullmocap ", 1)[1])
+    assert "--floor-frame" in args and config.board in args
+    run = CliRunner().invoke(main, args + ["--intrinsics", str(out / "truth" / "calibration.toml")])
+    assert run.exit_code == 0, run.output
+    from hullmocap.calib_rig import FLOOR_FROM_BOARD, transform_rig
+    world_from_board = np.load(out / "truth" / "board.npz")["world_from_board"]
+    truth = transform_rig(truth, FLOOR_FROM_BOARD @ np.linalg.inv(world_from_board[0]))
+    rig = Rig.load(out / "calibration.toml")            # world: the floor board of frame 0
+    assert np.linalg.norm(rig.centers - truth.centers, axis=1).max() < 0.03   # 320x240, 8 frames
+
+    again = tmp_path / "again"
+    run = CliRunner().invoke(main, ["synth", str(again), "--config",
+                                    str(out / "truth" / "board_synth.toml"), "--frames", "5"])
+    assert run.exit_code == 0, run.output
+    for f in range(5):
+        assert ((again / "videos" / "cam1" / f"{f:06d}.png").read_bytes()
+                == (out / "videos" / "cam1" / f"{f:06d}.png").read_bytes())
+
+    run = CliRunner().invoke(main, ["synth", str(tmp_path / "x"), "--motion", "board", "--fps", "20"])
+    assert run.exit_code == 1 and "--fps not used for board captures" in run.output
+    assert not (tmp_path / "x").exists()

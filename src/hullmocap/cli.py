@@ -33,7 +33,8 @@ def main(verbose: bool) -> None:
 @main.command()
 @click.argument("out", type=click.Path(file_okay=False, path_type=Path))
 @click.option("--motion", "-m", default=None,
-              help="Built-in motion (init, wave, squat, step, turn, reach) or a .bvh file. [wave]")
+              help="Built-in motion (init, wave, squat, step, turn, reach), a .bvh file, or "
+                   "'board': a calibration board moving through the volume. [wave]")
 @click.option("--cameras", "-c", type=int, default=None, help="Number of ring cameras. [4]")
 @click.option("--size", "-s", default=None, help="Image size WIDTHxHEIGHT. [320x240]")
 @click.option("--frames", "-f", type=int, default=None, help="Frames to render. [90]")
@@ -57,12 +58,18 @@ def main(verbose: bool) -> None:
 @click.option("--overwrite", is_flag=True, help="Replace OUT if it exists.")
 def synth(out: Path, config_file: Path | None, overwrite: bool, joint_map: Path | None,
           body_file: Path | None, size, **flags) -> None:
-    """Write a synthetic capture folder OUT with its ground truth in OUT/truth/."""
+    """Write a synthetic capture folder OUT with its ground truth in OUT/truth/
+    (docs/synth.md). ``--motion board`` writes a board capture for ``calibrate rig`` instead."""
     from .body import BodyDims
     from .fileio import read_toml
     from .synth.config import SynthConfig
     from .synth.generate import generate_capture
 
+    if flags["motion"] == "board" or (flags["motion"] is None and config_file is not None
+                                      and "corners" in read_toml(config_file)):
+        _synth_board(out, config_file, overwrite, size, joint_map=joint_map, body=body_file,
+                     **flags)
+        return
     try:
         config = SynthConfig.load(config_file) if config_file else SynthConfig()
         changes = {("format" if k == "fmt" else k): v for k, v in flags.items() if v is not None}
@@ -87,6 +94,43 @@ def synth(out: Path, config_file: Path | None, overwrite: bool, joint_map: Path 
     click.echo(f"wrote {out}: {F} frames x {C} cameras at {config.size[0]}x{config.size[1]}, "
                f"{summary['bytes'] / 1e6:.1f} MB; rendering {F / summary['render_s']:.1f} frames/s, "
                f"{summary['total_s']:.1f} s in all")
+
+
+def _synth_board(out: Path, config_file: Path | None, overwrite: bool, size, **flags) -> None:
+    """``hullmocap synth --motion board``: a board capture (hullmocap.synth.board)."""
+    from .synth.board import BoardSynthConfig, generate_board_capture
+
+    usable = {"cameras", "frames", "seed", "distortion_k1"}
+    flag_names = {"fmt": "--format", "fps": "--fps", "keep_translation": "--keep-translation",
+                  "joint_map": "--joint-map", "body_height": "--height", "body": "--body",
+                  "illumination_drift": "--drift"}
+    unused = [flag_names[k] for k, v in flags.items() if k in flag_names and v is not None
+              and not (k == "fmt" and v == "png")]
+    if unused:
+        raise click.ClickException(f"--motion board: {', '.join(unused)} not used for board "
+                                   "captures (its options: --cameras, --size, --frames, --seed, "
+                                   "--distortion, --config, --overwrite)")
+    try:
+        config = BoardSynthConfig.load(config_file) if config_file else BoardSynthConfig()
+        changes = {k: v for k, v in flags.items() if k in usable and v is not None}
+        if size is not None:
+            changes["size"] = _size(size)
+        config = replace(config, **changes)
+        if config.floor_frames > config.frames:
+            config = replace(config, floor_frames=config.frames)
+        with click.progressbar(length=config.frames, label=f"rendering {out}",
+                               file=sys.stderr) as bar:
+            cap = generate_board_capture(out, config, overwrite=overwrite,
+                                         progress=lambda done, total: bar.update(done - bar.pos))
+    except (ValueError, FileNotFoundError, FileExistsError) as exc:
+        raise click.ClickException(str(exc)) from None
+    floors = " ".join(f"--floor-frame {f}" for f in cap.floor_frames)
+    click.echo(f"wrote {out}: board {config.board}, {config.frames} frames x {len(cap.rig)} "
+               f"cameras at {config.size[0]}x{config.size[1]}; the board lies on the floor in "
+               f"frames {', '.join(map(str, cap.floor_frames)) or 'none'}; true rig in "
+               f"{out / 'truth' / 'calibration.toml'}")
+    click.echo(f"calibrate it with: hullmocap calibrate rig {out / 'videos'} --board "
+               f"{config.board} --out {out / 'calibration.toml'}{' ' + floors if floors else ''}")
 
 
 main.add_command(calibrate)

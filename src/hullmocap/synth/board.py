@@ -44,7 +44,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from ..camera import Rig
-from ..fileio import atomic_folder, atomic_write_bytes, write_toml
+from ..fileio import atomic_folder, atomic_write_bytes, read_toml, write_toml
 from .cameras import ring_rig
 from .config import _check_type
 from .generate import write_png
@@ -126,6 +126,19 @@ class BoardSynthConfig:
 
     def to_toml_dict(self) -> dict:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "BoardSynthConfig":
+        """The configuration in a ``board_synth.toml`` (as :func:`generate_board_capture` writes
+        it); unknown keys and bad values raise ValueError naming the file."""
+        data = read_toml(path)
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ValueError(f"{path}: unknown keys {unknown} (not a board_synth.toml?)")
+        try:
+            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: {exc}") from None
 
 
 def board_object_points(corners: tuple[int, int], square: float) -> np.ndarray:
@@ -307,8 +320,10 @@ def _board_window(camera, world_from_board: np.ndarray, rect) -> tuple[int, int,
     return int(u0), int(u1), int(v0), int(v1)
 
 
-def render_board_capture(config: BoardSynthConfig = BoardSynthConfig()) -> BoardCapture:
-    """Render every frame of ``config`` for every camera into memory (see :class:`BoardCapture`)."""
+def render_board_capture(config: BoardSynthConfig = BoardSynthConfig(),
+                         progress=None) -> BoardCapture:
+    """Render every frame of ``config`` for every camera into memory (see :class:`BoardCapture`).
+    ``progress(done, total)``, if given, is called after each frame."""
     rig = config.rig()
     room = Room()
     renderer = Renderer(rig, room, config.seed, config.noise_sigma, config.blur_sigma_px)
@@ -333,19 +348,22 @@ def render_board_capture(config: BoardSynthConfig = BoardSynthConfig()) -> Board
             in_view[c, f] = bool(np.isfinite(p).all() and (p >= 1).all()
                                  and (p[:, 0] <= w - 2).all() and (p[:, 1] <= h - 2).all()
                                  and cosang > np.cos(max_angle))
+        if progress is not None:
+            progress(f + 1, F)
     floors = tuple(range(config.floor_frames))
     return BoardCapture(config, rig, obj, poses, uv, in_view, floors, images)
 
 
 def generate_board_capture(out: str | os.PathLike, config: BoardSynthConfig = BoardSynthConfig(),
-                           overwrite: bool = False) -> BoardCapture:
+                           overwrite: bool = False, progress=None) -> BoardCapture:
     """Render ``config`` and write it to the folder ``out`` (layout in the module docstring).
 
     Built under a temporary name beside ``out`` and renamed into place when complete; an
-    existing ``out`` is replaced only with ``overwrite=True``. Returns the capture.
+    existing ``out`` is replaced only with ``overwrite=True``. ``progress(done, total)`` is
+    called after each rendered frame. Returns the capture.
     """
     with atomic_folder(out, overwrite) as tmp:      # refuses an existing out before any work
-        cap = render_board_capture(config)
+        cap = render_board_capture(config, progress)
         for name, frames in zip(cap.rig.names, cap.images):
             folder = tmp / "videos" / name
             folder.mkdir(parents=True)
