@@ -16,8 +16,9 @@ Per frame, in this order:
    spaced values in [rho(t-1) - s, rho(t-1) + s], result the match-weighted mean; a limb whose
    layer-1 length is above ``straight`` of its full length passes rho(t-1) on.
 
-``mode="paper"`` does exactly that. ``mode="improved"`` (the default) switches on, each
-separately switchable in :class:`FitConfig` and measured against paper mode (docs/fitting.md):
+``mode="paper"`` does exactly that. ``mode="improved"`` (the default) switches on the first
+three of these, each separately switchable in :class:`FitConfig` and measured against paper
+mode (docs/fitting.md):
 
 - ``neck_on_axis``: the head is a ball joint on the neck: the neck is the point of the torso's
   PCA axis at ``head_neck`` from the head (the head-to-neck offset tilts with the head instead
@@ -30,8 +31,9 @@ separately switchable in :class:`FitConfig` and measured against paper mode (doc
   forward: its ankle is then ``foot_forward`` behind and ``foot_down`` above the foot centre,
   and the leg is fitted hip -> ankle (thigh, ``knee_ankle``); a raised foot keeps the paper's
   model (foot at a right angle to the shank, knee to foot centre = ``shank``);
-- ``wide_search``: when the best match fills fewer than ``wide_below`` of the samples, rho is
-  searched over the whole circle (recovers from a wrong rho(t-1) instead of keeping it).
+- ``wide_search``: when the best match fills fewer than ``wide_below`` of the samples and the
+  limb is bent enough for rho to matter (elbow circle radius at least ``wide_min_radius``),
+  rho is searched over the whole circle (recovers from a wrong rho(t-1) instead of keeping it).
 
 The joints written out are a rigid skeleton: every bone of the standard skeleton keeps its
 length (the foot joint is at ``shank`` from the knee, toward the tracked foot centre), so that
@@ -57,6 +59,9 @@ from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cylinder_offs
 
 MODES = ("paper", "improved")
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "wide_search")
+#: the improvements that improved mode switches on by default (wide_search measured worse:
+#: it finds a better match on the fat hull that is often the wrong elbow; docs/fitting.md)
+IMPROVED_DEFAULTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model")
 
 #: flags of a fitted frame (bit field, joints.npz ``flags``)
 FLAG_RHO_CARRIED = 2
@@ -69,7 +74,8 @@ FLAG_LOW_SCORE = 16
 class FitConfig:
     """Skeleton-fitting settings (``[fit]`` of config.toml). Angles in degrees.
 
-    An improvement left at ``None`` follows the mode (on in ``improved``, off in ``paper``)."""
+    An improvement left at ``None`` follows the mode (off in ``paper``; in ``improved``, on
+    when it is in IMPROVED_DEFAULTS)."""
 
     mode: str = "improved"
     samples: int = 64                # cylinder samples per limb structure (both segments)
@@ -80,6 +86,8 @@ class FitConfig:
     min_torso_voxels: int = 20       # fewer torso voxels: keep the previous torso frame
     sample_radius: float = 0.8       # cylinder samples fill this fraction of each limb radius
     wide_below: float = 0.5          # wide_search: best share of samples inside that triggers it
+    wide_min_radius: float = 0.06    # ... only where the elbow circle is this wide (m): a nearly
+    #                                  straight limb's rho hardly moves the samples
     low_score: float = 0.5           # share of samples inside below which a limb is flagged
     floor_height: float = 0.07       # ankle_model: foot centre below this (m) counts as flat on the floor
     neck_on_axis: bool | None = None
@@ -97,7 +105,7 @@ class FitConfig:
         for name, lo, hi in (("search_deg", 0.0, 180.0), ("straight", 0.5, 1.0),
                              ("torso_margin", 0.5, 3.0), ("sample_radius", 0.0, 1.0),
                              ("wide_below", 0.0, 1.0), ("low_score", 0.0, 1.0),
-                             ("floor_height", 0.0, 1.0)):
+                             ("floor_height", 0.0, 1.0), ("wide_min_radius", 0.0, 1.0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
                 raise ValueError(f"fit {name}: expected a number in [{lo}, {hi}], got {v!r}")
@@ -109,7 +117,7 @@ class FitConfig:
     def uses(self, improvement: str) -> bool:
         """Whether ``improvement`` (one of IMPROVEMENTS) is on."""
         v = getattr(self, improvement)
-        return (self.mode == "improved") if v is None else v
+        return (self.mode == "improved" and improvement in IMPROVED_DEFAULTS) if v is None else v
 
     def resolved(self) -> "FitConfig":
         """The same configuration with every improvement set explicitly (for config.toml)."""
@@ -353,7 +361,8 @@ class SkeletonFitter:
         x, r = elbow_circle(d, upper, lower)
         xi = rho_prev + self.offsets
         n = self._counts(limb, root, target, axis, e0, e1, x, r, xi, occ)
-        if cfg.uses("wide_search") and n.max() < cfg.wide_below * cfg.samples:
+        if cfg.uses("wide_search") and n.max() < cfg.wide_below * cfg.samples and \
+                r >= cfg.wide_min_radius:
             wide = rho_prev + np.linspace(-math.pi, math.pi, 2 * cfg.angles, endpoint=False)
             nw = self._counts(limb, root, target, axis, e0, e1, x, r, wide, occ)
             if nw.max() > n.max():
@@ -398,3 +407,24 @@ def _sphere_line(centre: np.ndarray, radius: float, point: np.ndarray, direction
     s = float(w @ direction)
     disc = radius * radius - (float(w @ w) - s * s)
     return point + (s - math.sqrt(max(disc, 0.0))) * direction
+
+
+def fit_sequence(dims: BodyDims, grid: VoxelGrid, features, hulls, config: FitConfig = FitConfig()) -> list[FrameFit]:
+    """Fit a whole sequence whose first frame is the initialization pose.
+
+    ``features``: iterable of (5, 3) metres per frame; ``hulls``: iterable of (X, Y, Z) bool
+    per frame (the same length; both may be generators: frames are streamed)."""
+    fitter = SkeletonFitter(dims, grid, config)
+    out = []
+    for i, (f, occ) in enumerate(zip(features, hulls)):
+        out.append(fitter.start(f, occ) if i == 0 else fitter.fit(f, occ))
+    return out
+
+
+def stack_fits(fits: list[FrameFit]) -> dict[str, np.ndarray]:
+    """Per-frame fits as arrays: ``positions`` (F, 15, 3), ``spine`` (F, 3), ``torso``,
+    ``pelvis`` (F, 3, 3), ``hinges`` (F, 4, 3), ``phi``, ``rho``, ``score`` (F, 4), ``flags`` (F,)."""
+    keys = ("positions", "spine", "torso", "pelvis", "hinges", "phi", "rho", "score")
+    out = {k: np.stack([getattr(f, k) for f in fits]) for k in keys}
+    out["flags"] = np.array([f.flags for f in fits], np.int64)
+    return out
