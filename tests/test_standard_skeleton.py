@@ -260,8 +260,40 @@ def test_spine_must_be_where_the_pelvis_puts_it():
     np.testing.assert_allclose(ss.spine_position(root, pelvis, DIMS), spine, atol=1e-12)
     bad = spine.copy()
     bad[2] += [0.0, 0.01, 0.0]
-    with pytest.raises(ValueError, match=r"spine:.*frame 2 is 0\.01 m away"):
+    with pytest.warns(UserWarning, match=r"spine: in 1 of 4 frames \(worst: frame 2, 0\.01 m\)"):
         ss.standard_rotations(positions, bad, torso, pelvis, hinges, DIMS)
+
+
+def test_level_pelvis_under_a_leaning_torso_warns_with_the_neck_error():
+    """The paper's pelvis keeps level while the torso leans: the BVH's Spine offset turns with
+    the pelvis, so the neck cannot be reached exactly; the warning says by how much."""
+    lean = np.radians(30.0)
+    s = DIMS.segments
+    up = np.array([0.0, np.sin(lean), np.cos(lean)])
+    eye = np.eye(3)[None]
+    g = np.broadcast_to(np.eye(3), (1, len(ss.BVH_JOINTS), 3, 3)).copy()
+    g[:, JB["Spine"]:JB["LeftUpLeg"]] = Rotation.from_rotvec([-lean, 0, 0]).as_matrix()
+    pos = ss.forward_kinematics(np.zeros((1, 3)), g, DIMS)
+    p = pos[:, list(ss.JOINT_TO_BVH)].copy()
+    # the fitter's upper body: the neck on the leaning spine, neck_pelvis from the pelvis
+    shift = s.neck_pelvis * up - p[0, JOINT_INDEX["neck"]]
+    upper = [JOINT_INDEX[n] for n in JOINT_NAMES if n not in ("pelvis",) and
+             not n.endswith(("hip", "knee", "foot"))]
+    p[:, upper] += shift
+    hinges = np.stack([g[:, JB[j]] @ ss.REST_HINGES[l] for j, l in
+                       (("LeftArm", "l_arm"), ("RightArm", "r_arm"),
+                        ("LeftUpLeg", "l_leg"), ("RightUpLeg", "r_leg"))], axis=1)
+    midpoint = 0.5 * s.neck_pelvis * up[None]
+    with pytest.warns(UserWarning, match=r"neck, and every joint above it, is off by up to 0\.0598"):
+        out = ss.standard_rotations(p, midpoint, g[:, JB["Spine"]], eye, hinges, DIMS)
+    fk = ss.forward_kinematics(np.zeros((1, 3)), out, DIMS)
+    # legs exact, the neck off by | |neck - spine| - neck_pelvis/2 |
+    legs = [JOINT_INDEX[n] for n in JOINT_NAMES if n.endswith(("hip", "knee", "foot"))]
+    assert np.abs(fk[:, [ss.JOINT_TO_BVH[k] for k in legs]] - p[:, legs]).max() < 1e-9
+    spine_bvh = np.array([0.0, 0.0, s.neck_pelvis / 2])
+    want = abs(np.linalg.norm(s.neck_pelvis * up - spine_bvh) - s.neck_pelvis / 2)
+    got = np.linalg.norm(fk[0, JB["Neck"]] - p[0, JOINT_INDEX["neck"]])
+    assert got == pytest.approx(want, abs=1e-12) and 0.05 < want < 0.07
 
 
 def test_input_checks():

@@ -23,6 +23,8 @@ the world, so ``child = joint + G_joint @ rest_offset_child``. Local rotations a
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .body import BodyDims
@@ -148,7 +150,8 @@ def standard_rotations(positions, spine, torso, pelvis, hinges, dims: BodyDims) 
         The Spine joint's position. The BVH cannot put Spine anywhere but
         :func:`spine_position` (Hips is the pelvis frame and its Spine offset is constant), so
         ``spine`` is only checked: more than :data:`SPINE_TOLERANCE` from that point in any
-        frame is a ValueError. None skips the check.
+        frame gives a ``UserWarning`` saying in how many frames and how far the BVH's neck
+        (and everything above it) then is from ``positions``. None skips the check.
     torso : (F, 3, 3) float array
         Torso frames ``world_from_rest`` (columns right along the shoulder line, forward, up
         along the spine); only its forward axis is used, as the twist reference of Spine, Neck
@@ -212,15 +215,10 @@ def standard_rotations(positions, spine, torso, pelvis, hinges, dims: BodyDims) 
                          f"{norms[f, k]:.6g} at frame {f}, limb {LIMB_NAMES[k]}")
     h = h / norms[..., None]
     pelvis_pos = p[:, JOINT_INDEX["pelvis"]]
+    spine_err = None
     if spine is not None:
         s = as_array(spine, "spine", (F, 3))
-        err = np.linalg.norm(s - spine_position(pelvis_pos, pelvis_r, dims), axis=-1)
-        if F and err.max() > SPINE_TOLERANCE:
-            f = int(np.argmax(err))
-            raise ValueError(
-                f"spine: expected the Spine point where the pelvis frame puts it (pelvis + "
-                f"neck_pelvis/2 * pelvis up, see spine_position), within {SPINE_TOLERANCE} m; "
-                f"frame {f} is {err[f]:.4g} m away")
+        spine_err = np.linalg.norm(s - spine_position(pelvis_pos, pelvis_r, dims), axis=-1)
     offsets = rest_offsets(dims)
     refs = {"torso": torso_r[:, :, 1]}
     refs.update({name: h[:, k] for k, name in enumerate(LIMB_NAMES)})
@@ -240,6 +238,15 @@ def standard_rotations(positions, spine, torso, pelvis, hinges, dims: BodyDims) 
         target = p[:, JOINT_INDEX[REST[c][2]]]
         rest_dir = offsets[c] / np.linalg.norm(offsets[c])
         G[:, j] = _aim(rest_dir, target - pos[:, j], rest_ref, refs[ref], G[:, parent])
+    if spine_err is not None and F and spine_err.max() > SPINE_TOLERANCE:
+        bad = spine_err > SPINE_TOLERANCE
+        neck = np.linalg.norm(pos[:, _BVH_INDEX["Neck"]] - p[:, JOINT_INDEX["neck"]], axis=-1)
+        f = int(np.argmax(spine_err))
+        warnings.warn(
+            f"spine: in {int(bad.sum())} of {F} frames (worst: frame {f}, {spine_err[f]:.4g} m) "
+            f"the Spine point is not where the BVH can put it (pelvis + neck_pelvis/2 * pelvis "
+            f"up, spine_position): the BVH's neck, and every joint above it, is off by up to "
+            f"{neck[bad].max():.4g} m in those frames", UserWarning, stacklevel=2)
     return G
 
 
