@@ -12,7 +12,6 @@ the position channels to the offset and readers that replace it agree.
 
 from __future__ import annotations
 
-import math
 import os
 
 import numpy as np

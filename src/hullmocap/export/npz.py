@@ -35,6 +35,7 @@ import numpy as np
 from ..checks import as_array, positive
 from ..fileio import atomic_write_bytes
 from ..joints import JOINT_NAMES, LIMB_NAMES
+from ..standard_skeleton import BVH_JOINTS
 
 __all__ = ["JOINTS_FORMAT_VERSION", "FLAG_REINITIALIZED", "FLAG_RHO_CARRIED", "FLAG_EMPTY_HULL",
            "FLAG_FEATURE_MISSING", "FLAG_LOW_SCORE", "FLAG_NAMES", "flag_names", "JointsFile",
@@ -219,7 +220,6 @@ def _validated(a: dict, source: str) -> dict:
     if names is None:
         if source != "write_joints":
             raise ValueError(f"{source}: rotations: given without bvh_joints")
-        from ..standard_skeleton import BVH_JOINTS
         names = BVH_JOINTS
     names = np.asarray(names)
     if names.ndim != 1 or names.dtype.kind != "U" or len(set(names.tolist())) < len(names):
