@@ -141,6 +141,13 @@ def import_(file, out, units, size, names, extrinsics) -> None:
                    f"cx {c.K[0, 2]:.2f}, cy {c.K[1, 2]:.2f}, centre {[round(v, 4) for v in c.center.tolist()]} m")
     for n in notes:
         click.echo(n)
+    from .floor_align import camera_world
+    cam = camera_world(rig)
+    if cam is not None and len(rig) > 1:
+        click.echo(f"note: the world of {file} is camera {cam}'s frame (y down, not Z up on the "
+                   f"floor); align it: hullmocap calibrate align {out} --board BOARD --image "
+                   f"{cam}=FLOOR_IMAGE, or --camera-height H (docs/calibration.md, \"Floor "
+                   "alignment\")", err=True)
 
 
 @calibrate.command("rig")
@@ -194,3 +201,64 @@ def rig(videos_dir, board, out, intrinsics, floor_frames, every, refine_intrinsi
     for n in notes:
         click.echo(n)
     click.echo(f"pictures: {len(pictures)} in {views_dir}")
+
+
+@calibrate.command("align")
+@click.argument("calibration", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--board", "-b", default=None,
+              help="The board lying on the floor, printed side up (a board string, as for rig).")
+@click.option("--image", "-i", "images", multiple=True, metavar="CAMERA=IMAGE",
+              help="An image of the floor board from CAMERA (repeat for more cameras; all "
+                   "taken at one moment).")
+@click.option("--camera-height", type=float, default=None,
+              help="Without a board: the cameras' mean height above the floor, metres; assumes "
+                   "cameras at one height above a level floor.")
+@click.option("--out", "-o", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Where to write the aligned calibration. [CALIBRATION, in place]")
+def align(calibration, board, images, camera_height, out) -> None:
+    """Re-align CALIBRATION to Z up with the floor at z = 0 (docs/calibration.md, "Floor
+    alignment"): from a board lying on the floor seen in --image views, or from the cameras'
+    geometry (--camera-height). For imports whose world is the first camera's frame."""
+    from .boards import detect_explained, parse_board
+    from .camera import Rig
+    from .floor_align import align_floor_from_board, align_floor_from_cameras
+
+    if (board is not None or images) and camera_height is not None:
+        raise click.ClickException("give either --board with --image (a board on the floor) or "
+                                   "--camera-height (the cameras' geometry), not both")
+    if camera_height is None and (board is None or not images):
+        raise click.ClickException("the floor: give --board with --image CAMERA=IMAGE (a board "
+                                   "lying on the floor), or --camera-height H (cameras at one "
+                                   "height H above the floor)")
+    try:
+        rig = Rig.load(calibration)
+        if camera_height is not None:
+            res = align_floor_from_cameras(rig, camera_height)
+        else:
+            parsed = parse_board(board)
+            dets = {}
+            for item in images:
+                name, sep, path = item.partition("=")
+                if not sep or not name or not path:
+                    raise ValueError(f"--image: expected CAMERA=IMAGE, got {item!r}")
+                if name not in rig.names:
+                    raise ValueError(f"--image {item}: no camera {name!r} in {calibration} "
+                                     f"({', '.join(rig.names)})")
+                img = cv2.imread(path, cv2.IMREAD_COLOR)
+                if img is None:
+                    raise FileNotFoundError(f"--image {item}: cannot read the image {path}")
+                if (img.shape[1], img.shape[0]) != rig[name].size:
+                    raise ValueError(f"--image {item}: {img.shape[1]}x{img.shape[0]} image, but "
+                                     f"camera {name} is {rig[name].width}x{rig[name].height}")
+                det, why = detect_explained(parsed, img)
+                if det is None:
+                    raise ValueError(f"--image {item}: {why} ({parsed.spec})")
+                dets[name] = det
+            res = align_floor_from_board(rig, dets, parsed)
+        out = out or calibration
+        res.rig.dump(out)
+    except (ValueError, FileNotFoundError, cv2.error) as exc:
+        raise _fail(exc) from None
+    click.echo(res.summary())
+    click.echo(f"wrote {out}: {len(res.rig)} cameras, heights "
+               + ", ".join(f"{c.name} {c.center[2]:.3f}" for c in res.rig))
