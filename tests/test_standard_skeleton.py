@@ -9,6 +9,8 @@ generator's motions (lengths adjusted to the skeleton's).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -47,7 +49,7 @@ def test_rest_table_is_the_t_pose():
     s = DIMS.segments
     off = ss.rest_offsets(DIMS)
     expected = {
-        "Hips": (0, 0, 0), "Spine": (0, 0, s.neck_pelvis / 2), "Neck": (0, 0, s.neck_pelvis / 2),
+        "Hips": (0, 0, 0), "Spine": (0, 0, 0), "Neck": (0, 0, s.neck_pelvis),
         "Head": (0, 0, s.head_neck), "LeftShoulder": (0, 0, 0), "LeftArm": (-s.neck_shoulder, 0, 0),
         "LeftForeArm": (-s.upper_arm, 0, 0), "LeftHand": (-s.forearm, 0, 0),
         "RightShoulder": (0, 0, 0), "RightArm": (s.neck_shoulder, 0, 0),
@@ -264,9 +266,9 @@ def test_spine_must_be_where_the_pelvis_puts_it():
         ss.standard_rotations(positions, bad, torso, pelvis, hinges, DIMS)
 
 
-def test_level_pelvis_under_a_leaning_torso_warns_with_the_neck_error():
-    """The paper's pelvis keeps level while the torso leans: the BVH's Spine offset turns with
-    the pelvis, so the neck cannot be reached exactly; the warning says by how much."""
+def test_level_pelvis_under_a_leaning_torso_is_exact():
+    """The paper's pelvis keeps level while the torso leans 30 degrees: Spine sits at the pelvis
+    (the one rigid spine bone), so the BVH still reproduces every joint."""
     lean = np.radians(30.0)
     s = DIMS.segments
     up = np.array([0.0, np.sin(lean), np.cos(lean)])
@@ -275,25 +277,15 @@ def test_level_pelvis_under_a_leaning_torso_warns_with_the_neck_error():
     g[:, JB["Spine"]:JB["LeftUpLeg"]] = Rotation.from_rotvec([-lean, 0, 0]).as_matrix()
     pos = ss.forward_kinematics(np.zeros((1, 3)), g, DIMS)
     p = pos[:, list(ss.JOINT_TO_BVH)].copy()
-    # the fitter's upper body: the neck on the leaning spine, neck_pelvis from the pelvis
-    shift = s.neck_pelvis * up - p[0, JOINT_INDEX["neck"]]
-    upper = [JOINT_INDEX[n] for n in JOINT_NAMES if n not in ("pelvis",) and
-             not n.endswith(("hip", "knee", "foot"))]
-    p[:, upper] += shift
+    assert np.allclose(p[0, JOINT_INDEX["neck"]], s.neck_pelvis * up, atol=1e-12)
     hinges = np.stack([g[:, JB[j]] @ ss.REST_HINGES[l] for j, l in
                        (("LeftArm", "l_arm"), ("RightArm", "r_arm"),
                         ("LeftUpLeg", "l_leg"), ("RightUpLeg", "r_leg"))], axis=1)
-    midpoint = 0.5 * s.neck_pelvis * up[None]
-    with pytest.warns(UserWarning, match=r"neck, and every joint above it, is off by up to 0\.0598"):
-        out = ss.standard_rotations(p, midpoint, g[:, JB["Spine"]], eye, hinges, DIMS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = ss.standard_rotations(p, np.zeros((1, 3)), g[:, JB["Spine"]], eye, hinges, DIMS)
     fk = ss.forward_kinematics(np.zeros((1, 3)), out, DIMS)
-    # legs exact, the neck off by | |neck - spine| - neck_pelvis/2 |
-    legs = [JOINT_INDEX[n] for n in JOINT_NAMES if n.endswith(("hip", "knee", "foot"))]
-    assert np.abs(fk[:, [ss.JOINT_TO_BVH[k] for k in legs]] - p[:, legs]).max() < 1e-9
-    spine_bvh = np.array([0.0, 0.0, s.neck_pelvis / 2])
-    want = abs(np.linalg.norm(s.neck_pelvis * up - spine_bvh) - s.neck_pelvis / 2)
-    got = np.linalg.norm(fk[0, JB["Neck"]] - p[0, JOINT_INDEX["neck"]])
-    assert got == pytest.approx(want, abs=1e-12) and 0.05 < want < 0.07
+    assert np.abs(fk[:, list(ss.JOINT_TO_BVH)] - p).max() < 1e-9
 
 
 def test_input_checks():

@@ -4,7 +4,7 @@ Hierarchy (DESIGN.md section 4, docs/formats.md "motion.bvh"); each BVH joint si
 standard joint in brackets::
 
     Hips (pelvis)
-    ├─ Spine (mid-spine point)
+    ├─ Spine (at the pelvis: the paper's one rigid spine bone, turned by the torso frame)
     │  └─ Neck (neck)
     │     ├─ Head (head) ── End Site (head top)
     │     ├─ LeftShoulder (neck: the clavicle) ─ LeftArm (l_shoulder) ─ LeftForeArm (l_elbow)
@@ -51,8 +51,8 @@ REST_HINGES = {"l_arm": -_Z, "r_arm": _Z, "l_leg": -_X, "r_leg": -_X}
 #   ("parent",)                      the parent's rotation (identity local)
 REST = (
     ("Hips", None, "pelvis", (_Z, None, 0.0), ("pelvis",)),
-    ("Spine", "Hips", None, (_Z, "neck_pelvis", 0.5), ("aim", "Neck", "torso", _Y)),
-    ("Neck", "Spine", "neck", (_Z, "neck_pelvis", 0.5), ("aim", "Head", "torso", _Y)),
+    ("Spine", "Hips", None, (_Z, None, 0.0), ("aim", "Neck", "torso", _Y)),
+    ("Neck", "Spine", "neck", (_Z, "neck_pelvis", 1.0), ("aim", "Head", "torso", _Y)),
     ("Head", "Neck", "head", (_Z, "head_neck", 1.0), ("parent",)),
 ) + tuple(
     row for side, name, sx in (("l", "Left", -1.0), ("r", "Right", 1.0)) for row in (
@@ -125,7 +125,8 @@ def end_site_offsets() -> np.ndarray:
 
 
 def spine_position(pelvis_position, pelvis, dims: BodyDims) -> np.ndarray:
-    """(F, 3) where the BVH puts Spine: ``pelvis_position + neck_pelvis / 2 * pelvis_up``.
+    """(F, 3) where the BVH puts Spine: at the pelvis (``pelvis_position``; zero offset from
+    Hips: the paper's one rigid spine bone from the pelvis to the neck, turned by Spine).
 
     Parameters
     ----------
@@ -136,7 +137,7 @@ def spine_position(pelvis_position, pelvis, dims: BodyDims) -> np.ndarray:
     _check_dims(dims)
     p = as_array(pelvis_position, "pelvis_position", (None, 3))
     r = check_rotations(pelvis, "pelvis", (len(p),))
-    return p + 0.5 * dims.segments.neck_pelvis * r[:, :, 2]
+    return p + 0.0 * r[:, :, 2]
 
 
 def standard_rotations(positions, spine, torso, pelvis, hinges, dims: BodyDims) -> np.ndarray:
@@ -198,7 +199,7 @@ def standard_rotations(positions, spine, torso, pelvis, hinges, dims: BodyDims) 
     The contract: :func:`forward_kinematics` of the result, from ``positions[:, pelvis]``,
     reproduces ``positions`` within 1e-6 m whenever they have the body's constant lengths in
     this skeleton's sense: l_hip and r_hip at ``pelvis_hip`` along the pelvis frame's right,
-    the neck at ``neck_pelvis / 2`` from :func:`spine_position`, the other bones at their
+    the neck at ``neck_pelvis`` from the pelvis (:func:`spine_position`), the other bones at their
     :class:`BodyDims` lengths, the shoulders at ``neck_shoulder`` from the neck.
     """
     _check_dims(dims)
@@ -244,8 +245,8 @@ def standard_rotations(positions, spine, torso, pelvis, hinges, dims: BodyDims) 
         f = int(np.argmax(spine_err))
         warnings.warn(
             f"spine: in {int(bad.sum())} of {F} frames (worst: frame {f}, {spine_err[f]:.4g} m) "
-            f"the Spine point is not where the BVH can put it (pelvis + neck_pelvis/2 * pelvis "
-            f"up, spine_position): the BVH's neck, and every joint above it, is off by up to "
+            f"the Spine point is not where the BVH can put it (at the pelvis, "
+            f"spine_position): the BVH's neck, and every joint above it, is off by up to "
             f"{neck[bad].max():.4g} m in those frames", UserWarning, stacklevel=2)
     return G
 
