@@ -42,39 +42,50 @@ def main() -> None:
     masks = [segment_frame(models, im) for im in rec.images]
     centre = (np.array(rec.config.volume_min) + np.array(rec.config.volume_max)) / 2
 
-    def run(cls):
-        tr = start_tracking(rec.rig, ("cam0", "cam1"), centre, rec.images[0], masks[0],
-                            TrackingConfig(mode=args.mode))
-        tr.__class__ = cls                      # the same start, then that class's per-frame code
-        times, xyz = [], []
-        for im, m in zip(rec.images[1:], masks[1:]):
-            t = time.perf_counter()
-            out = tr.update(im, m)
-            times.append(time.perf_counter() - t)
-            xyz.append(out.xyz)
-        return np.array(times) * 1000, np.array(xyz)
+    def start():
+        return start_tracking(rec.rig, ("cam0", "cam1"), centre, rec.images[0], masks[0],
+                              TrackingConfig(mode=args.mode))
 
-    classes = {"optimized": FeatureTracker, "baseline": ReferenceTracker}
-    results = {name: run(cls) for name, cls in classes.items()}      # warm-up, and the check
-    if not np.array_equal(results["optimized"][1], results["baseline"][1], equal_nan=True):
+    names = ("optimized", "baseline")
+    classes = (FeatureTracker, ReferenceTracker)
+
+    def run():
+        """One pass over the capture with both trackers, frame by frame (the order alternating),
+        so that both see the same machine load: wall and CPU ms per frame (2, F), features."""
+        trackers = []
+        for cls in classes:
+            tr = start()
+            tr.__class__ = cls                  # the same start, then that class's per-frame code
+            trackers.append(tr)
+        wall, cpu, xyz = np.zeros((2, len(masks) - 1)), np.zeros((2, len(masks) - 1)), [[], []]
+        for f, (im, m) in enumerate(zip(rec.images[1:], masks[1:])):
+            for k in ((0, 1) if f % 2 == 0 else (1, 0)):
+                c0, t0 = time.thread_time(), time.perf_counter()
+                out = trackers[k].update(im, m)
+                wall[k, f], cpu[k, f] = time.perf_counter() - t0, time.thread_time() - c0
+                xyz[k].append(out.xyz)
+        return wall * 1000, cpu * 1000, np.array(xyz)
+
+    _, _, xyz = run()                                               # warm-up, and the check
+    if not np.array_equal(xyz[0], xyz[1], equal_nan=True):
         raise SystemExit("the optimized tracker's features differ from the baseline's")
     if args.profile:
         prof = cProfile.Profile()
-        prof.runcall(run, FeatureTracker)
+        tr = start()
+        prof.runcall(lambda: [tr.update(im, m) for im, m in zip(rec.images[1:], masks[1:])])
         pstats.Stats(prof).sort_stats("tottime").print_stats(20)
-    medians = {name: [] for name in classes}
-    for _ in range(args.repeats):
-        for name, cls in classes.items():
-            medians[name].append(np.median(run(cls)[0]))
+    walls, cpus = zip(*[run()[:2] for _ in range(args.repeats)])
+    wall, cpu = np.concatenate(walls, axis=1), np.concatenate(cpus, axis=1)   # (2, repeats * F)
     print(f"{args.motion}, {args.mode} mode, {len(rec.rig)} cameras {rec.config.size[0]}x"
-          f"{rec.config.size[1]}, {args.frames - 1} frames x {args.repeats} repeats "
-          "(median over repeats of the per-repeat median ms/frame):")
-    for name in classes:
-        m = np.array(medians[name])
-        print(f"  {name:9s} {np.median(m):.3f} ms/frame  (repeats: {m.min():.3f}-{m.max():.3f})")
-    ratio = np.median(medians["baseline"]) / np.median(medians["optimized"])
-    print(f"  baseline / optimized = {ratio:.2f}x; target 1 ms/frame: "
-          f"{'met' if np.median(medians['optimized']) <= 1.0 else 'NOT met'}")
+          f"{rec.config.size[1]}: {wall.shape[1]} frames ({args.repeats} passes), "
+          "ms per frame, median [25-75 %]:")
+    for k, name in enumerate(names):
+        q = np.percentile(wall[k], [50, 25, 75])
+        print(f"  {name:9s} wall {q[0]:.3f} [{q[1]:.3f}-{q[2]:.3f}]   cpu {np.median(cpu[k]):.3f}")
+    ratio = np.median(wall[1] / wall[0])
+    print(f"  baseline / optimized, median of per-frame ratios: wall {ratio:.2f}x, cpu "
+          f"{np.median(cpu[1] / cpu[0]):.2f}x; target 1 ms/frame: "
+          f"{'met' if np.median(wall[0]) <= 1.0 else 'NOT met'}")
 
 
 if __name__ == "__main__":

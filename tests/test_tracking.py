@@ -3,6 +3,7 @@ truth of synthetic captures (4 cameras, 320x240, silhouettes from the background
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -13,8 +14,9 @@ from hullmocap.silhouette import fit_rig, segment_frame
 from hullmocap.synth.motions import MOTIONS
 from hullmocap.camera import Camera, Rig
 from hullmocap.tracking import FeatureTracker, TrackingConfig
+from hullmocap.tracking_camshift import backprojection_table, track_step
 from hullmocap.tracking_geometry import RigGeometry
-from hullmocap.tracking_reference import ReferenceTracker
+from hullmocap.tracking_reference import ReferenceTracker, _clamp_window
 
 SIZE = dict(size=(320, 240), cameras=4)
 
@@ -179,7 +181,6 @@ def test_tracking_geometry_agrees_with_the_rig(dist):
 
 
 def test_silhouette_misses_equal_a_test_against_dilated_masks():
-    import cv2
     rig = _geometry_rig(None)
     geo = RigGeometry(rig, [0, 1])
     rng = np.random.default_rng(0)
@@ -205,3 +206,41 @@ def test_silhouette_misses_equal_a_test_against_dilated_masks():
         expected[ok] += d[p[:, 1], p[:, 0]] == 0
     assert 0 < expected.sum() and (expected < len(rig)).any()
     np.testing.assert_array_equal(geo.misses(uv, masks), expected)
+
+
+def _opencv_step(hsv, mask8, hist, inner, max_size, criteria):
+    """The OpenCV chain track_step replaces (the reference tracker's _step)."""
+    bp = cv2.calcBackProject([hsv], [0, 1], hist, [0, 180, 0, 256], 1)
+    np.multiply(bp, mask8, out=bp)
+    _, win = cv2.CamShift(bp, inner, criteria)
+    x, y, w, h = _clamp_window(win, max_size, 1.0, bp.shape)
+    m = cv2.moments(bp[y:y + h, x:x + w])
+    return x, y, w, h, m["m00"], m["m10"], m["m01"]
+
+
+def test_camshift_kernel_gives_opencvs_windows_and_moments(rendered):
+    rec = rendered("reach", frames=90, sample=10, **SIZE)
+    masks = silhouettes(rec)
+    rng = np.random.default_rng(0)
+    for trial in range(1500):
+        f, c = int(rng.integers(0, len(masks))), int(rng.integers(0, len(rec.rig)))
+        hsv_full = cv2.cvtColor(rec.images[f][c], cv2.COLOR_BGR2HSV)
+        mask8 = masks[f][c].view(np.uint8)
+        if trial % 2:                                   # sparse random histogram
+            hist = (rng.random((30, 32)) * 255 * (rng.random((30, 32)) < 0.3)).astype(np.float32)
+        else:                                           # the colours of a random patch
+            y, x = int(rng.integers(0, 210)), int(rng.integers(0, 290))
+            hist = cv2.calcHist([hsv_full[y:y + 30, x:x + 30]], [0, 1], None, [30, 32], [0, 180, 0, 256])
+            cv2.normalize(hist, hist, 0, 255, cv2.NORM_MINMAX)
+        h, w = int(rng.integers(3, 120)), int(rng.integers(3, 160))
+        y0, x0 = int(rng.integers(0, 240 - h + 1)), int(rng.integers(0, 320 - w + 1))
+        hsv, m8 = hsv_full[y0:y0 + h, x0:x0 + w], mask8[y0:y0 + h, x0:x0 + w]
+        ix, iy = int(rng.integers(0, w)), int(rng.integers(0, h))
+        inner = (ix, iy, int(rng.integers(1, w - ix + 1)), int(rng.integers(1, h - iy + 1)))
+        max_size = (int(rng.integers(8, 60)), int(rng.integers(8, 60)))
+        iterations, eps = [(10, 0.5), (3, 0.5), (10, 1.0), (20, 2.5)][trial % 4]
+        criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, eps)
+        expected = _opencv_step(np.ascontiguousarray(hsv), np.ascontiguousarray(m8), hist, inner,
+                                max_size, criteria)
+        got = track_step(hsv, m8, backprojection_table(hist), *inner, *max_size, iterations, eps)
+        assert got == expected, (trial, inner, (w, h))

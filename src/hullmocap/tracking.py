@@ -31,11 +31,13 @@ import numpy as np
 
 from .camera import Rig
 from .joints import FEATURE_NAMES
+from .tracking_camshift import backprojection_table, track_step
 from .tracking_geometry import RigGeometry
 
 PAIRS = ((1, 2), (3, 4))           # (l_hand, r_hand), (l_foot, r_foot) in FEATURE_NAMES order
-_TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)
+_TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)   # CamShift's criteria
 _RANGES = [0, 180, 0, 256]
+_HSV_MIN_WIDTH = 64
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,8 @@ class _Track:
     lost: bool = False
     size0: tuple = (0, 0)     # the window's size at initialization
     lost_frames: int = 0
+    table: np.ndarray | None = None     # hist's back-projection per (hue, saturation) byte pair
+    table_of: np.ndarray | None = None  # the hist it was made from
 
 
 def skin_histogram(hsv: np.ndarray, region: np.ndarray, config: TrackingConfig):
@@ -302,20 +306,21 @@ class FeatureTracker:
         if x1 - x0 < 2 or y1 - y0 < 2:
             t.lost = True
             return
-        hsv = cv2.cvtColor(image[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
-        bp = cv2.calcBackProject([hsv], [0, 1], t.hist, _RANGES, 1)
-        np.multiply(bp, mask8[y0:y1, x0:x1], out=bp)      # the silhouette only (mask is 0/1)
+        if t.table_of is not t.hist:                   # (histograms move in _fix_swaps)
+            t.table, t.table_of = backprojection_table(t.hist, _RANGES), t.hist
         ix, iy = int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0))
-        inner = (min(ix, x1 - x0 - 1), min(iy, y1 - y0 - 1),
-                 min(max(int(ww), 1), x1 - x0 - ix), min(max(int(hh), 1), y1 - y0 - iy))
-        _, win = cv2.CamShift(bp, inner, _TERM)
-        wx, wy, wwid, whei = _clamp_window(win, t.size0, cfg.max_growth, bp.shape)
-        m = cv2.moments(bp[wy:wy + whei, wx:wx + wwid])
-        m00 = m["m00"]
-        if wwid < 1 or whei < 1 or m00 < cfg.lost_fraction * t.mass0:
+        # back-projection inside the silhouette (mask is 0/1), CamShift, at most max_growth
+        # times the initial size, the moments there: one call (tracking_camshift)
+        wx, wy, wwid, whei, m00, m10, m01 = track_step(
+            _hsv_window(image, x0, y0, x1, y1), mask8[y0:y1, x0:x1], t.table,
+            min(ix, x1 - x0 - 1), min(iy, y1 - y0 - 1),
+            min(max(int(ww), 1), x1 - x0 - ix), min(max(int(hh), 1), y1 - y0 - iy),
+            max(8, int(cfg.max_growth * t.size0[0])), max(8, int(cfg.max_growth * t.size0[1])),
+            _TERM[1], _TERM[2])
+        if m00 < cfg.lost_fraction * t.mass0:
             t.lost = True
             return
-        centre = np.array([x0 + wx + m["m10"] / m00, y0 + wy + m["m01"] / m00])
+        centre = np.array([x0 + wx + m10 / m00, y0 + wy + m01 / m00])
         t.velocity = 0.5 * t.velocity + 0.5 * (centre - t.centre)
         t.centre = centre
         t.window = (x0 + wx, y0 + wy, wwid, whei)
@@ -434,18 +439,16 @@ class FeatureTracker:
         return True
 
 
-def _clamp_window(win, size0, growth, shape):
-    """CAMShift's window, no larger than ``growth`` times the initial size (it would otherwise
-    swallow a neighbouring skin blob), around its own centre, inside the image."""
-    x, y, w, h = win
-    mw = max(8, int(growth * size0[0]))
-    mh = max(8, int(growth * size0[1]))
-    if w > mw:
-        x, w = x + (w - mw) // 2, mw
-    if h > mh:
-        y, h = y + (h - mh) // 2, mh
-    x, y = max(0, min(x, shape[1] - 1)), max(0, min(y, shape[0] - 1))
-    return x, y, max(1, min(w, shape[1] - x)), max(1, min(h, shape[0] - y))
+def _hsv_window(image, x0, y0, x1, y1) -> np.ndarray:
+    """``image[y0:y1, x0:x1]`` (BGR) in HSV. The conversion is per pixel, but OpenCV
+    vectorizes it only along rows of at least 64 pixels (narrower is about 3x slower per call,
+    with the same bytes), so a narrower window is converted as a 64-pixel-wide strip."""
+    w = image.shape[1]
+    if x1 - x0 >= _HSV_MIN_WIDTH or w < _HSV_MIN_WIDTH:
+        return cv2.cvtColor(image[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
+    s0 = min(x0, w - _HSV_MIN_WIDTH)
+    strip = cv2.cvtColor(image[y0:y1, s0:s0 + _HSV_MIN_WIDTH], cv2.COLOR_BGR2HSV)
+    return strip[:, x0 - s0:x1 - s0]
 
 
 def _overlap(a, b) -> float:
