@@ -144,8 +144,8 @@ class FitState:
 class FrameFit:
     """One fitted frame.
 
-    ``positions`` (15, 3) standard joints, metres; ``spine`` (3,) the mid-spine point (BVH
-    Spine); ``torso``, ``pelvis`` (3, 3) frames; ``hinges`` (4, 3) unit elbow/knee axes;
+    ``positions`` (15, 3) standard joints, metres; ``spine`` (3,) the BVH Spine joint (the
+    root of the one rigid spine bone: the pelvis); ``torso``, ``pelvis`` (3, 3) frames; ``hinges`` (4, 3) unit elbow/knee axes;
     ``phi``, ``rho``, ``score`` (4,): flexion and rho in radians, share of cylinder samples
     inside the hull; ``flags`` int bit field (FLAG_*)."""
 
@@ -295,7 +295,7 @@ class SkeletonFitter:
             p[e] = pose.middle + lower * normalize(target - pose.middle)
             hinges[limb], phi[limb], rhos[limb], score[limb] = pose.hinge, pose.phi, pose.rho, sc
         self.state = FitState(frame.copy(), pelvis.copy(), neck.copy(), rhos.copy())
-        spine = 0.5 * (neck + pelvis_pos)
+        spine = pelvis_pos.copy()
         return FrameFit(p, spine, frame.copy(), pelvis.copy(), hinges, phi, rhos, score, flags, n_torso)
 
     # -- steps ----------------------------------------------------------------------------

@@ -1,0 +1,52 @@
+"""End to end on synthetic captures (4 cameras, 320x240, 64^3 voxels): our silhouettes, hull,
+initialization, trackers and skeleton fit against the true joints (issue 5, section 4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hullmocap.fit import FitConfig, stack_fits
+from hullmocap.floor import model_floor
+from hullmocap.joints import JOINT_NAMES
+from hullmocap.pipeline import process_frames
+from hullmocap.synth.fitdata import capture_grid
+
+SIZE = dict(size=(320, 240), cameras=4, camera_layout="axes")
+
+
+def end_to_end(rec, mode, dims=None):
+    grid = capture_grid(rec.config)
+    frames = (rec.images[i] for i in range(len(rec.images)))
+    res = process_frames(rec.rig, rec.backgrounds, frames, grid, ("cam0", "cam1"),
+                         dims=dims, fit=FitConfig(mode=mode))
+    truth = rec.scene.joints[rec.frame_indices, :15]
+    arrays = stack_fits(res.fits)
+    err = np.linalg.norm(arrays["positions"] - truth, axis=-1)
+    return res, arrays, err
+
+
+@pytest.mark.parametrize("motion", ["wave", "squat", "step"])
+def test_end_to_end_accuracy(rendered, motion):
+    rec = rendered(motion, frames=90, sample=90, **SIZE)
+    floor = {m: model_floor(rec.scene.joints[:, :15], rec.scene.dims, FitConfig(mode=m)).mean()
+             for m in ("paper", "improved")}
+    results = {}
+    for mode in ("paper", "improved"):
+        res, arrays, err = end_to_end(rec, mode)
+        results[mode] = err.mean()
+        print(f"\n{motion} {mode}: end-to-end MPJPE {err.mean() * 1000:.1f} mm (model floor "
+              f"{floor[mode] * 1000:.1f} mm); per joint "
+              + ", ".join(f"{n} {e * 1000:.0f}" for n, e in zip(JOINT_NAMES, err.mean(0))))
+        assert np.all(np.isfinite(arrays["positions"]))
+    assert results["paper"] <= 0.040
+    assert results["improved"] <= 0.030
+
+
+def test_end_to_end_with_estimated_body(rendered):
+    rec = rendered("wave", frames=90, sample=90, **SIZE)
+    res, arrays, err = end_to_end(rec, "improved")
+    res_true, _, err_true = end_to_end(rec, "improved", dims=rec.scene.dims)
+    print(f"\nwave improved: estimated body {err.mean() * 1000:.1f} mm, true body {err_true.mean() * 1000:.1f} mm")
+    assert abs(res.dims.height - rec.scene.dims.height) <= 0.05
+    assert err.mean() <= err_true.mean() + 0.005
