@@ -14,7 +14,8 @@ import pytest
 
 from hullmocap.body import BodyDims
 from hullmocap.body_estimate import estimate_body
-from hullmocap.fit import FitConfig, Occupancy, SkeletonFitter, body_frame, fit_sequence, stack_fits
+from hullmocap.fit import (FitConfig, Occupancy, SkeletonFitter, _Turning, body_frame, fit_sequence,
+                          stack_fits)
 from hullmocap.floor import model_floor
 from hullmocap.grid import VoxelGrid
 from hullmocap.joints import JOINT_NAMES
@@ -85,11 +86,30 @@ def test_bend_angle_by_the_cosine_theorem():
 
 def test_cylinder_samples_fill_the_limb_volume():
     pattern = cylinder_offsets(64)
-    pts = cylinder_points(np.zeros(3), np.array([0.3, 0.0, 0.0]), 0.05, pattern[:32])
+    pts = cylinder_points(np.zeros(3), np.array([0.3, 0.0, 0.0]), 0.05, pattern[:32], np.array([0, 0, 1.0]))
     assert pts.shape == (32, 3)
     assert np.all((pts[:, 0] > 0) & (pts[:, 0] < 0.3))
     r = np.hypot(pts[:, 1], pts[:, 2])
     assert r.max() <= 0.05 + 1e-12 and r.min() < 0.02 and r.max() > 0.04
+
+
+def test_turned_samples_equal_the_limb_placed_anew(inputs):
+    """The fast rho search (samples placed once and turned about the layer-1 axis) against the
+    oracle that places the limb anew for every angle."""
+    d = inputs("squat")
+    f = d.init_frame + 40
+    fitter = SkeletonFitter(d.scene.dims, d.grid)
+    occ = Occupancy(d.grid, d.hulls[f])
+    torso, pelvis = np.eye(3), np.eye(3)
+    xi = np.linspace(-math.pi, math.pi, 33)
+    for limb, (r, m, e) in enumerate(LIMB_JOINT_INDEX):
+        root, target = d.joints[f, r], d.joints[f, e]
+        upper, lower = fitter.lengths[limb]
+        ref, fb = (-torso[:, 1], torso[:, 2]) if limb < 2 else (pelvis[:, 1], pelvis[:, 2])
+        turn = _Turning(place_limb(root, target, 0.0, upper, lower, ref, fb), fitter.radii[limb], fitter.pattern)
+        slow = fitter._counts_slow(limb, root, target, upper, lower, ref, fb, xi, occ)
+        assert np.array_equal(turn.counts(xi, occ), slow)
+        assert slow.max() > 0
 
 
 def test_fit_config_is_checked():

@@ -46,16 +46,16 @@ array operations and one vectorized occupancy lookup per limb.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from .body import BodyDims
 from .grid import VoxelGrid
 from .joints import FEATURE_INDEX, JOINT_INDEX as JI
-from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cylinder_offsets,
-                       cylinder_points, elbow_circle, limb_lengths, limb_radii, limb_reference,
-                       normalize, place_limb, rho_basis, rho_of_middle)
+from .skeleton import (LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylinder_offsets,
+                       elbow_circle, limb_lengths, limb_radii, limb_reference, limb_samples,
+                       normalize, place_limb, rho_of_middle)
 
 MODES = ("paper", "improved")
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "wide_search")
@@ -166,7 +166,7 @@ def body_frame(right: np.ndarray, up: np.ndarray) -> np.ndarray:
     (made orthogonal to up)."""
     up = normalize(up)
     right = normalize(right - (right @ up) * up)
-    return np.stack([right, np.cross(up, right), up], 1)
+    return np.stack([right, cross(up, right), up], 1)
 
 
 class Occupancy:
@@ -195,6 +195,25 @@ class Occupancy:
         sub = self.occ[a[0]:b[0], a[1]:b[1], a[2]:b[2]]
         ijk = np.argwhere(sub) + a
         return self.origin + (ijk + 0.5) * self.size
+
+
+class _Turning:
+    """A limb's cylinder samples turned about its layer-1 axis: ``counts(xi, occ)`` gives the
+    samples inside the hull at every angle of ``xi`` (A,) from one placement at rho = 0."""
+
+    def __init__(self, pose: LimbPose, radii, pattern: np.ndarray):
+        self.root = pose.root
+        v = limb_samples(pose, radii, pattern) - pose.root          # (P, 3)
+        d = pose.end - pose.root
+        a = d / np.linalg.norm(d)
+        self.along = (v @ a)[:, None] * a
+        self.perp = v - self.along
+        self.side = cross(np.broadcast_to(a, v.shape), self.perp)
+
+    def counts(self, xi: np.ndarray, occ: "Occupancy") -> np.ndarray:
+        c, s = np.cos(xi)[:, None, None], np.sin(xi)[:, None, None]
+        pts = self.root + self.along + c * self.perp + s * self.side      # (A, P, 3)
+        return occ.inside(pts).sum(axis=1)
 
 
 class SkeletonFitter:
@@ -345,50 +364,43 @@ class SkeletonFitter:
         return body_frame(right, up), centre, n
 
     def _layer2(self, limb, root, target, upper, lower, ref, fb, rho_prev, occ, given):
-        """(LimbPose, score, carried) of one limb."""
+        """(LimbPose, score, carried) of one limb.
+
+        The layer-2 limb turns rigidly about its layer-1 axis as rho changes, so its cylinder
+        samples are placed once (at rho = 0) and turned to every sampled angle (the oracle,
+        :meth:`_counts_slow`, places the limb anew for each angle)."""
         cfg = self.config
-        v = target - root
-        d = float(np.linalg.norm(v))
-        reach = d / (upper + lower)
+        d = float(np.linalg.norm(target - root))
         if given is not None:
-            pose = place_limb(root, target, given, upper, lower, ref, fb)
-            return pose, self._score(limb, pose.root, pose.middle, target, occ), False
-        if reach >= cfg.straight:
-            pose = place_limb(root, target, rho_prev, upper, lower, ref, fb)
-            return pose, self._score(limb, pose.root, pose.middle, target, occ), True
-        axis = v / d
-        e0, e1 = rho_basis(axis, ref, fb)
-        x, r = elbow_circle(d, upper, lower)
+            return self._placed(limb, root, target, given, upper, lower, ref, fb, occ) + (False,)
+        if d / (upper + lower) >= cfg.straight:
+            return self._placed(limb, root, target, rho_prev, upper, lower, ref, fb, occ) + (True,)
+        turn = _Turning(place_limb(root, target, 0.0, upper, lower, ref, fb), self.radii[limb], self.pattern)
         xi = rho_prev + self.offsets
-        n = self._counts(limb, root, target, axis, e0, e1, x, r, xi, occ)
+        n = turn.counts(xi, occ)
         if cfg.uses("wide_search") and n.max() < cfg.wide_below * cfg.samples and \
-                r >= cfg.wide_min_radius:
+                elbow_circle(d, upper, lower)[1] >= cfg.wide_min_radius:
             wide = rho_prev + np.linspace(-math.pi, math.pi, 2 * cfg.angles, endpoint=False)
-            nw = self._counts(limb, root, target, axis, e0, e1, x, r, wide, occ)
+            nw = turn.counts(wide, occ)
             if nw.max() > n.max():
                 xi = wide[int(np.argmax(nw))] + self.offsets
-                n = self._counts(limb, root, target, axis, e0, e1, x, r, xi, occ)
+                n = turn.counts(xi, occ)
         match = n.astype(float) ** 4
         total = match.sum()
         rho = float((xi * match).sum() / total) if total > 0 else float(rho_prev)
         rho = math.remainder(rho, 2 * math.pi)
         pose = place_limb(root, target, rho, upper, lower, ref, fb)
-        return pose, self._score(limb, pose.root, pose.middle, target, occ), False
+        return pose, float(turn.counts(np.array([rho]), occ)[0]) / len(self.pattern), False
 
-    def _counts(self, limb, root, target, axis, e0, e1, x, r, xi, occ) -> np.ndarray:
-        """Cylinder samples inside the hull (len(xi),) for elbow angles ``xi``."""
-        u = np.cos(xi)[:, None] * e0 + np.sin(xi)[:, None] * e1
-        elbows = root + x * axis + r * u                         # (A, 3)
-        half = len(self.pattern) // 2
-        pa = cylinder_points(np.broadcast_to(root, elbows.shape), elbows, self.radii[limb, 0], self.pattern[:half])
-        pb = cylinder_points(elbows, np.broadcast_to(target, elbows.shape), self.radii[limb, 1], self.pattern[half:])
-        return occ.inside(pa).sum(axis=1) + occ.inside(pb).sum(axis=1)
+    def _placed(self, limb, root, target, rho, upper, lower, ref, fb, occ):
+        pose = place_limb(root, target, rho, upper, lower, ref, fb)
+        inside = occ.inside(limb_samples(pose, self.radii[limb], self.pattern))
+        return pose, float(inside.sum()) / len(self.pattern)
 
-    def _score(self, limb, root, middle, end, occ) -> float:
-        half = len(self.pattern) // 2
-        pa = cylinder_points(root, middle, self.radii[limb, 0], self.pattern[:half])
-        pb = cylinder_points(middle, end, self.radii[limb, 1], self.pattern[half:])
-        return float((occ.inside(pa).sum() + occ.inside(pb).sum()) / len(self.pattern))
+    def _counts_slow(self, limb, root, target, upper, lower, ref, fb, xi, occ) -> np.ndarray:
+        """Oracle of the rho search's counts (len(xi),): the limb placed anew at each angle."""
+        return np.array([occ.inside(limb_samples(place_limb(root, target, float(a), upper, lower, ref, fb),
+                                                 self.radii[limb], self.pattern)).sum() for a in xi])
 
     def _flat_foot_ankle(self, foot: np.ndarray, pelvis: np.ndarray) -> np.ndarray:
         """The ankle (3,) of a foot flat on the floor, toes along the pelvis's forward."""

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .body import BodyDims
-from .joints import JOINT_INDEX, LIMB_NAMES
+from .joints import JOINT_INDEX
 
 #: limb index -> (standard-joint indices of root, middle, end)
 LIMB_JOINT_INDEX = tuple((JOINT_INDEX[f"{s}_shoulder"], JOINT_INDEX[f"{s}_elbow"], JOINT_INDEX[f"{s}_hand"])
@@ -69,6 +69,10 @@ def limb_radii(dims: BodyDims) -> np.ndarray:
 def bend_angle(d: float | np.ndarray, upper: float, lower: float) -> np.ndarray:
     """Flexion ``phi`` (0 = straight) of a two-segment limb whose ends are ``d`` apart, by the
     cosine theorem; ``d`` is clamped to the reachable range [|upper - lower|, upper + lower]."""
+    if isinstance(d, float):
+        d = min(max(d, abs(upper - lower)), upper + lower)
+        cos_inner = (upper * upper + lower * lower - d * d) / (2.0 * upper * lower)
+        return math.pi - math.acos(min(max(cos_inner, -1.0), 1.0))
     d = np.clip(d, abs(upper - lower), upper + lower)
     cos_inner = (upper * upper + lower * lower - d * d) / (2.0 * upper * lower)
     return math.pi - np.arccos(np.clip(cos_inner, -1.0, 1.0))
@@ -86,12 +90,12 @@ def rho_basis(axis: np.ndarray, reference: np.ndarray, fallback: np.ndarray) -> 
     """(e0, e1): ``reference`` made orthogonal to the unit ``axis`` (``fallback`` where the
     two are within ~8 degrees of parallel), and ``axis x e0``. All (3,)."""
     e0 = reference - (reference @ axis) * axis
-    n = np.linalg.norm(e0)
+    n = math.sqrt(e0 @ e0)
     if n < 0.15:
         e0 = fallback - (fallback @ axis) * axis
-        n = np.linalg.norm(e0)
+        n = math.sqrt(e0 @ e0)
     e0 = e0 / n
-    return e0, np.cross(axis, e0)
+    return e0, cross(axis, e0)
 
 
 def limb_reference(limb: int, torso: np.ndarray, pelvis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -121,7 +125,7 @@ def place_limb(root: np.ndarray, target: np.ndarray, rho: float, upper: float, l
     from the elbow toward ``target`` at the constant ``lower`` length (equal to ``target``
     whenever it is reachable). ``root``, ``target``, ``e_ref``, ``e_fallback``: (3,)."""
     v = target - root
-    d = float(np.linalg.norm(v))
+    d = math.sqrt(v @ v)
     if d < 1e-9:
         axis = -e_fallback
     else:
@@ -131,11 +135,11 @@ def place_limb(root: np.ndarray, target: np.ndarray, rho: float, upper: float, l
     u = math.cos(rho) * e0 + math.sin(rho) * e1
     middle = root + x * axis + r * u
     to_end = target - middle
-    n = np.linalg.norm(to_end)
+    n = math.sqrt(to_end @ to_end)
     end = middle + lower * (to_end / n if n > 1e-12 else axis)
-    hinge = np.cross(u, axis)
+    hinge = cross(u, axis)
     return LimbPose(root, middle, end, float(bend_angle(d, upper, lower)), float(rho),
-                    hinge / np.linalg.norm(hinge), d / (upper + lower))
+                    hinge / math.sqrt(hinge @ hinge), d / (upper + lower))
 
 
 def rho_of_middle(root: np.ndarray, end: np.ndarray, middle: np.ndarray,
@@ -162,17 +166,34 @@ def cylinder_offsets(samples: int) -> np.ndarray:
     return np.stack([t, radius, angle], 1)
 
 
-def cylinder_points(a: np.ndarray, b: np.ndarray, radius: float, pattern: np.ndarray) -> np.ndarray:
-    """World points (..., P, 3) of a cylinder pattern (P, 3) around the segments a -> b, where
-    ``a``, ``b`` are (..., 3) and ``radius`` a scalar."""
+def cylinder_points(a: np.ndarray, b: np.ndarray, radius: float, pattern: np.ndarray,
+                    normal: np.ndarray) -> np.ndarray:
+    """World points (P, 3) of a cylinder pattern (P, 3) around the segment a -> b (both (3,)),
+    its angles measured from ``normal`` (3,), a unit vector orthogonal to the segment (the
+    limb's hinge axis, so that the samples turn with the limb)."""
     axis = b - a
-    length = np.linalg.norm(axis, axis=-1, keepdims=True)
-    axis = axis / np.where(length > 0, length, 1.0)
-    helper = np.where(np.abs(axis[..., 2:3]) < 0.9, UP, np.array([1.0, 0.0, 0.0]))
-    p = normalize(np.cross(axis, helper))
-    q = np.cross(axis, p)
+    length = math.sqrt(axis @ axis)
+    axis = axis / length if length > 0 else axis
+    q = cross(axis, normal)
     t, rf, ang = pattern[:, 0], pattern[:, 1], pattern[:, 2]
-    radial = (np.cos(ang)[:, None] * p[..., None, :] + np.sin(ang)[:, None] * q[..., None, :])
-    return (a[..., None, :] + (t[:, None] * length[..., None, :]) * axis[..., None, :]
-            + (radius * rf)[:, None] * radial)
+    radial = np.cos(ang)[:, None] * normal + np.sin(ang)[:, None] * q
+    return a + (t * length)[:, None] * axis + (radius * rf)[:, None] * radial
 
+
+def limb_samples(pose: "LimbPose", radii, pattern: np.ndarray) -> np.ndarray:
+    """Cylinder samples (P, 3) of one placed limb: the first half of ``pattern`` around the
+    upper segment (radius ``radii[0]``), the second around the lower one (``radii[1]``)."""
+    half = len(pattern) // 2
+    return np.concatenate([
+        cylinder_points(pose.root, pose.middle, radii[0], pattern[:half], pose.hinge),
+        cylinder_points(pose.middle, pose.end, radii[1], pattern[half:], pose.hinge)])
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of (..., 3) arrays (numpy's np.cross costs ten times more on small ones)."""
+    if a.ndim == 1 and b.ndim == 1:
+        (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
+        return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
