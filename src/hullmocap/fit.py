@@ -252,13 +252,15 @@ class SkeletonFitter:
         return self.fit(features, occupancy, _keep_torso=True)
 
     def fit(self, features: np.ndarray, occupancy: np.ndarray, torso: tuple | None = None,
-            middles: np.ndarray | None = None, _keep_torso: bool = False) -> FrameFit:
+            middles: np.ndarray | None = None, rho: np.ndarray | None = None,
+            _keep_torso: bool = False) -> FrameFit:
         """Fit one frame from the state of the previous one; advances the state.
 
         For the model floor (:mod:`hullmocap.floor`), perfect inputs can replace measurements:
         ``torso`` (frame (3, 3), a point (3,) of the spine axis) replaces the PCA, and
         ``middles`` (4, 3) true elbow and knee positions give each limb the rho that puts its
-        elbow/knee nearest them instead of the search."""
+        elbow/knee nearest them instead of the search; ``rho`` (4,) radians sets each limb's
+        rho directly (the generic-optimizer baseline of benchmarks/bench_fit.py)."""
         if self.state is None:
             raise RuntimeError("SkeletonFitter.fit: call start() on the initialization frame first")
         cfg, st, seg = self.config, self.state, self.dims.segments
@@ -301,7 +303,7 @@ class SkeletonFitter:
             reach_to, circle_lower = target, lower
             if limb in LEGS and cfg.uses("ankle_model") and target[2] <= cfg.floor_height:
                 reach_to, circle_lower = self._flat_foot_ankle(target, pelvis), self.dims.ankle.knee_ankle
-            given = None
+            given = None if rho is None else float(rho[limb])
             if middles is not None:
                 given = rho_of_middle(p[r], reach_to, np.asarray(middles[limb], float), ref, fb)
             pose, sc, carried = self._layer2(limb, p[r], reach_to, upper, circle_lower, ref, fb,
