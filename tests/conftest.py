@@ -55,3 +55,21 @@ def rendered():
         return cache[key]
 
     return get
+
+
+@pytest.fixture(scope="session")
+def inputs():
+    """``inputs(motion, **config)``: :class:`~hullmocap.synth.fitdata.FitInputs` (true features
+    and the hulls of the true masks) of 90 frames, 4 cameras with spread viewing axes, built
+    once per session."""
+    cache = {}
+
+    def get(motion: str, **config):
+        from hullmocap.synth.config import SynthConfig
+        from hullmocap.synth.fitdata import fit_inputs
+
+        key = (motion, repr(sorted(config.items())))
+        if key not in cache:
+            cache[key] = fit_inputs(SynthConfig(motion=motion, frames=90, camera_layout="axes", **config))
+        return cache[key]
+    return get

@@ -22,22 +22,9 @@ from hullmocap.joints import JOINT_NAMES
 from hullmocap.skeleton import (LIMB_JOINT_INDEX, bend_angle, cylinder_offsets, cylinder_points,
                                 place_limb, rho_of_middle)
 from hullmocap.synth.config import SynthConfig
-from hullmocap.synth.fitdata import fit_inputs
 from hullmocap.synth.skeleton import J as SJ
 
 MOTIONS = ("wave", "squat", "step")
-
-
-@pytest.fixture(scope="session")
-def inputs():
-    cache = {}
-
-    def get(motion: str, **config):
-        key = (motion, repr(sorted(config.items())))
-        if key not in cache:
-            cache[key] = fit_inputs(SynthConfig(motion=motion, frames=90, camera_layout="axes", **config))
-        return cache[key]
-    return get
 
 
 def fitted(d, mode):

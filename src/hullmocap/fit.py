@@ -51,6 +51,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from .body import BodyDims
+from .flags import FLAG_EMPTY_HULL, FLAG_FEATURE_MISSING, FLAG_LOW_SCORE, FLAG_RHO_CARRIED
 from .grid import VoxelGrid
 from .joints import FEATURE_INDEX, JOINT_INDEX as JI
 from .skeleton import (LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylinder_offsets,
@@ -63,11 +64,6 @@ IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "wide_sea
 #: it finds a better match on the fat hull that is often the wrong elbow; docs/fitting.md)
 IMPROVED_DEFAULTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model")
 
-#: flags of a fitted frame (bit field, joints.npz ``flags``)
-FLAG_RHO_CARRIED = 2
-FLAG_EMPTY_HULL = 4
-FLAG_FEATURE_MISSING = 8
-FLAG_LOW_SCORE = 16
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from .body_estimate import estimate_body
 from .camera import Rig
 from .features import start_tracking
 from .fit import FitConfig, FrameFit, SkeletonFitter
+from .flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
 from .grid import VoxelGrid
 from .hull import HullCarver
 from .silhouette import SilhouetteConfig, fit_rig, segment_frame
@@ -83,7 +84,9 @@ def process_frames(rig: Rig, backgrounds: Sequence, frames: Iterable[Sequence[np
             t = time.perf_counter()
             frame_fit = fitter.fit(f_.xyz, h_) if fits else fitter.start(f_.xyz, h_)
             if f_.reinitialized.any():
-                frame_fit.flags |= 1
+                frame_fit.flags |= FLAG_REINITIALIZED
+            if f_.predicted.any():
+                frame_fit.flags |= FLAG_FEATURE_MISSING
             seconds["fit"] += time.perf_counter() - t
             fits.append(frame_fit)
     if not feats:

@@ -1,0 +1,41 @@
+"""The fitted motion's files in a results folder: ``joints.npz``, ``motion.bvh``,
+``joints.trc`` and ``body.toml`` (docs/formats.md section 14, docs/export.md), from the
+fitter's per-frame results."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .. import standard_skeleton as ss
+from ..body import BodyDims
+from ..fit import FrameFit, stack_fits
+from .bvh import write_bvh
+from .npz import write_joints
+from .trc import write_trc
+
+
+def write_results(out: str | os.PathLike, fits: list[FrameFit], dims: BodyDims, fps: float,
+                  extra: dict[str, np.ndarray] | None = None) -> dict[str, Path]:
+    """Write the four files of a fitted sequence into the folder ``out`` (created if needed;
+    each file atomically). ``fits``: the per-frame results of :mod:`hullmocap.fit`;
+    ``extra``: more arrays for joints.npz (e.g. ``spine``, ``hinges``). Returns the paths."""
+    if not fits:
+        raise ValueError("fits: no fitted frame to write")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    a = stack_fits(fits)
+    rotations = ss.standard_rotations(a["positions"], a["spine"], a["torso"], a["pelvis"],
+                                      a["hinges"], dims)
+    paths = {"joints": out / "joints.npz", "bvh": out / "motion.bvh", "trc": out / "joints.trc",
+             "body": out / "body.toml"}
+    more = {"hinges": a["hinges"], "torso": a["torso"], "pelvis_frame": a["pelvis"]}
+    more.update(extra or {})
+    write_joints(paths["joints"], a["positions"], fps, a["phi"], a["rho"], a["score"], a["flags"],
+                 rotations=rotations, extra=more)
+    write_bvh(paths["bvh"], a["positions"][:, 2], rotations, dims, fps)
+    write_trc(paths["trc"], a["positions"], fps)
+    dims.dump(paths["body"])
+    return paths

@@ -1,0 +1,29 @@
+"""The per-frame flags of a fitted frame (``joints.npz`` ``flags``, a bit field), in one place
+for the fitter, the pipeline and the exports (docs/formats.md, section 14.1)."""
+
+from __future__ import annotations
+
+#: a tracker was re-initialized in this frame
+FLAG_REINITIALIZED = 1
+#: at least one limb's rho was carried over from the previous frame (limb almost straight)
+FLAG_RHO_CARRIED = 2
+#: the visual hull of this frame was empty
+FLAG_EMPTY_HULL = 4
+#: a feature could not be triangulated; its position is predicted
+FLAG_FEATURE_MISSING = 8
+#: at least one limb's match score is below the configured threshold
+FLAG_LOW_SCORE = 16
+#: bit -> name, in bit order
+FLAG_NAMES: dict[int, str] = {FLAG_REINITIALIZED: "reinitialized", FLAG_RHO_CARRIED: "rho_carried",
+                              FLAG_EMPTY_HULL: "empty_hull",
+                              FLAG_FEATURE_MISSING: "feature_missing",
+                              FLAG_LOW_SCORE: "low_score"}
+_ALL_FLAGS = sum(FLAG_NAMES)
+
+
+def flag_names(value: int) -> list[str]:
+    """Names of the bits set in one ``flags`` value, in bit order (ValueError on unknown bits)."""
+    value = int(value)
+    if value < 0 or value & ~_ALL_FLAGS:
+        raise ValueError(f"flags: unknown bits in {value}; known bits sum to {_ALL_FLAGS}")
+    return [name for bit, name in FLAG_NAMES.items() if value & bit]
