@@ -423,3 +423,41 @@ def test_detect_in_folder_uses_the_frames_common_to_all_cameras(board_folder, tm
         detect_in_folder(videos, board, include=[8], detect=boards.detect)
     with pytest.raises(FileNotFoundError, match=r"expected videos or image folders of at least 2"):
         detect_in_folder(videos / "cam0", board)
+
+
+# -- symmetric boards -------------------------------------------------------------------------
+
+def test_symmetric_board_views_are_renumbered_to_agree():
+    """A 7x5 board (COLS + ROWS even) looks the same turned half round: numbered as the
+    detector does (corner 0 nearer the image's top-left), cameras on opposite sides of the
+    floor board disagree. Resolved, the rig comes out as with an asymmetric board; not
+    resolved, those views are lost as outliers."""
+    config = replace(RING, size=(320, 240), corners=(7, 5))
+    rig, poses, obj, dets = _ideal(config, sigma=0.05)
+    truth = transform_rig(rig, FLOOR_FROM_BOARD @ np.linalg.inv(poses[0]))
+    flipped = 0
+    for name in dets:                                  # the detector's numbering
+        for f, uv in dets[name].items():
+            if uv[-1].sum() < uv[0].sum():
+                dets[name][f] = uv[::-1].copy()
+                flipped += 1
+    assert flipped >= 4
+    board = boards.parse_board("checkerboard:7x5:0.12")
+    assert board.symmetric
+    res = calibrate_rig(dets, board, rig, floor_frame=[0, 1, 2, 3])
+    assert len(res.renumbered) >= 2 and not res.dropped
+    assert "renumbered" in res.summary()
+    # which end of the floor board is corner 0 (the world's origin) is the first camera's
+    # choice: compare with the truth in the world of either end
+    F = np.diag([-1.0, -1.0, 1.0, 1.0])
+    F[:2, 3] = (obj[0] + obj[-1])[:2]
+    turned = transform_rig(rig, FLOOR_FROM_BOARD @ np.linalg.inv(poses[0] @ F))
+    dc = min((np.linalg.norm(res.rig.centers - t.centers, axis=1) for t in (truth, turned)),
+             key=lambda d: d.max())
+    assert dc.max() < 0.01, dc
+    unresolved = calibrate_rig(dets, board, rig, floor_frame=[0, 1, 2, 3], symmetric=False)
+    assert unresolved.dropped and not unresolved.renumbered
+    skewed = obj.copy()
+    skewed[-1, 0] += 0.03
+    with pytest.raises(ValueError, match="not a grid symmetric"):
+        calibrate_rig(dets, skewed, rig, symmetric=True)

@@ -25,7 +25,16 @@ Steps (:func:`calibrate_rig`):
 
 Frames are synchronized: frame ``f`` of every camera is the same instant. Checkerboards should
 be asymmetric (COLS + ROWS odd, e.g. 9x6 or 8x5), so that every camera numbers the corners
-alike (:mod:`hullmocap.boards`); a view numbered the other way round shows up as an outlier.
+alike (:mod:`hullmocap.boards`). A symmetric board (COLS + ROWS even, ``Board.symmetric``;
+``symmetric=True`` for plain object points) looks the same turned half round, so two cameras
+can number its corners from opposite ends (always so for a board on the floor seen from
+opposite sides). Its views are resolved before the camera graph: for each pair of cameras,
+their relative pose is the one of the two hypotheses per shared frame (same numbering, or one
+turned half round) that most frames agree on (within 3 degrees and 5 % of the distance); each
+frame's views are then renumbered to agree with its first camera along those pairs
+(``RigResult.renumbered`` lists them). A pair that shares one frame only cannot be resolved
+this way and keeps the detector's numbering. Which end of a symmetric floor board is corner 0
+(the world's origin and x direction) stays the first camera's choice.
 
 :func:`detect_in_folder` finds the board in every camera's video or image folder;
 :func:`draw_rig_view` draws the world axes and the other cameras into a camera's image.
@@ -84,6 +93,9 @@ class RigResult:
         One line per view left out (camera, frame and why).
     pair_views : dict (camera, camera) -> int
         Frames each pair of cameras saw together (the camera graph).
+    renumbered : tuple of str
+        Symmetric boards only: one line per view whose corners were numbered from the other
+        end to agree with the other cameras of its frame (module docstring).
     """
 
     rig: Rig
@@ -95,6 +107,7 @@ class RigResult:
     world: str
     dropped: tuple[str, ...] = ()
     pair_views: dict[tuple[str, str], int] = field(default_factory=dict)
+    renumbered: tuple[str, ...] = ()
 
     def summary(self) -> str:
         """A few lines for people: per camera views and RMS, the world, the dropped views."""
@@ -104,6 +117,9 @@ class RigResult:
             lines.append(f"{cam.name}: {self.views[cam.name]} views, RMS "
                          f"{self.rms_px[cam.name]:.3f} px, centre {c} m")
         lines += [f"dropped: {d}" for d in self.dropped]
+        if self.renumbered:
+            lines.append(f"symmetric board: {len(self.renumbered)} views renumbered from the "
+                         "other end to agree with the other cameras")
         return "\n".join(lines)
 
 
@@ -112,7 +128,8 @@ def calibrate_rig(detections: Mapping[str, Any], board, cameras=None, *,
                   refine_intrinsics: bool | None = None,
                   floor_frame: int | Sequence[int] | None = None,
                   reference: str | None = None, loss: str = "soft_l1", f_scale_px: float = 1.0,
-                  min_corners: int = 6, outlier_px: float = 3.0) -> RigResult:
+                  min_corners: int = 6, outlier_px: float = 3.0,
+                  symmetric: bool | None = None) -> RigResult:
     """Calibrate the extrinsics of a rig from board detections (see the module docstring).
 
     Parameters
@@ -146,6 +163,10 @@ def calibrate_rig(detections: Mapping[str, Any], board, cameras=None, *,
     outlier_px : float
         Views whose RMS reprojection error exceeds this (after PnP, and after the adjustment)
         are left out; after the adjustment the adjustment is then repeated once.
+    symmetric : bool, optional
+        The board looks the same turned half round (module docstring); default
+        ``board.symmetric`` where the board has it, else False. Needs a full grid of
+        ``cols x rows`` points (``board.cols``, ``board.rows``).
 
     Returns
     -------
@@ -193,6 +214,11 @@ def calibrate_rig(detections: Mapping[str, Any], board, cameras=None, *,
         T_cam_board[key] = T
     views = {k: v for k, v in views.items() if k in T_cam_board}
     _check_seen(views, counts, names)
+    if symmetric is None:
+        symmetric = bool(getattr(board, "symmetric", False))
+    renumbered = []
+    if symmetric:
+        renumbered = _resolve_symmetric(views, T_cam_board, obj, names)
 
     # 2. camera graph, initial camera and board poses
     by_frame = _by_frame(views)
@@ -266,7 +292,7 @@ def calibrate_rig(detections: Mapping[str, Any], board, cameras=None, *,
         rig=rig, rms_px=rms, views={n: sum(k[0] == c for k in prob.keys) for c, n in enumerate(names)},
         frames=tuple(frames), world_from_board={f: W @ T_ref_board[f] for f in frames},
         view_rms_px={(names[k[0]], k[1]): float(e) for k, e in zip(prob.keys, vrms)},
-        world=world, dropped=tuple(dropped), pair_views=pairs)
+        world=world, dropped=tuple(dropped), pair_views=pairs, renumbered=tuple(renumbered))
 
 
 # -- inputs -----------------------------------------------------------------------------------
@@ -532,6 +558,74 @@ def _chain(shared: np.ndarray, T_cam_board, by_frame, ref: int) -> dict[int, np.
             T_cam_ref[int(b)] = _mean_pose(rel) @ T_cam_ref[a]
             queue.append(int(b))
     return T_cam_ref
+
+
+def _half_turn(obj: np.ndarray) -> np.ndarray:
+    """(4, 4) board_from_board turning a symmetric grid half round about its centre: point k
+    goes to point N-1-k (row-major grid)."""
+    c = (obj[0] + obj[-1]) / 2
+    F = np.diag([-1.0, -1.0, 1.0, 1.0])
+    F[:2, 3] = 2 * c[:2]
+    if not np.allclose(obj[::-1] @ F[:3, :3].T + F[:3, 3], obj, atol=1e-9 * max(1.0, np.abs(obj).max())):
+        raise ValueError("symmetric: the board points are not a grid symmetric under a half "
+                         "turn (point k -> N-1-k); give symmetric=False")
+    return F
+
+
+def _resolve_symmetric(views, T_cam_board, obj: np.ndarray, names) -> list[str]:
+    """Renumber views of a symmetric board (in place: ``views`` and ``T_cam_board``) so that
+    every camera of a frame numbers the corners alike (module docstring). Returns a line per
+    renumbered view."""
+    F = _half_turn(obj)
+    N = len(obj)
+    by_frame = _by_frame(views)
+    C = len(names)
+    # per pair: the relative pose most frames agree on, and each frame's parity under it
+    parity: dict[tuple[int, int], dict[int, int]] = {}
+    support = np.zeros((C, C), int)
+    for a in range(C):
+        for b in range(a + 1, C):
+            fs = [f for f, cs in by_frame.items() if a in cs and b in cs]
+            if len(fs) < 2:
+                continue
+            hyp = [(f, p, T_cam_board[(b, f)] @ (F if p else np.eye(4)) @ _inv(T_cam_board[(a, f)]))
+                   for f in fs for p in (0, 1)]                               # b_from_a
+
+            def near(A, B):
+                ang = np.degrees(np.arccos(np.clip((np.trace(A[:3, :3] @ B[:3, :3].T) - 1) / 2, -1, 1)))
+                d = np.linalg.norm(A[:3, 3] - B[:3, 3])
+                return ang < 3.0 and d < 0.05 * max(np.linalg.norm(A[:3, 3]), 1e-9)
+
+            votes = [sum(near(h[2], g[2]) for g in hyp) for h in hyp]
+            best = hyp[int(np.argmax(votes))][2]
+            if max(votes) < 2:
+                continue
+            par = {}
+            for f, p, T in hyp:
+                if near(T, best) and f not in par:
+                    par[f] = p
+            parity[a, b] = par
+            support[a, b] = support[b, a] = len(par)
+    out = []
+    for f, cs in sorted(by_frame.items()):
+        flip = {cs[0]: 0}
+        queue = deque([cs[0]])
+        while queue:                                  # strongest pairs first would be nicer;
+            a = queue.popleft()                       # any consistent path will do here
+            for b in sorted(cs, key=lambda b: -support[a, b]):
+                if b in flip:
+                    continue
+                key = (min(a, b), max(a, b))
+                if f in parity.get(key, {}):
+                    flip[b] = flip[a] ^ parity[key][f]
+                    queue.append(b)
+        for c in cs:
+            if flip.get(c, 0):
+                ids, uv = views[(c, f)]
+                views[(c, f)] = (N - 1 - ids, uv)
+                T_cam_board[(c, f)] = T_cam_board[(c, f)] @ F
+                out.append(f"camera {names[c]!r}, frame {f}")
+    return out
 
 
 def _floor_world(obj: np.ndarray, T_ref_boards: Sequence[np.ndarray]) -> np.ndarray:
