@@ -4,10 +4,11 @@
 
 Times the tracker (:class:`hullmocap.tracking.FeatureTracker`) against the baseline, the
 straightforward per-frame code it replaced (:class:`hullmocap.tracking_reference.ReferenceTracker`:
-whole-image HSV, dilated masks, the rig's checked projection and triangulation), in one run:
-the two alternate over ``--repeats`` passes over the capture, each pass's median ms/frame is
-kept, and the medians of those are printed with their ratio (the machine may be shared: only
-figures from one run compare). Both must give the same features; the benchmark checks it.
+whole-image HSV, OpenCV's CamShift chain per feature, dilated masks, the rig's checked
+projection and triangulation), in one run: both trackers step through the same frames side by
+side (the order alternating), ``--repeats`` passes; printed are the median wall and CPU ms per
+frame of each and the median of the per-frame ratios (the machine may be shared: only figures
+from one run compare). Both must give the same features (to 1e-9 m); the benchmark checks it.
 Silhouettes are computed before the timing (they belong to the silhouette stage's budget).
 """
 
@@ -67,7 +68,7 @@ def main() -> None:
         return wall * 1000, cpu * 1000, np.array(xyz)
 
     _, _, xyz = run()                                               # warm-up, and the check
-    if not np.array_equal(xyz[0], xyz[1], equal_nan=True):
+    if not np.allclose(xyz[0], xyz[1], rtol=0, atol=1e-9, equal_nan=True):
         raise SystemExit("the optimized tracker's features differ from the baseline's")
     if args.profile:
         prof = cProfile.Profile()

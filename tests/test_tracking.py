@@ -14,7 +14,7 @@ from hullmocap.silhouette import fit_rig, segment_frame
 from hullmocap.synth.motions import MOTIONS
 from hullmocap.camera import Camera, Rig
 from hullmocap.tracking import FeatureTracker, TrackingConfig
-from hullmocap.tracking_camshift import backprojection_table, track_step
+from hullmocap.tracking_camshift import backprojection_table, bgr_to_hue_saturation, track_step
 from hullmocap.tracking_geometry import RigGeometry
 from hullmocap.tracking_reference import ReferenceTracker, _clamp_window
 
@@ -180,6 +180,30 @@ def test_tracking_geometry_agrees_with_the_rig(dist):
         np.testing.assert_array_equal(geo.triangulate(uv), rig.subset([1, 3]).triangulate(uv, refine=False))
 
 
+@pytest.mark.parametrize("dist", [None, [-0.2, 0.05, 0.001, -0.002, 0.01], [0.1, 0, 0, 0, 0, 0.05, 0, 0]])
+def test_fused_check_agrees_with_the_numpy_geometry(dist):
+    rig = _geometry_rig(dist)
+    geo = RigGeometry(rig, [2, 0, 3])
+    rng = np.random.default_rng(0)
+    masks = [rng.random((240, 320)) < 0.9 for _ in rig]       # holes, some points miss
+    for _ in range(50):
+        X = rng.uniform([-1, -1, 0], [1, 1, 2], (6, 3))
+        uv = rig.subset([2, 0, 3]).project(X) + rng.normal(0, 2.0, (3, 6, 2))
+        uv[rng.random((3, 6)) < 0.3] = np.nan
+        behind = rig[2].center + 0.5 * (rig[2].center - [0, 0, 1])      # behind camera 2, whose
+        uv[:, 0] = rig.subset([2, 0, 3]).project(behind[None])[:, 0]     # pixel is of the mirror
+        uv[0, 0] = rig[2].project(2 * rig[2].center[None] - behind)[0]  # image: no point
+        xyz, err, misses = geo.check(uv, masks)
+        expected = geo.triangulate(uv)
+        proj = geo.project_all(expected)
+        np.testing.assert_allclose(xyz, expected, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(err, np.linalg.norm(proj[[2, 0, 3]] - uv, axis=-1), rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(misses, geo.misses(proj, masks))
+        assert np.isnan(xyz[0]).all()                       # (cameras 0 and 3 alone place it)
+        assert np.isfinite(rig.subset([0, 3]).triangulate(uv[1:, :1], refine=False)).all()
+        assert geo.check(uv)[2] is None
+
+
 def test_silhouette_misses_equal_a_test_against_dilated_masks():
     rig = _geometry_rig(None)
     geo = RigGeometry(rig, [0, 1])
@@ -242,5 +266,13 @@ def test_camshift_kernel_gives_opencvs_windows_and_moments(rendered):
         criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, eps)
         expected = _opencv_step(np.ascontiguousarray(hsv), np.ascontiguousarray(m8), hist, inner,
                                 max_size, criteria)
-        got = track_step(hsv, m8, backprojection_table(hist), *inner, *max_size, iterations, eps)
+        bgr = rec.images[f][c][y0:y0 + h, x0:x0 + w]
+        got = track_step(bgr, m8, backprojection_table(hist), *inner, *max_size, iterations, eps)
         assert got == expected, (trial, inner, (w, h))
+
+
+def test_hue_and_saturation_equal_opencvs_for_every_colour():
+    every = np.arange(1 << 24, dtype=np.uint32)
+    image = np.stack([every >> 16, (every >> 8) & 255, every & 255], axis=-1).astype(np.uint8)
+    image = image.reshape(4096, 4096, 3)
+    np.testing.assert_array_equal(bgr_to_hue_saturation(image), cv2.cvtColor(image, cv2.COLOR_BGR2HSV)[..., :2])

@@ -37,7 +37,6 @@ from .tracking_geometry import RigGeometry
 PAIRS = ((1, 2), (3, 4))           # (l_hand, r_hand), (l_foot, r_foot) in FEATURE_NAMES order
 _TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)   # CamShift's criteria
 _RANGES = [0, 180, 0, 256]
-_HSV_MIN_WIDTH = 64
 
 
 @dataclass(frozen=True)
@@ -255,10 +254,7 @@ class FeatureTracker:
         fewer than two views), reprojection errors (C_tracked, 5) (NaN where not triangulated
         or not seen) and, with ``silhouettes``, how many cameras' silhouettes miss each
         position (5,) (else None)."""
-        xyz = self._geo.triangulate(uv)
-        proj = self._geo.project_all(xyz)
-        err = np.linalg.norm(proj[self.cameras] - uv, axis=-1)
-        return xyz, err, (self._geo.misses(proj, self._masks) if silhouettes else None)
+        return self._geo.check(uv, self._masks if silhouettes else None)
 
     def _misses(self, points: np.ndarray) -> np.ndarray:
         """For each point (N, 3): how many of the rig's cameras see it outside their
@@ -309,10 +305,10 @@ class FeatureTracker:
         if t.table_of is not t.hist:                   # (histograms move in _fix_swaps)
             t.table, t.table_of = backprojection_table(t.hist, _RANGES), t.hist
         ix, iy = int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0))
-        # back-projection inside the silhouette (mask is 0/1), CamShift, at most max_growth
-        # times the initial size, the moments there: one call (tracking_camshift)
+        # HSV and back-projection inside the silhouette (mask is 0/1), CamShift, at most
+        # max_growth times the initial size, the moments there: one call (tracking_camshift)
         wx, wy, wwid, whei, m00, m10, m01 = track_step(
-            _hsv_window(image, x0, y0, x1, y1), mask8[y0:y1, x0:x1], t.table,
+            image[y0:y1, x0:x1], mask8[y0:y1, x0:x1], t.table,
             min(ix, x1 - x0 - 1), min(iy, y1 - y0 - 1),
             min(max(int(ww), 1), x1 - x0 - ix), min(max(int(hh), 1), y1 - y0 - iy),
             max(8, int(cfg.max_growth * t.size0[0])), max(8, int(cfg.max_growth * t.size0[1])),
@@ -375,15 +371,11 @@ class FeatureTracker:
         """How badly a left/right pair fits: worst reprojection error (pixels), 25 pixels per
         camera whose silhouette misses a point, and its worst 3D distance from the prediction,
         in pixels at ``jump_px_per_m``."""
-        pair = uv[:, [i, j]]
-        pts = self._geo.triangulate(pair)
+        pts, err, misses = self._geo.check(np.ascontiguousarray(uv[:, [i, j]]), self._masks)
         if not np.all(np.isfinite(pts)):
             return np.inf
-        proj = self._geo.project_all(pts)
-        err = float(np.nanmax(np.linalg.norm(proj[self.cameras] - pair, axis=-1)))
         jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))
-        return (err + 25.0 * int(self._geo.misses(proj, self._masks).sum())
-                + self.config.jump_px_per_m * jump)
+        return float(np.nanmax(err)) + 25.0 * int(misses.sum()) + self.config.jump_px_per_m * jump
 
     def _reacquire(self, k, c, i, hsv, mask, guess) -> bool:
         """Re-detect feature ``i`` in tracked camera ``k`` among the silhouette's skin blobs: the
@@ -409,11 +401,8 @@ class FeatureTracker:
             uv[k] = cents[cand]
             for kk in others:
                 uv[kk] = self.tracks[kk][i].centre
-            X = self._geo.triangulate(uv)
-            proj = self._geo.project_all(X)
-            err = np.linalg.norm(proj[self.cameras] - uv, axis=-1)
+            X, err, miss = self._geo.check(uv, self._masks)
             err = np.where(np.isnan(err), -np.inf, err).max(axis=0)          # over the views
-            miss = self._geo.misses(proj, self._masks)
             for n_, b in enumerate(cand):
                 if not np.isfinite(X[n_]).all():
                     continue
@@ -437,18 +426,6 @@ class FeatureTracker:
         t.lost = False
         t.lost_frames = 0
         return True
-
-
-def _hsv_window(image, x0, y0, x1, y1) -> np.ndarray:
-    """``image[y0:y1, x0:x1]`` (BGR) in HSV. The conversion is per pixel, but OpenCV
-    vectorizes it only along rows of at least 64 pixels (narrower is about 3x slower per call,
-    with the same bytes), so a narrower window is converted as a 64-pixel-wide strip."""
-    w = image.shape[1]
-    if x1 - x0 >= _HSV_MIN_WIDTH or w < _HSV_MIN_WIDTH:
-        return cv2.cvtColor(image[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
-    s0 = min(x0, w - _HSV_MIN_WIDTH)
-    strip = cv2.cvtColor(image[y0:y1, s0:s0 + _HSV_MIN_WIDTH], cv2.COLOR_BGR2HSV)
-    return strip[:, x0 - s0:x1 - s0]
 
 
 def _overlap(a, b) -> float:

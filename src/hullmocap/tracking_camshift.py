@@ -22,6 +22,53 @@ _TOLERANCE = 10                  # CamShift's margin around the mean-shift windo
 _DBL_EPSILON = np.finfo(np.float64).eps
 
 
+def _hsv_division_tables():
+    """OpenCV's tables for 8-bit BGR -> HSV (``RGB2HSV_b`` in color_hsv): 255 / v and
+    180 / (6 diff) in 12-bit fixed point, rounded as ``saturate_cast<int>`` (to nearest even)."""
+    i = np.arange(1, 256, dtype=np.float64)
+    sdiv = np.zeros(256, np.int64)
+    hdiv = np.zeros(256, np.int64)
+    sdiv[1:] = np.rint((255 << _HSV_SHIFT) / i)
+    hdiv[1:] = np.rint((180 << _HSV_SHIFT) / (6.0 * i))
+    return sdiv, hdiv
+
+
+_HSV_SHIFT = 12
+_SDIV, _HDIV = _hsv_division_tables()
+
+
+@njit(cache=True)
+def _hue_saturation(b, g, r, sdiv, hdiv):
+    """Hue (0-179) and saturation (0-255) of one BGR pixel, as ``cv2.cvtColor(...,
+    COLOR_BGR2HSV)`` computes them for uint8 (integer arithmetic, the same tables)."""
+    v = max(b, g, r)
+    diff = v - min(b, g, r)
+    s = (diff * sdiv[v] + (1 << (_HSV_SHIFT - 1))) >> _HSV_SHIFT
+    if v == r:
+        h = g - b
+    elif v == g:
+        h = b - r + 2 * diff
+    else:
+        h = r - g + 4 * diff
+    h = (h * hdiv[diff] + (1 << (_HSV_SHIFT - 1))) >> _HSV_SHIFT
+    if h < 0:
+        h += 180
+    return h, s
+
+
+@njit(cache=True)
+def bgr_to_hue_saturation(image):
+    """(H, W, 3) uint8 BGR -> hue and saturation planes (H, W, 2) uint8, as OpenCV's HSV."""
+    H, W = image.shape[:2]
+    out = np.empty((H, W, 2), np.uint8)
+    for j in range(H):
+        for i in range(W):
+            h, s = _hue_saturation(np.int64(image[j, i, 0]), np.int64(image[j, i, 1]),
+                                   np.int64(image[j, i, 2]), _SDIV, _HDIV)
+            out[j, i, 0], out[j, i, 1] = h, s
+    return out
+
+
 def backprojection_table(hist: np.ndarray, ranges=(0, 180, 0, 256)) -> np.ndarray:
     """(256, 256) uint8: ``cv2.calcBackProject`` of a hue-saturation histogram ``hist`` for
     every (hue, saturation) byte pair, so that ``table[h, s]`` is its back-projection."""
@@ -134,9 +181,9 @@ def _camshift(bp, x, y, w, h, iterations, eps):
 
 
 @njit(cache=True)
-def track_step(hsv, mask, table, x, y, w, h, max_w, max_h, iterations, eps):
-    """One tracker step in a search window: ``hsv`` (h, w, 3) uint8 and ``mask`` (h, w) uint8
-    0/1 of the window, ``table`` from :func:`backprojection_table`, the start window
+def track_step(bgr, mask, table, x, y, w, h, max_w, max_h, iterations, eps):
+    """One tracker step in a search window: ``bgr`` (h, w, 3) uint8 and ``mask`` (h, w) uint8
+    0/1 of the window (hue and saturation computed only inside the silhouette), ``table`` from :func:`backprojection_table`, the start window
     (x, y, w, h) in window coordinates; CamShift with the termination criteria
     (EPS | COUNT, ``iterations``, ``eps``), its window shrunk about its centre to at most ``max_w`` x ``max_h`` and kept inside.
 
@@ -146,7 +193,12 @@ def track_step(hsv, mask, table, x, y, w, h, max_w, max_h, iterations, eps):
     bp = np.empty((H, W), np.uint8)
     for j in range(H):
         for i in range(W):
-            bp[j, i] = table[hsv[j, i, 0], hsv[j, i, 1]] if mask[j, i] else 0
+            if mask[j, i]:
+                hh, ss = _hue_saturation(np.int64(bgr[j, i, 0]), np.int64(bgr[j, i, 1]),
+                                         np.int64(bgr[j, i, 2]), _SDIV, _HDIV)
+                bp[j, i] = table[hh, ss]
+            else:
+                bp[j, i] = 0
     x, y, w, h = _camshift(bp, x, y, w, h, iterations, eps)
     if w > max_w:                                    # the tracker's _clamp_window
         x, w = x + (w - max_w) // 2, max_w
