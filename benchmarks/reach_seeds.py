@@ -1,0 +1,96 @@
+"""How robust is tracking through ``reach`` (hands crossing in front of the torso, then near the
+head)? Runs the paper-mode tracker over reach captures of several seeds (textures and sensor
+noise) and scores each as tests/test_tracking.py does: the longest identity swap (limit 5
+frames) and the frames until each feature is back within 30 mm after an occlusion (limit 10).
+
+    python benchmarks/reach_seeds.py [--seeds 0-9] [--cache DIR] [--mode paper|all]
+
+``--cache`` keeps rendered captures and silhouettes (pickles) between runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pickle
+from pathlib import Path
+
+import numpy as np
+
+from hullmocap.features import stack, start_tracking, track_sequence
+from hullmocap.joints import FEATURE_JOINTS
+from hullmocap.tracking import TrackingConfig
+
+FRAMES = 130
+
+
+def capture(seed: int, cache: Path | None):
+    """(rig, images, masks, centre, truth (F, 5, 3), visible (F, C, 5)) of a reach capture."""
+    path = cache / f"reach_{seed}.pkl" if cache else None
+    if path and path.exists():
+        return pickle.loads(path.read_bytes())
+    from hullmocap.silhouette import fit_rig, segment_frame
+    from hullmocap.synth.config import SynthConfig
+    from hullmocap.synth.inmemory import RenderedCapture
+    rec = RenderedCapture(SynthConfig(motion="reach", frames=FRAMES, seed=seed, cameras=4,
+                                      size=(320, 240)), FRAMES)
+    models = fit_rig(rec.rig, rec.backgrounds)
+    masks = [segment_frame(models, im) for im in rec.images]
+    centre = (np.array(rec.config.volume_min) + np.array(rec.config.volume_max)) / 2
+    truth = rec.scene.joints[rec.frame_indices][:, list(FEATURE_JOINTS)]
+    out = (rec.rig, rec.images, masks, centre, truth, rec.visible)
+    if path:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(pickle.dumps(out))
+    return out
+
+
+def score(out, truth, visible):
+    """Longest identity swap (frames), recovery after each occlusion (frames; 99: never),
+    median 3D error (m); the test's definitions."""
+    e3 = np.linalg.norm(out["xyz"] - truth, axis=2)
+    longest = 0
+    for a, b in ((1, 2), (2, 1), (3, 4), (4, 3)):
+        swapped = (np.linalg.norm(out["xyz"][:, a] - truth[:, b], axis=1)
+                   < np.linalg.norm(out["xyz"][:, a] - truth[:, a], axis=1))
+        swapped &= (np.linalg.norm(truth[:, a] - truth[:, b], axis=1) > 0.1) & ~out["predicted"][:, a]
+        runs = np.diff(np.r_[0, swapped.astype(int), 0])
+        longest = max(longest, (np.flatnonzero(runs == -1) - np.flatnonzero(runs == 1)).max(initial=0))
+    seen = visible[:, :2].all(axis=1)
+    recovery = []
+    for i in range(5):
+        for e in np.flatnonzero(np.diff(np.r_[0, (~seen[:, i]).astype(int), 0]) == -1):
+            back = np.flatnonzero(e3[e:e + 30, i] < 0.030)
+            recovery.append(int(back[0]) if len(back) else 99)
+    return int(longest), recovery, float(np.median(e3))
+
+
+def run(seed: int, cache: Path | None, config: TrackingConfig):
+    rig, images, masks, centre, truth, visible = capture(seed, cache)
+    tracker = start_tracking(rig, ("cam0", "cam1"), centre, images[0], masks[0], config)
+    out = stack(track_sequence(tracker, zip(images[1:], masks[1:])))
+    return score(out, truth[1:], visible[1:])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default="0-9", help="a range a-b or a comma list")
+    ap.add_argument("--cache", type=Path, default=None)
+    ap.add_argument("--mode", default="paper")
+    args = ap.parse_args()
+    if "-" in args.seeds:
+        lo, hi = (int(v) for v in args.seeds.split("-"))
+        seeds = list(range(lo, hi + 1))
+    else:
+        seeds = [int(v) for v in args.seeds.split(",")]
+    passed = 0
+    for seed in seeds:
+        longest, recovery, med = run(seed, args.cache, TrackingConfig(mode=args.mode))
+        ok = longest <= 5 and bool(recovery) and max(recovery) <= 10
+        passed += ok
+        print(f"seed {seed}: longest swap {longest} frames, recovery {recovery} frames, "
+              f"median 3D {med * 1000:.1f} mm: {'pass' if ok else 'FAIL'}", flush=True)
+    print(f"{passed} of {len(seeds)} seeds pass (swap <= 5 frames, recovery <= 10 frames)")
+
+
+if __name__ == "__main__":
+    main()
