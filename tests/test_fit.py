@@ -109,7 +109,8 @@ def test_fit_config_is_checked():
     paper = FitConfig(mode="paper").resolved()
     assert not any((paper.neck_on_axis, paper.pelvis_follows_torso, paper.ankle_model, paper.wide_search))
     improved = FitConfig().resolved()
-    assert improved.neck_on_axis and improved.ankle_model and not improved.wide_search
+    assert improved.neck_on_axis and improved.torso_exclusion and improved.ankle_model
+    assert not improved.wide_search
     assert FitConfig(mode="paper", ankle_model=True).uses("ankle_model")
 
 
@@ -194,8 +195,9 @@ def test_model_floor_of_the_built_in_motions(inputs, motion):
 
 def test_model_floor_on_the_shared_bvh_files(bvh_files):
     """Improved-mode floor on captures made from the shared BVH files. The issue's target is an
-    average <= 20 mm; we measure about 22 mm (shoulder shrugs and the flat-foot ankle model cost
-    the most; docs/fitting.md), so this test holds the measured level, not the target."""
+    average <= 20 mm; we measure 20.3 mm: the rigid clavicles cost the most (the real motions
+    shrug and protract the shoulders by up to 9 cm; docs/fitting.md), so this test holds the
+    measured level (20.5 mm), not the target."""
     from hullmocap.synth.generate import build_scene
     floors = []
     for f in bvh_files:
@@ -205,7 +207,8 @@ def test_model_floor_on_the_shared_bvh_files(bvh_files):
         floors.append(impr.mean())
         print(f"\n{f.name}: model floor paper {paper.mean() * 1000:.1f} mm, improved {impr.mean() * 1000:.1f} mm")
         assert impr.mean() < paper.mean()
-    assert np.mean(floors) <= 0.025
+    print(f"\nmean improved floor over the shared BVH files {np.mean(floors) * 1000:.1f} mm")
+    assert np.mean(floors) <= 0.0205
 
 
 def test_paper_mode_keeps_the_hips_initial_heading(inputs):

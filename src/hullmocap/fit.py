@@ -16,9 +16,9 @@ Per frame, in this order:
    spaced values in [rho(t-1) - s, rho(t-1) + s], result the match-weighted mean; a limb whose
    layer-1 length is above ``straight`` of its full length passes rho(t-1) on.
 
-``mode="paper"`` does exactly that. ``mode="improved"`` (the default) switches on the first
-three of these, each separately switchable in :class:`FitConfig` and measured against paper
-mode (docs/fitting.md):
+``mode="paper"`` does exactly that. ``mode="improved"`` (the default) switches on all but
+the last of these (IMPROVED_DEFAULTS), each separately switchable in :class:`FitConfig` and
+measured against paper mode (docs/fitting.md):
 
 - ``neck_on_axis``: the head is a ball joint on the neck: the neck is the point of the torso's
   PCA axis at ``head_neck`` from the head (the head-to-neck offset tilts with the head instead
@@ -31,6 +31,10 @@ mode (docs/fitting.md):
   forward: its ankle is then ``foot_forward`` behind and ``foot_down`` above the foot centre,
   and the leg is fitted hip -> ankle (thigh, ``knee_ankle``); a raised foot keeps the paper's
   model (foot at a right angle to the shank, knee to foot centre = ``shank``);
+- ``torso_exclusion``: an arm's cylinder samples inside the torso (a cylinder of
+  ``radii.torso`` from the neck to the pelvis) do not count as matched: where the hull merges
+  an arm with the torso (arms hanging, 4 cameras), the search otherwise pulls the elbow into
+  the torso, where every sample is "inside";
 - ``wide_search``: when the best match fills fewer than ``wide_below`` of the samples and the
   limb is bent enough for rho to matter (elbow circle radius at least ``wide_min_radius``),
   rho is searched over the whole circle (recovers from a wrong rho(t-1) instead of keeping it).
@@ -54,15 +58,17 @@ from .body import BodyDims
 from .flags import FLAG_EMPTY_HULL, FLAG_FEATURE_MISSING, FLAG_LOW_SCORE, FLAG_RHO_CARRIED
 from .grid import VoxelGrid
 from .joints import FEATURE_INDEX, JOINT_INDEX as JI
-from .skeleton import (LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylinder_offsets,
+from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylinder_offsets,
                        elbow_circle, limb_lengths, limb_radii, limb_reference, limb_samples,
                        normalize, place_limb, rho_of_middle)
 
 MODES = ("paper", "improved")
-IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "wide_search")
-#: the improvements that improved mode switches on by default (wide_search measured worse:
-#: it finds a better match on the fat hull that is often the wrong elbow; docs/fitting.md)
-IMPROVED_DEFAULTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model")
+IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
+                "wide_search")
+#: the improvements that improved mode switches on by default. Measured and left off
+#: (docs/fitting.md): wide_search (a better match on the fat hull is often the wrong elbow,
+#: and rho jumps)
+IMPROVED_DEFAULTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion")
 
 
 
@@ -89,6 +95,7 @@ class FitConfig:
     neck_on_axis: bool | None = None
     pelvis_follows_torso: bool | None = None
     ankle_model: bool | None = None
+    torso_exclusion: bool | None = None
     wide_search: bool | None = None
 
     def __post_init__(self):
@@ -206,10 +213,28 @@ class _Turning:
         self.perp = v - self.along
         self.side = cross(np.broadcast_to(a, v.shape), self.perp)
 
-    def counts(self, xi: np.ndarray, occ: "Occupancy") -> np.ndarray:
+    def counts(self, xi: np.ndarray, occ: "Occupancy", exclude: "_Cylinder | None" = None) -> np.ndarray:
         c, s = np.cos(xi)[:, None, None], np.sin(xi)[:, None, None]
         pts = self.root + self.along + c * self.perp + s * self.side      # (A, P, 3)
-        return occ.inside(pts).sum(axis=1)
+        inside = occ.inside(pts)
+        if exclude is not None:
+            inside &= ~exclude.contains(pts)
+        return inside.sum(axis=1)
+
+
+class _Cylinder:
+    """A solid cylinder from ``top`` to ``bottom`` (3,) of ``radius`` metres."""
+
+    def __init__(self, top: np.ndarray, bottom: np.ndarray, radius: float):
+        axis = bottom - top
+        self.length = float(np.linalg.norm(axis))
+        self.top, self.axis, self.r2 = top, axis / self.length, radius * radius
+
+    def contains(self, pts: np.ndarray) -> np.ndarray:
+        rel = pts - self.top
+        t = rel @ self.axis
+        perp = rel - t[..., None] * self.axis
+        return (t >= 0) & (t <= self.length) & (np.einsum("...i,...i->...", perp, perp) <= self.r2)
 
 
 class SkeletonFitter:
@@ -290,6 +315,9 @@ class SkeletonFitter:
         p[JI["l_hip"]] = pelvis_pos - seg.pelvis_hip * pelvis[:, 0]
         p[JI["r_hip"]] = pelvis_pos + seg.pelvis_hip * pelvis[:, 0]
         ends = {0: "l_hand", 1: "r_hand", 2: "l_foot", 3: "r_foot"}
+        torso_volume = None
+        if cfg.uses("torso_exclusion"):
+            torso_volume = _Cylinder(neck, pelvis_pos, self.dims.radii.torso)
         # 3. layer 2
         hinges, phi, rhos, score = np.zeros((4, 3)), np.zeros(4), np.zeros(4), np.zeros(4)
         for limb, (r, m, e) in enumerate(LIMB_JOINT_INDEX):
@@ -302,8 +330,9 @@ class SkeletonFitter:
             given = None if rho is None else float(rho[limb])
             if middles is not None:
                 given = rho_of_middle(p[r], reach_to, np.asarray(middles[limb], float), ref, fb)
+            exclude = torso_volume if limb in ARMS else None
             pose, sc, carried = self._layer2(limb, p[r], reach_to, upper, circle_lower, ref, fb,
-                                             st.rho[limb], occ, given)
+                                             st.rho[limb], occ, given, exclude)
             if carried:
                 flags |= FLAG_RHO_CARRIED
             if sc < cfg.low_score and not carried:
@@ -361,7 +390,7 @@ class SkeletonFitter:
         right = vecs[:, k_r] * np.sign(vecs[:, k_r] @ right0)
         return body_frame(right, up), centre, n
 
-    def _layer2(self, limb, root, target, upper, lower, ref, fb, rho_prev, occ, given):
+    def _layer2(self, limb, root, target, upper, lower, ref, fb, rho_prev, occ, given, exclude=None):
         """(LimbPose, score, carried) of one limb.
 
         The layer-2 limb turns rigidly about its layer-1 axis as rho changes, so its cylinder
@@ -370,29 +399,32 @@ class SkeletonFitter:
         cfg = self.config
         d = float(np.linalg.norm(target - root))
         if given is not None:
-            return self._placed(limb, root, target, given, upper, lower, ref, fb, occ) + (False,)
+            return self._placed(limb, root, target, given, upper, lower, ref, fb, occ, exclude) + (False,)
         if d / (upper + lower) >= cfg.straight:
-            return self._placed(limb, root, target, rho_prev, upper, lower, ref, fb, occ) + (True,)
+            return self._placed(limb, root, target, rho_prev, upper, lower, ref, fb, occ, exclude) + (True,)
         turn = _Turning(place_limb(root, target, 0.0, upper, lower, ref, fb), self.radii[limb], self.pattern)
         xi = rho_prev + self.offsets
-        n = turn.counts(xi, occ)
+        n = turn.counts(xi, occ, exclude)
         if cfg.uses("wide_search") and n.max() < cfg.wide_below * cfg.samples and \
                 elbow_circle(d, upper, lower)[1] >= cfg.wide_min_radius:
             wide = rho_prev + np.linspace(-math.pi, math.pi, 2 * cfg.angles, endpoint=False)
-            nw = turn.counts(wide, occ)
+            nw = turn.counts(wide, occ, exclude)
             if nw.max() > n.max():
                 xi = wide[int(np.argmax(nw))] + self.offsets
-                n = turn.counts(xi, occ)
+                n = turn.counts(xi, occ, exclude)
         match = n.astype(float) ** 4
         total = match.sum()
         rho = float((xi * match).sum() / total) if total > 0 else float(rho_prev)
         rho = math.remainder(rho, 2 * math.pi)
         pose = place_limb(root, target, rho, upper, lower, ref, fb)
-        return pose, float(turn.counts(np.array([rho]), occ)[0]) / len(self.pattern), False
+        return pose, float(turn.counts(np.array([rho]), occ, exclude)[0]) / len(self.pattern), False
 
-    def _placed(self, limb, root, target, rho, upper, lower, ref, fb, occ):
+    def _placed(self, limb, root, target, rho, upper, lower, ref, fb, occ, exclude=None):
         pose = place_limb(root, target, rho, upper, lower, ref, fb)
-        inside = occ.inside(limb_samples(pose, self.radii[limb], self.pattern))
+        pts = limb_samples(pose, self.radii[limb], self.pattern)
+        inside = occ.inside(pts)
+        if exclude is not None:
+            inside &= ~exclude.contains(pts)
         return pose, float(inside.sum()) / len(self.pattern)
 
     def _counts_slow(self, limb, root, target, upper, lower, ref, fb, xi, occ) -> np.ndarray:
@@ -401,7 +433,8 @@ class SkeletonFitter:
                                                  self.radii[limb], self.pattern)).sum() for a in xi])
 
     def _flat_foot_ankle(self, foot: np.ndarray, pelvis: np.ndarray) -> np.ndarray:
-        """The ankle (3,) of a foot flat on the floor, toes along the pelvis's forward."""
+        """The ankle (3,) of a foot flat on the floor, toes along the pelvis's forward:
+        ``foot_forward`` behind the foot centre and ``foot_down`` above it."""
         toe = pelvis[:, 1].copy()
         toe[2] = 0.0
         toe = normalize(toe)

@@ -185,6 +185,8 @@ def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
     def direction(a, b):
         return normalize(world(p[b] - p[a]))
 
+    leg_file = np.median(np.linalg.norm(p["l_knee"] - p["l_hip"], axis=1)
+                         + np.linalg.norm(p["l_ankle"] - p["l_knee"], axis=1))
     dirs = np.zeros((F, len(BONES), 3))
     dirs[:, B["spine"]] = normalize(world(p["neck"] - pelvis))
     dirs[:, B["hip_axis"]] = direction("r_hip", "l_hip")
@@ -196,12 +198,12 @@ def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
         dirs[:, B[f"{side}_thigh"]] = direction(f"{side}_hip", f"{side}_knee")
         dirs[:, B[f"{side}_shank"]] = direction(f"{side}_knee", f"{side}_ankle")
         if f"{side}_toe" in p:
-            dirs[:, B[f"{side}_toe"]] = direction(f"{side}_ankle", f"{side}_toe")
+            dirs[:, B[f"{side}_toe"]] = _sole_direction(
+                direction(f"{side}_ankle", f"{side}_toe"), dirs[:, B[f"{side}_shank"]],
+                p[f"{side}_ankle"][:, 2], p[f"{side}_toe"][:, 2], PLANTED_FRACTION * leg_file)
         else:  # no toe in the file: feet point where the hips face
             left = dirs[:, B["hip_axis"]]
             dirs[:, B[f"{side}_toe"]] = normalize(np.cross(left, [0.0, 0.0, 1.0]))
-    leg_file = np.median(np.linalg.norm(p["l_knee"] - p["l_hip"], axis=1)
-                         + np.linalg.norm(p["l_ankle"] - p["l_knee"], axis=1))
     scale = (dims.segments.thigh + dims.ankle.knee_ankle) / leg_file
     path = world(pelvis - pelvis[0] * [1.0, 1.0, 0.0]) * scale
     if not keep_translation:
@@ -212,6 +214,37 @@ def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
             path[:, :2] = 0.0
         path[:, :2] -= path[0, :2]
     return MotionFrames(path, dirs)
+
+
+#: a foot is planted where its ankle and toe are both within this fraction of the leg length
+#: of their lowest heights in the clip
+PLANTED_FRACTION = 0.03
+
+
+def _sole_direction(toe: np.ndarray, shank: np.ndarray, ankle_z: np.ndarray,
+                    toe_z: np.ndarray, tolerance: float) -> np.ndarray:
+    """Heel-to-toe directions (F, 3) of the sole from the BVH's ankle-to-toe directions ``toe``.
+
+    A BVH's toe joint lies below its ankle joint, so the ankle-to-toe vector points down even
+    when the foot stands flat (by 10-25 degrees in the shared files); body.toml's ``[ankle]``
+    model and the synthetic foot take the sole's direction. The pitch of the ankle-to-toe
+    vector in the frames where the foot is planted (ankle and toe both near their lowest) is
+    taken as that anatomical offset and removed from every frame, by turning the toe
+    direction about the foot's lateral axis (the normal of the shank-foot plane).
+    ``tolerance``: how far above their lowest the ankle and toe of a planted foot may be, file
+    units."""
+    planted = (ankle_z <= ankle_z.min() + tolerance) & (toe_z <= toe_z.min() + tolerance)
+    if not planted.any():
+        return toe
+    pitch = float(np.median(np.arcsin(np.clip(toe[planted, 2], -1.0, 1.0))))
+    if not -np.radians(45) < pitch < 0.0:
+        return toe
+    lateral = np.cross(shank, toe)
+    n = np.linalg.norm(lateral, axis=1, keepdims=True)
+    ok = n[:, 0] > 1e-6
+    lateral = lateral / np.where(n > 1e-6, n, 1.0)
+    turned = np.cos(-pitch) * toe + np.sin(-pitch) * np.cross(lateral, toe)
+    return normalize(np.where(ok[:, None], turned, toe))
 
 
 def slerp_dirs(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
