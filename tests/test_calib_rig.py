@@ -76,9 +76,15 @@ def test_ring_with_true_intrinsics_within_5_mm_and_0_2_degrees(ring):
 
 
 def test_ring_with_joint_intrinsics(ring):
-    """Intrinsics estimated per camera and refined with everything else: focal within 0.5 %,
-    principal point within 2 px, rotations within 0.2 degrees; centres within 15 mm (the focal
-    length and the distance to far boards trade off: measured 5 mm)."""
+    """Intrinsics estimated per camera and refined with everything else, at 640x480 and 20
+    frames: focal within 0.5 %, principal point within 2 px, rotations within 0.2 degrees;
+    centres within 15 mm only. That is the data's limit, not the adjustment's: a camera moved
+    back along its axis with its focal length scaled alike (a dolly zoom) changes the images of
+    boards at one depth not at all, and the boards span only +-0.7 m of the 4.5 m; with
+    corners found to 0.06-0.14 px the focal length is known to about 0.12 % (1 sigma), that is
+    5-6 mm along each camera's axis (the covariance of the adjustment predicts it, exact
+    corners give the exact rig, and the result does not depend on the start or the loss). The
+    issue's 5 mm is asserted at 1280x960 below."""
     res = calibrate_rig(ring.dets, ring.board, None, image_sizes={n: RING.size for n in ring.cap.rig.names},
                         floor_frame=ring.floors)
     dc, da = _errors(res.rig, ring.truth)
@@ -87,6 +93,29 @@ def test_ring_with_joint_intrinsics(ring):
         assert cam.K[1, 1] / true.K[1, 1] - 1 == pytest.approx(0, abs=0.005)
         assert np.abs(cam.K[:2, 2] - true.K[:2, 2]).max() < 2.0
     assert da.max() < 0.2 and dc.max() < 15.0, (dc, da)
+
+
+@pytest.mark.slow
+def test_ring_with_joint_intrinsics_at_1280x960_within_5_mm():
+    """The issue's accuracy with intrinsics estimated jointly: 1280x960, 30 frames (4 on the
+    floor): focal within 0.5 %, principal point within 2 px, centres within 5 mm, rotations
+    within 0.2 degrees (measured, seeds 1-4: centres <= 1.3 mm, focal <= 0.03 %, principal
+    point <= 0.5 px, rotations <= 0.023 degrees). About a minute: rendering and detection at
+    this size dominate."""
+    config = BoardSynthConfig(size=(1280, 960), frames=30, seed=1)
+    cap = render_board_capture(config)
+    board = boards.parse_board(config.board)
+    dets = {name: {f: boards.detect(board, cap.images[c][f]) for f in range(config.frames)
+                   if cap.in_view[c, f]} for c, name in enumerate(cap.rig.names)}
+    truth = transform_rig(cap.rig, FLOOR_FROM_BOARD @ np.linalg.inv(cap.world_from_board[0]))
+    res = calibrate_rig(dets, board, None, image_sizes={n: config.size for n in cap.rig.names},
+                        floor_frame=list(cap.floor_frames))
+    dc, da = _errors(res.rig, truth)
+    for cam, true in zip(res.rig, truth):
+        assert abs(cam.K[0, 0] / true.K[0, 0] - 1) < 0.005
+        assert abs(cam.K[1, 1] / true.K[1, 1] - 1) < 0.005
+        assert np.abs(cam.K[:2, 2] - true.K[:2, 2]).max() < 2.0
+    assert dc.max() < 5.0 and da.max() < 0.2, (dc, da)
 
 
 def test_without_floor_frame_the_world_is_the_first_camera(ring):
