@@ -110,7 +110,7 @@ def test_fit_config_is_checked():
     assert not any((paper.neck_on_axis, paper.pelvis_follows_torso, paper.ankle_model, paper.wide_search))
     improved = FitConfig().resolved()
     assert improved.neck_on_axis and improved.torso_exclusion and improved.ankle_model
-    assert not improved.wide_search
+    assert improved.wide_search and not FitConfig(wide_search=False).uses("wide_search")
     assert FitConfig(mode="paper", ankle_model=True).uses("ankle_model")
 
 
@@ -209,6 +209,18 @@ def test_model_floor_on_the_shared_bvh_files(bvh_files):
         assert impr.mean() < paper.mean()
     print(f"\nmean improved floor over the shared BVH files {np.mean(floors) * 1000:.1f} mm")
     assert np.mean(floors) <= 0.0205
+
+
+def test_wide_search_recovers_the_elbows_after_the_arms_cross(inputs):
+    """reach: hands crossing in front of the torso, then near the head. Carrying rho(t-1) keeps
+    a wrong elbow; the wide search moves it back once the hull clearly says so."""
+    d = inputs("reach")
+    _, err = fitted(d, "improved")
+    i = d.init_frame
+    fits = fit_sequence(d.scene.dims, d.grid, d.features[i:], d.hulls[i:], FitConfig(wide_search=False))
+    narrow = np.linalg.norm(stack_fits(fits)["positions"] - d.joints[i:], axis=-1)
+    print(f"\nreach improved: MPJPE {err.mean() * 1000:.1f} mm, without the wide search {narrow.mean() * 1000:.1f} mm")
+    assert err.mean() <= 0.020 and err.mean() < 0.6 * narrow.mean()
 
 
 def test_paper_mode_keeps_the_hips_initial_heading(inputs):

@@ -16,9 +16,9 @@ Per frame, in this order:
    spaced values in [rho(t-1) - s, rho(t-1) + s], result the match-weighted mean; a limb whose
    layer-1 length is above ``straight`` of its full length passes rho(t-1) on.
 
-``mode="paper"`` does exactly that. ``mode="improved"`` (the default) switches on all but
-the last of these (IMPROVED_DEFAULTS), each separately switchable in :class:`FitConfig` and
-measured against paper mode (docs/fitting.md):
+``mode="paper"`` does exactly that. ``mode="improved"`` (the default) switches on all of
+these (IMPROVED_DEFAULTS), each separately switchable in :class:`FitConfig` and measured
+against paper mode (docs/fitting.md):
 
 - ``neck_on_axis``: the head is a ball joint on the neck: the neck is the point of the torso's
   PCA axis at ``head_neck`` from the head (the head-to-neck offset tilts with the head instead
@@ -37,7 +37,9 @@ measured against paper mode (docs/fitting.md):
   the torso, where every sample is "inside";
 - ``wide_search``: when the best match fills fewer than ``wide_below`` of the samples and the
   limb is bent enough for rho to matter (elbow circle radius at least ``wide_min_radius``),
-  rho is searched over the whole circle (recovers from a wrong rho(t-1) instead of keeping it).
+  rho is searched over the whole circle, and the search moves there if it matches at least
+  ``wide_margin`` of the samples more (recovers from a wrong rho(t-1), e.g. after the arms
+  crossed, instead of keeping it; the margin keeps noise on a fat hull from moving it).
 
 The joints written out are a rigid skeleton: every bone of the standard skeleton keeps its
 length (the foot joint is at ``shank`` from the knee, toward the tracked foot centre), so that
@@ -65,11 +67,9 @@ from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylind
 MODES = ("paper", "improved")
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
                 "wide_search")
-#: the improvements that improved mode switches on by default. Measured and left off
-#: (docs/fitting.md): wide_search (a better match on the fat hull is often the wrong elbow,
-#: and rho jumps)
-IMPROVED_DEFAULTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion")
-
+#: the improvements that improved mode switches on by default (all; docs/fitting.md measures
+#: each)
+IMPROVED_DEFAULTS = IMPROVEMENTS
 
 
 @dataclass(frozen=True)
@@ -88,6 +88,7 @@ class FitConfig:
     min_torso_voxels: int = 20       # fewer torso voxels: keep the previous torso frame
     sample_radius: float = 0.8       # cylinder samples fill this fraction of each limb radius
     wide_below: float = 0.5          # wide_search: best share of samples inside that triggers it
+    wide_margin: float = 0.1         # ... and its result taken only if it matches this share more
     wide_min_radius: float = 0.06    # ... only where the elbow circle is this wide (m): a nearly
     #                                  straight limb's rho hardly moves the samples
     low_score: float = 0.5           # share of samples inside below which a limb is flagged
@@ -108,7 +109,8 @@ class FitConfig:
         for name, lo, hi in (("search_deg", 0.0, 180.0), ("straight", 0.5, 1.0),
                              ("torso_margin", 0.5, 3.0), ("sample_radius", 0.0, 1.0),
                              ("wide_below", 0.0, 1.0), ("low_score", 0.0, 1.0),
-                             ("floor_height", 0.0, 1.0), ("wide_min_radius", 0.0, 1.0)):
+                             ("floor_height", 0.0, 1.0), ("wide_min_radius", 0.0, 1.0),
+                             ("wide_margin", 0.0, 1.0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
                 raise ValueError(f"fit {name}: expected a number in [{lo}, {hi}], got {v!r}")
@@ -409,7 +411,7 @@ class SkeletonFitter:
                 elbow_circle(d, upper, lower)[1] >= cfg.wide_min_radius:
             wide = rho_prev + np.linspace(-math.pi, math.pi, 2 * cfg.angles, endpoint=False)
             nw = turn.counts(wide, occ, exclude)
-            if nw.max() > n.max():
+            if nw.max() >= n.max() + cfg.wide_margin * cfg.samples:
                 xi = wide[int(np.argmax(nw))] + self.offsets
                 n = turn.counts(xi, occ, exclude)
         match = n.astype(float) ** 4
