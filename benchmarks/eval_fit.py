@@ -41,7 +41,6 @@ def main():
     configs = {"paper": FitConfig(mode="paper"), "improved": FitConfig()}
     for name in IMPROVED_DEFAULTS:
         configs[f"-{name}"] = replace(FitConfig(), **{name: False})
-    configs["+wide_search"] = replace(FitConfig(), wide_search=True)
     print("fitting alone, MPJPE mm | model floor paper / improved")
     print(f"{'motion':30s}" + "".join(f"{k:>21s}" for k in configs) + f"{'floor p/i':>14s}")
     per_joint = {"paper": [], "improved": []}
