@@ -276,3 +276,44 @@ def test_hue_and_saturation_equal_opencvs_for_every_colour():
     image = np.stack([every >> 16, (every >> 8) & 255, every & 255], axis=-1).astype(np.uint8)
     image = image.reshape(4096, 4096, 3)
     np.testing.assert_array_equal(bgr_to_hue_saturation(image), cv2.cvtColor(image, cv2.COLOR_BGR2HSV)[..., :2])
+
+
+# -- identity checks: swaps the geometry of one frame cannot see ----------------------------------
+
+def _tracker_at_init(rendered):
+    rec = rendered("reach", frames=90, sample=10, **SIZE)       # frames 0-1: the init pose
+    masks = silhouettes(rec)
+    tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0])
+    truth = rec.scene.joints[rec.frame_indices[1]][list(FEATURE_JOINTS)]
+    return rec, masks, tracker, truth
+
+
+def _exchange(tracker, k, i=1, j=2):
+    """Put feature i's tracker (its colours too) where j's is in tracked camera k, and back."""
+    tr = tracker.tracks[k]
+    for a in ("window", "centre", "velocity", "size0"):
+        va, vb = getattr(tr[i], a), getattr(tr[j], a)
+        setattr(tr[i], a, vb)
+        setattr(tr[j], a, va)
+
+
+def test_hands_swapped_in_every_camera_are_relabelled_by_arms_reach(rendered):
+    # arms spread: the left hand's tracker on the right hand, in both cameras and in 3D (the
+    # prediction too), is consistent geometry; only the reach from its shoulder tells
+    rec, masks, tracker, truth = _tracker_at_init(rendered)
+    for k in range(len(tracker.cameras)):
+        _exchange(tracker, k)
+    tracker.xyz[[1, 2]] = tracker.xyz[[2, 1]]
+    out = tracker.update(rec.images[1], masks[1])
+    assert np.all(np.linalg.norm(out.xyz[[1, 2]] - truth[[1, 2]], axis=1) < 0.03)
+
+
+def test_hands_swapped_in_one_camera_with_the_other_lost_there_are_exchanged(rendered):
+    # cam1's left-hand tracker on the right hand, cam1's right-hand tracker lost (its blob held
+    # by the other): the right hand is seen by cam0 only, the left hand triangulates wrongly
+    rec, masks, tracker, truth = _tracker_at_init(rendered)
+    _exchange(tracker, 1)
+    tracker.tracks[1][2].lost = True
+    out = tracker.update(rec.images[1], masks[1])
+    assert np.all(np.linalg.norm(out.xyz[[1, 2]] - truth[[1, 2]], axis=1) < 0.03)
+    assert np.isfinite(out.uv[:2, [1, 2]]).all()

@@ -54,10 +54,12 @@ class TrackingConfig:
     lost_fraction: float = 0.25      # mass below this fraction of the initial mass: lost
     merge_overlap: float = 0.5       # windows overlapping this much (of the smaller): merged
     swap_threshold: float = 15.0     # a pair scoring this badly (see _pair_score) is checked ...
-    swap_gain: float = 3.0           # ... and exchanged in a camera when that scores this much better
+    swap_gain: float = 2.0           # ... and exchanged in a camera when that scores this much better
     jump_px_per_m: float = 100.0     # 3D jumps count as this many pixels per metre in that score
     reacquire_px: float = 40.0       # a re-detected blob must lie this close to the prediction
     max_growth: float = 2.5          # a window never grows beyond this times its initial size
+    reach_margin: float = 1.15       # a hand farther than this times its arm from its shoulder ...
+    reach_swap_m: float = 0.10       # ... by this much, where exchanged both are within: relabel
 
     def __post_init__(self):
         if self.mode not in ("paper", "all"):
@@ -122,6 +124,7 @@ class FeatureTracker:
         self._geo = RigGeometry(rig, cameras)
         self.xyz = xyz.copy()
         self.xyz_velocity = np.zeros_like(xyz)
+        self._shoulders, self._reach = _arm_reach(xyz, config.reach_margin)
 
     # -- initialization -----------------------------------------------------------------------
     @classmethod
@@ -211,6 +214,7 @@ class FeatureTracker:
         if self._fix_swaps(uv, xyz, err, misses, predicted_xyz):
             uv = self._uv()
             xyz, err, misses = self._triangulate_and_check(uv)
+        uv, xyz, err, misses = self._fix_reach(uv, xyz, err, misses, predicted_xyz)
         dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
         lost_any = False
         hsvs = {}
@@ -225,6 +229,38 @@ class FeatureTracker:
         if lost_any or dropped:
             uv = self._uv()
             xyz, err, _ = self._triangulate_and_check(uv, silhouettes=False)
+        return self._finish(uv, xyz, err, reinit, predicted_xyz)
+
+    def _fix_reach(self, uv, xyz, err, misses, predicted_xyz):
+        """Relabel the hands (in every camera) when, as labelled, one lies clearly beyond arm's
+        reach of its own shoulder and, exchanged, both are within reach: the swap that leaves
+        every camera consistent (after hands crossed), which the geometry cannot see.
+        Shoulders follow the head at their init-pose offsets. Returns uv, xyz, err, misses
+        (exchanged where relabelled); ``predicted_xyz`` (5, 3) is exchanged in place.
+        Shared with the reference tracker."""
+        i, j = PAIRS[0]
+        if not (np.isfinite(xyz[[0, i, j]]).all()):
+            return uv, xyz, err, misses
+        shoulders = xyz[0] + self._shoulders                      # (2, 3): left, right
+        d = np.linalg.norm(xyz[[i, j]] - shoulders, axis=1) - self._reach
+        d_swapped = np.linalg.norm(xyz[[j, i]] - shoulders, axis=1) - self._reach
+        if d.max() < self.config.reach_swap_m or d_swapped.max() > 0:
+            return uv, xyz, err, misses
+        for tr in self.tracks:
+            tr[i], tr[j] = tr[j], tr[i]
+            tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist      # keep each feature's colours
+        order = np.arange(len(FEATURE_NAMES))
+        order[[i, j]] = j, i
+        for a in (self.xyz, self.xyz_velocity, predicted_xyz):    # the predictions follow
+            a[[i, j]] = a[[j, i]]
+        self._pred_uv = {}
+        return uv[:, order], xyz[order], err[:, order], misses[order]
+
+    def _finish(self, uv, xyz, err, reinit, predicted_xyz) -> FrameFeatures:
+        """The frame's result from the final tracked centres ``uv`` (C_tracked, 5, 2), their
+        triangulation ``xyz`` (5, 3) and reprojection errors ``err`` (C_tracked, 5): positions
+        of the features not triangulated, confidence, and the prediction's state. Shared with
+        the reference tracker (not a hot path)."""
         seen = np.isfinite(uv[..., 0])
         n_seen = seen.sum(axis=0)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -346,7 +382,11 @@ class FeatureTracker:
         changed = False
         jumps = np.linalg.norm(xyz - predicted_xyz, axis=1)      # NaN where not triangulated
         worst_err = np.where(np.isnan(err), -np.inf, err).max(axis=0)   # over the views
+        views = np.isfinite(uv[..., 0]).sum(axis=0)
         for i, j in PAIRS:
+            if np.isnan(jumps[i]) != np.isnan(jumps[j]) and min(views[i], views[j]) == 1:
+                changed |= self._fix_mixed_swap(uv, i, j, predicted_xyz)
+                continue
             if np.isnan(jumps[i]) or np.isnan(jumps[j]):
                 continue
             base = (float(max(worst_err[i], worst_err[j])) + 25.0 * int(misses[i] + misses[j])
@@ -366,6 +406,59 @@ class FeatureTracker:
                 tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist   # keep each feature's colours
                 changed = True
         return changed
+
+    def _fix_mixed_swap(self, uv, i, j, predicted_xyz) -> bool:
+        """The swap check where one of the pair triangulates and the other is seen by one
+        camera only (its tracker there lost, often because its blob is held by the swapped
+        one): exchange in the camera where that makes the pair fit much better."""
+        cfg = self.config
+        base = self._mixed_score(uv, i, j, predicted_xyz)
+        if base < cfg.swap_threshold:
+            return False
+        best, best_k = base, None
+        for k in range(len(self.cameras)):
+            alt = uv.copy()
+            alt[k, [i, j]] = alt[k, [j, i]]
+            e = self._mixed_score(alt, i, j, predicted_xyz)
+            if e < best:
+                best, best_k = e, k
+        if best_k is None or best * cfg.swap_gain >= base:
+            return False
+        tr = self.tracks[best_k]
+        tr[i], tr[j] = tr[j], tr[i]
+        tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist
+        return True
+
+    def _mixed_score(self, uv, i, j, predicted_xyz) -> float:
+        """How badly a pair fits, each feature on its own: triangulated, its reprojection
+        error, 25 px per silhouette missing it, its jump from the prediction and how far it lies
+        beyond arm's reach (hands; both in pixels at jump_px_per_m); seen once, the distance of
+        its prediction from the ray; unseen, 1000."""
+        cfg = self.config
+        pts, err, misses = self._geo.check(np.ascontiguousarray(uv[:, [i, j]]), self._masks)
+        total = 0.0
+        for a, f in enumerate((i, j)):
+            seen = np.flatnonzero(np.isfinite(uv[:, f, 0]))
+            if np.isfinite(pts[a]).all():
+                total += (float(np.nanmax(err[:, a])) + 25.0 * int(misses[a])
+                          + cfg.jump_px_per_m * (float(np.linalg.norm(pts[a] - predicted_xyz[f]))
+                                                 + self._beyond_reach(f, pts[a], predicted_xyz[0])))
+            elif len(seen) == 1:
+                cam = self.sub[int(seen[0])]
+                ray = cam.rays(uv[seen[0], f][None])[0]
+                off = predicted_xyz[f] - cam.center
+                total += cfg.jump_px_per_m * float(np.linalg.norm(off - (off @ ray) * ray))
+            else:
+                total += 1000.0
+        return total
+
+    def _beyond_reach(self, f, point, head) -> float:
+        """How far (m) hand ``f`` at ``point`` lies beyond arm's reach of its shoulder (the
+        head at ``head``); 0 for the other features."""
+        if f not in PAIRS[0]:
+            return 0.0
+        a = PAIRS[0].index(f)
+        return max(0.0, float(np.linalg.norm(point - head - self._shoulders[a])) - self._reach[a])
 
     def _pair_score(self, uv, i, j, predicted_xyz) -> float:
         """How badly a left/right pair fits: worst reprojection error (pixels), 25 pixels per
@@ -426,6 +519,19 @@ class FeatureTracker:
         t.lost = False
         t.lost_frames = 0
         return True
+
+
+def _arm_reach(xyz, margin):
+    """From the init pose's features ``xyz`` (5, 3) (arms spread to the sides): the
+    shoulders' offsets from the head (2, 3) (left, right) and how far each hand may be from
+    its shoulder (2,), metres: ``margin`` times the init arm, plus 5 cm. The shoulders lie on
+    the line between the hands, below the head, 29 % of the way from the body's axis to the
+    hand (shoulder width about 0.26, hand-to-hand span about 0.9 of the body height)."""
+    head, hands = xyz[0], xyz[[1, 2]]
+    axis = np.array([head[0], head[1], hands[:, 2].mean()])
+    shoulders = axis + 0.29 * (hands - axis)
+    reach = margin * np.linalg.norm(hands - shoulders, axis=1) + 0.05
+    return shoulders - head, reach
 
 
 def _overlap(a, b) -> float:

@@ -4,8 +4,12 @@ fast :class:`hullmocap.tracking.FeatureTracker` to, and the benchmark's baseline
 Plain and obvious: the whole image converted to HSV per camera, the silhouettes dilated whole,
 every consistency check through :class:`hullmocap.camera.Rig`'s ``project`` and
 ``triangulate``. Initialization is shared with the fast tracker (``ReferenceTracker.start``);
-every per-frame method is overridden here, so nothing of the fast path runs. Same results as the
-fast tracker up to floating-point rounding (``tests/test_tracking.py``).
+the hot per-frame methods are overridden here (the trackers' steps, merges, the silhouette
+test, triangulation, dropping and re-detecting trackers), so none of the fast path runs there.
+The decisions that are not hot are shared, one piece of semantics in one place: the swap checks
+(``FeatureTracker._fix_swaps``, ``_fix_reach``) and the bookkeeping after the last
+triangulation (``_finish``). Same results as the fast tracker up to floating-point rounding
+(``tests/test_tracking.py``).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ class ReferenceTracker(FeatureTracker):
         reinit = np.zeros(len(FEATURE_NAMES), bool)
         predicted_xyz = self.xyz + self.xyz_velocity
         self._inside = [cv2.dilate(m.view(np.uint8), _DILATE) for m in masks]
+        self._masks, self._pred_uv = masks, {}     # for the shared swap checks
         hsvs = []
         for k, c in enumerate(self.cameras):
             hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
@@ -48,6 +53,7 @@ class ReferenceTracker(FeatureTracker):
             xyz = self.sub.triangulate(uv, refine=False)
             misses = self._misses_where_finite(xyz)
             err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+        uv, xyz, err, misses = self._fix_reach(uv, xyz, err, misses, predicted_xyz)   # shared
         dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
         lost_any = False
         for k, c in enumerate(self.cameras):          # re-detect what is lost
@@ -60,25 +66,7 @@ class ReferenceTracker(FeatureTracker):
             uv = self._uv()
             xyz = self.sub.triangulate(uv, refine=False)
             err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
-        seen = np.isfinite(uv[..., 0])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            confidence = np.sqrt(np.where(seen, err ** 2, 0.0).sum(axis=0) / seen.sum(axis=0))
-        predicted = ~np.isfinite(xyz).all(axis=1)
-        xyz[predicted] = self.xyz[predicted]
-        for i in np.flatnonzero(predicted & (seen.sum(axis=0) == 1)):
-            k = int(np.flatnonzero(seen[:, i])[0])     # one camera: the point of its ray
-            cam = self.sub[k]                           # nearest to the prediction
-            ray = cam.rays(uv[k, i][None])[0]
-            xyz[i] = cam.center + max(0.0, (xyz[i] - cam.center) @ ray) * ray
-        confidence[predicted] = np.nan
-        # only a triangulated position moves the prediction on: a guess (one view, or none)
-        # feeding its own velocity would run away
-        self.xyz_velocity = np.where(predicted[:, None], 0.0, xyz - self.xyz)
-        xyz = np.where(predicted[:, None] & ~(seen.sum(axis=0) == 1)[:, None], self.xyz, xyz)
-        self.xyz = xyz
-        full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
-        full_uv[self.cameras] = uv
-        return FrameFeatures(xyz.copy(), full_uv, confidence, reinit, predicted)
+        return self._finish(uv, xyz, err, reinit, predicted_xyz)   # shared with the fast one
 
     def _uv(self) -> np.ndarray:
         """Tracked centres (C_tracked, 5, 2), NaN where lost."""
@@ -163,37 +151,6 @@ class ReferenceTracker(FeatureTracker):
                 db = np.linalg.norm(proj[j] - b.centre)
                 (a if da > db else b).lost = True
 
-    def _fix_swaps(self, uv, xyz, err, misses, predicted_xyz) -> bool:
-        """Exchange a left/right pair's trackers in one camera when that makes the pair
-        consistent again: as found, the pair reprojects badly, leaves a silhouette or jumps
-        away from its 3D prediction, and exchanged it fits much better. (Reprojection alone
-        cannot tell: with cameras at one height, both hands lie on nearly the same epipolar
-        line.) Returns whether anything was exchanged."""
-        if len(self.cameras) < 2:
-            return False
-        cfg = self.config
-        changed = False
-        for i, j in PAIRS:
-            if not np.isfinite(xyz[[i, j]]).all():
-                continue
-            base = (float(np.nanmax(err[:, [i, j]])) + 25.0 * int(misses[[i, j]].sum())
-                    + cfg.jump_px_per_m * float(np.max(np.linalg.norm(xyz[[i, j]] - predicted_xyz[[i, j]], axis=1))))
-            if base < cfg.swap_threshold:
-                continue
-            best, best_k = base, None
-            for k in range(len(self.cameras)):
-                alt = uv.copy()
-                alt[k, [i, j]] = alt[k, [j, i]]
-                e = _pair_score(self.sub, alt, i, j, predicted_xyz, cfg, self._misses)
-                if e < best:
-                    best, best_k = e, k
-            if best_k is not None and best * cfg.swap_gain < base:
-                tr = self.tracks[best_k]
-                tr[i], tr[j] = tr[j], tr[i]
-                tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist   # keep each feature's colours
-                changed = True
-        return changed
-
     def _reacquire(self, k, c, i, hsv, mask, guess) -> bool:
         """Re-detect feature ``i`` in tracked camera ``k`` among the silhouette's skin blobs: the
         blob that, with the other cameras' observations of the feature, triangulates inside
@@ -263,15 +220,3 @@ def _overlap(a, b) -> float:
     iy = max(0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
     small = max(1, min(a[2] * a[3], b[2] * b[3]))
     return ix * iy / small
-
-
-def _pair_score(rig: Rig, uv, i, j, predicted_xyz, cfg: TrackingConfig, misses) -> float:
-    """How badly a left/right pair fits: worst reprojection error (pixels), 25 pixels per
-    camera whose silhouette misses a point (``misses(points)``), and its worst 3D distance from
-    the prediction, in pixels at ``cfg.jump_px_per_m``."""
-    pts = rig.triangulate(uv[:, [i, j]], refine=False)
-    if not np.all(np.isfinite(pts)):
-        return np.inf
-    err = float(np.nanmax(rig.reprojection_error(pts, uv[:, [i, j]])))
-    jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))
-    return err + 25.0 * int(misses(pts).sum()) + cfg.jump_px_per_m * jump
