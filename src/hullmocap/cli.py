@@ -11,6 +11,7 @@ import click
 
 from . import __version__
 from .commands_calibrate import calibrate
+from .commands_run import run
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -134,6 +135,7 @@ def _synth_board(out: Path, config_file: Path | None, overwrite: bool, size, **f
 
 
 main.add_command(calibrate)
+main.add_command(run)
 
 
 @main.command("sync")

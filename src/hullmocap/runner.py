@@ -1,0 +1,213 @@
+"""The offline runner behind ``hullmocap run CAPTURE OUT``: every stage over a capture folder,
+the results folder written atomically (docs/run.md, docs/formats.md section 15).
+
+Frames are streamed (one frame of every camera in memory at a time, plus the few init frames
+held back for the body). The results folder is built in a temporary folder beside OUT and
+replaces OUT only when complete, so an interrupted run (Ctrl-C, a kill, an error) leaves the
+previous complete results as they were.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import rle
+from .body import BodyDims
+from .capture import Capture
+from .export.results import write_results
+from .fileio import atomic_folder, atomic_write_bytes, atomic_write_text, write_toml
+from .gvd import check_init_pose, front_facing, person_left_in_image
+from .grid import VoxelGrid
+from .joints import FEATURE_NAMES
+from .pipeline import process_frames
+from .runconfig import RunConfig
+from .silhouette import fit_rig
+
+log = logging.getLogger(__name__)
+RESULTS_FORMAT_VERSION = 1
+
+
+@dataclass
+class RunSummary:
+    """What a run did: ``frames`` fitted (capture frame indices ``first .. stop-1``),
+    ``init_frame``, ``seconds`` per stage (STAGES) and ``wall`` in all, ``warnings`` (text),
+    ``reinitialized`` tracker re-initializations, ``empty_hull`` frames, ``out`` folder."""
+
+    out: Path
+    first: int
+    stop: int
+    init_frame: int
+    seconds: dict[str, float]
+    wall: float
+    reinitialized: int = 0
+    empty_hull: int = 0
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def frames(self) -> int:
+        return self.stop - self.first
+
+    def to_dict(self) -> dict:
+        return {"format_version": RESULTS_FORMAT_VERSION, "frames": self.frames,
+                "first_frame": self.first, "stop_frame": self.stop, "init_frame": self.init_frame,
+                "seconds": {**{k: round(v, 4) for k, v in self.seconds.items()},
+                            "wall": round(self.wall, 4)},
+                "fps": round(self.frames / self.wall, 3) if self.wall > 0 else 0.0,
+                "reinitialized": self.reinitialized, "empty_hull_frames": self.empty_hull,
+                "warnings": list(self.warnings)}
+
+
+def capture_grid(capture: Capture, voxels: int | None = None) -> VoxelGrid:
+    c = capture.config
+    return VoxelGrid.from_bounds(c.volume_min, c.volume_max, voxels or c.voxels)
+
+
+def find_init_frame(capture: Capture, models, start: int, stop: int, limit: int) -> int:
+    """The first capture frame in [start, min(stop, start + limit)) whose front-pair
+    silhouettes both show the initialization pose; ValueError with the reasons otherwise."""
+    rig = capture.rig
+    lo, hi = capture.config.volume_min, capture.config.volume_max
+    centre = (np.asarray(lo) + np.asarray(hi)) / 2
+    facing = front_facing(rig, capture.front_cameras, centre)
+    front = [rig.index(n) for n in capture.front_cameras]
+    lefts = [person_left_in_image(rig[c], centre, facing) for c in front]
+    reasons: dict[str, int] = {}
+    for k, images in capture.frames(start, min(stop, start + limit)):
+        ok = True
+        for c, left in zip(front, lefts):
+            good, why = check_init_pose(models[c].segment(images[c], name=f"camera {rig[c].name} frame {k}"), left)
+            if not good:
+                reasons[f"{rig[c].name}: {why}"] = reasons.get(f"{rig[c].name}: {why}", 0) + 1
+                ok = False
+                break
+        if ok:
+            return k
+    top = ", ".join(f"{r} ({n} frames)" for r, n in sorted(reasons.items(), key=lambda x: -x[1])[:3])
+    raise ValueError(f"{capture.path}: no frame in [{start}, {min(stop, start + limit)}) shows the "
+                     f"initialization pose (standing, facing {' and '.join(capture.front_cameras)}, "
+                     f"arms spread horizontally, legs apart) in both front cameras; most common "
+                     f"reasons: {top or 'none'}. Pass --init-frame N if you know it.")
+
+
+def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
+                config: RunConfig = RunConfig(), overwrite: bool = False,
+                progress: Callable[[int, int], None] | None = None) -> RunSummary:
+    """Run every stage on the capture folder and write the results folder ``out``.
+
+    ``progress(done, total)`` is called after each frame. Raises FileExistsError when ``out``
+    exists and not ``overwrite``, FileNotFoundError / ValueError for a bad capture (naming the
+    file, camera and frame), before any work where it can be checked up front."""
+    t_wall = time.perf_counter()
+    out = Path(out)
+    if out.exists() and not overwrite:
+        raise FileExistsError(f"{out}: already exists (--overwrite replaces it)")
+    capture = Capture.open(capture_path)
+    with capture:
+        first, stop = capture.frame_range
+        if config.frames is not None:
+            a, b = config.frames
+            if not first <= a < b <= stop:
+                raise ValueError(f"frames {a}:{b}: outside the capture's frames [{first}, {stop})")
+            first, stop = a, b
+        grid = capture_grid(capture, config.voxels)
+        backgrounds = [capture.background_frames(c, config.background_frames) for c in capture.camera_names]
+        models = fit_rig(capture.rig, backgrounds, config.silhouette)
+        if config.init_frame is None:
+            init = find_init_frame(capture, models, first, stop, config.init_search)
+        else:
+            init = config.init_frame
+            if not first <= init < stop:
+                raise ValueError(f"init frame {init}: outside the frames [{first}, {stop})")
+        dims = BodyDims.load(capture.body_path) if capture.body_path else None
+        effective = replace(config, frames=(first, stop), init_frame=init,
+                            voxels=config.voxels or capture.config.voxels)
+        warnings_: list[str] = []
+        if init > first:
+            warnings_.append(f"frames {first}..{init - 1} come before the initialization pose "
+                             f"(frame {init}) and are not fitted")
+        total = stop - init
+        with atomic_folder(out, overwrite=overwrite) as tmp:
+            effective.dump(tmp / "config.toml")
+            saver = _VolumeSaver(tmp / "volumes", capture.camera_names, grid, init) if config.volumes else None
+            done = [0]
+
+            def keep(i, masks, hull):
+                if saver is not None:
+                    saver.save(i, masks, hull)
+                done[0] += 1
+                if progress is not None:
+                    progress(done[0], total)
+
+            frames = (images for _, images in capture.frames(init, stop))
+            result = process_frames(capture.rig, backgrounds, frames, grid, capture.front_cameras,
+                                    dims=dims, fit=config.fit, tracking=config.tracking,
+                                    silhouette=config.silhouette, body_frames=config.body_frames,
+                                    keep=keep)
+            frame_ids = np.arange(init, init + len(result.fits))
+            write_results(tmp, result.fits, result.dims, capture.fps, extra={"frames": frame_ids})
+            _write_features(tmp, result.features, capture.camera_names, frame_ids)
+            reinit = int(sum(int(f.reinitialized.sum()) for f in result.features))
+            empty = int(sum(1 for v in result.hull_voxels if v == 0))
+            if empty:
+                warnings_.append(f"{empty} frames have an empty visual hull")
+            if reinit:
+                warnings_.append(f"trackers were re-initialized {reinit} times")
+            summary = RunSummary(out, init, init + len(result.fits), init, dict(result.seconds),
+                                 time.perf_counter() - t_wall, reinit, empty, warnings_)
+            atomic_write_text(tmp / "run.json", json.dumps(summary.to_dict(), indent=2) + "\n")
+        summary.wall = time.perf_counter() - t_wall
+        return summary
+
+
+class _VolumeSaver:
+    """volumes/: per frame the hull and each camera's silhouette, HMRL-encoded (docs/formats.md
+    section 15): ``hull/NNNNNN.rle``, ``masks/<cam>/NNNNNN.rle``, and ``grid.toml``."""
+
+    def __init__(self, root: Path, cameras, grid: VoxelGrid, first: int):
+        self.root, self.cameras, self.first = root, tuple(cameras), first
+        (root / "hull").mkdir(parents=True)
+        for c in self.cameras:
+            (root / "masks" / c).mkdir(parents=True)
+        write_toml(root / "grid.toml", {"format_version": 1, "origin": list(map(float, grid.origin)),
+                                        "voxel_size": float(grid.voxel_size),
+                                        "shape": list(map(int, grid.shape))},
+                   header="the voxel grid of volumes/hull (docs/formats.md section 15)")
+
+    def save(self, i: int, masks, hull) -> None:
+        name = f"{self.first + i:06d}.rle"
+        atomic_write_bytes(self.root / "hull" / name, rle.encode(hull))
+        for c, m in zip(self.cameras, masks):
+            atomic_write_bytes(self.root / "masks" / c / name, rle.encode(m))
+
+
+def _write_features(out: Path, features, cameras, frames: np.ndarray) -> None:
+    """features.npz (xyz, uv, tracked, confidence, reinitialized, predicted, names, cameras,
+    frames) and features.csv beside it."""
+    import io
+
+    xyz = np.stack([f.xyz for f in features])
+    uv = np.stack([f.uv for f in features], axis=1)
+    arrays = {"format_version": np.int64(1), "xyz": xyz, "uv": uv,
+              "tracked": np.all(np.isfinite(uv), axis=-1),
+              "confidence": np.stack([f.confidence for f in features]),
+              "reinitialized": np.stack([f.reinitialized for f in features]),
+              "predicted": np.stack([f.predicted for f in features]),
+              "names": np.array(FEATURE_NAMES), "cameras": np.array(cameras), "frames": frames}
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(out / "features.npz", buf.getvalue())
+    lines = ["frame,feature,x_m,y_m,z_m,rms_px,reinitialized,predicted"]
+    for i, k in enumerate(frames):
+        for j, n in enumerate(FEATURE_NAMES):
+            x, y, z = xyz[i, j]
+            lines.append(f"{k},{n},{x:.5f},{y:.5f},{z:.5f},{arrays['confidence'][i, j]:.3f},"
+                         f"{int(arrays['reinitialized'][i, j])},{int(arrays['predicted'][i, j])}")
+    atomic_write_text(out / "features.csv", "\n".join(lines) + "\n")

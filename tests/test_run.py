@@ -1,0 +1,101 @@
+"""``hullmocap run`` on synthetic capture folders: outputs, repeatability, accuracy, frame
+ranges, and that a failed or interrupted run loses nothing (issue 6, section 1)."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from hullmocap.cli import main
+from hullmocap.export import read_joints
+from hullmocap.runconfig import RunConfig
+from hullmocap.runner import run_capture
+from hullmocap.synth.config import SynthConfig
+from hullmocap.synth.generate import generate_capture
+
+
+@pytest.fixture(scope="session")
+def capture(tmp_path_factory):
+    path = tmp_path_factory.mktemp("captures") / "wave"
+    generate_capture(path, SynthConfig(motion="wave", frames=36, camera_layout="axes"))
+    return path
+
+
+@pytest.fixture(scope="session")
+def results(capture, tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "wave"
+    res = CliRunner().invoke(main, ["run", str(capture), str(out)])
+    assert res.exit_code == 0, res.output
+    return out, res.output
+
+
+def test_run_writes_every_result(results, capture):
+    out, text = results
+    for name in ("joints.npz", "motion.bvh", "joints.trc", "features.npz", "features.csv",
+                 "body.toml", "config.toml", "run.json", "volumes/grid.toml"):
+        assert (out / name).is_file(), name
+    j = read_joints(out / "joints.npz")
+    assert j.positions.shape == (36, 15, 3) and np.isfinite(j.positions).all()
+    assert np.array_equal(j.extra["frames"], np.arange(36))
+    assert len(list((out / "volumes" / "hull").glob("*.rle"))) == 36
+    assert "frames/s" in text and "per frame" in text
+
+
+def test_run_is_accurate(results, capture):
+    out, _ = results
+    truth = np.load(capture / "truth" / "joints.npz")["positions"]
+    err = np.linalg.norm(read_joints(out / "joints.npz").positions - truth, axis=-1)
+    print(f"\nhullmocap run, wave 320x240: MPJPE {err.mean() * 1000:.1f} mm")
+    assert err.mean() <= 0.040
+
+
+def test_config_toml_repeats_the_run_exactly(results, capture, tmp_path):
+    out, _ = results
+    cfg = RunConfig.load(out / "config.toml")
+    assert cfg.init_frame == 0 and cfg.frames == (0, 36)
+    again = tmp_path / "again"
+    res = CliRunner().invoke(main, ["run", str(capture), str(again), "--config", str(out / "config.toml")])
+    assert res.exit_code == 0, res.output
+    a, b = np.load(out / "joints.npz"), np.load(again / "joints.npz")
+    assert all(np.array_equal(a[k], b[k]) for k in a.files)
+
+
+def test_frames_and_init_frame_found(capture, tmp_path):
+    summary = run_capture(capture, tmp_path / "r", RunConfig(frames=(4, 20), volumes=False))
+    assert (summary.first, summary.stop, summary.init_frame) == (4, 20, 4)
+    assert not (tmp_path / "r" / "volumes").exists()
+    with pytest.raises(ValueError, match=r"frames 30:50: outside"):
+        run_capture(capture, tmp_path / "r2", RunConfig(frames=(30, 50)))
+    with pytest.raises(ValueError, match="initialization pose"):      # wave is no longer the pose
+        run_capture(capture, tmp_path / "r3", RunConfig(frames=(25, 36)))
+
+
+def test_existing_results_are_kept_when_a_run_fails(results, capture, tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(results[0], out)
+    before = (out / "joints.npz").read_bytes()
+    res = CliRunner().invoke(main, ["run", str(capture), str(out)])
+    assert res.exit_code != 0 and "already exists" in res.output
+
+    def interrupt(done, total):
+        if done == 10:
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        run_capture(capture, out, RunConfig(), overwrite=True, progress=interrupt)
+    assert (out / "joints.npz").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]      # no temporary left
+
+
+def test_bad_capture_and_config_are_one_line_errors(tmp_path):
+    res = CliRunner().invoke(main, ["run", str(tmp_path / "nope"), str(tmp_path / "out")])
+    assert res.exit_code != 0 and "no such capture folder" in res.output
+    bad = tmp_path / "c.toml"
+    bad.write_text("[fit]\nmode = 'fast'\n")
+    res = CliRunner().invoke(main, ["run", str(tmp_path), str(tmp_path / "out"), "--config", str(bad)])
+    assert res.exit_code != 0 and "fit mode" in res.output
+    bad.write_text("[fitt]\n")
+    res = CliRunner().invoke(main, ["run", str(tmp_path), str(tmp_path / "out"), "--config", str(bad)])
+    assert res.exit_code != 0 and "unknown tables" in res.output
