@@ -99,3 +99,39 @@ def test_bad_capture_and_config_are_one_line_errors(tmp_path):
     bad.write_text("[fitt]\n")
     res = CliRunner().invoke(main, ["run", str(tmp_path), str(tmp_path / "out"), "--config", str(bad)])
     assert res.exit_code != 0 and "unknown tables" in res.output
+
+
+def test_eval_json_against_the_truth(results, capture):
+    import json
+
+    out, _ = results
+    res = CliRunner().invoke(main, ["eval", str(out), str(capture), "--json"])
+    assert res.exit_code == 0, res.output
+    m = json.loads(res.output)
+    truth = np.load(capture / "truth" / "joints.npz")["positions"]
+    err = np.linalg.norm(read_joints(out / "joints.npz").positions - truth, axis=-1) * 1000
+    assert m["mpjpe_mm"] == pytest.approx(err.mean())
+    assert set(m["mpjpe_per_joint_mm"]) == set(m["model_floor_per_joint_mm"]) and len(m["mpjpe_per_joint_mm"]) == 15
+    assert m["model_floor_mm"] < 5 and m["mode"] == "improved"
+    assert m["features"]["median_3d_mm"] < 20 and m["features"]["median_2d_px"] < 3
+    for cam, s in m["silhouette"].items():
+        assert s["precision_outside_band"] > 0.99 and s["recall_outside_band"] > 0.99, cam
+        assert 0.9 < s["precision"] <= 1 and 0.9 < s["recall"] <= 1
+    assert 0.3 < m["hull_iou"]["median"] <= 1
+    assert m["flexion_error_deg"]["median_where_bent_30"] < 10
+    text = CliRunner().invoke(main, ["eval", str(out), str(capture)]).output
+    assert "MPJPE" in text and "model floor" in text
+
+
+def test_eval_needs_a_synthetic_capture(results, tmp_path):
+    out, _ = results
+    res = CliRunner().invoke(main, ["eval", str(out), str(tmp_path)])
+    assert res.exit_code != 0 and "no truth/ folder" in res.output
+
+
+def test_demo(tmp_path):
+    res = CliRunner().invoke(main, ["demo", str(tmp_path / "demo"), "--frames", "24"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "demo" / "results" / "eval.json").is_file()
+    assert (tmp_path / "demo" / "results" / "motion.bvh").is_file()
+    assert "MPJPE" in res.output and "demo in" in res.output

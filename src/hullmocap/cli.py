@@ -11,7 +11,7 @@ import click
 
 from . import __version__
 from .commands_calibrate import calibrate
-from .commands_run import run
+from .commands_run import demo, evaluate, run
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -136,6 +136,8 @@ def _synth_board(out: Path, config_file: Path | None, overwrite: bool, size, **f
 
 main.add_command(calibrate)
 main.add_command(run)
+main.add_command(evaluate)
+main.add_command(demo)
 
 
 @main.command("sync")

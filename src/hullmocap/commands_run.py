@@ -73,3 +73,86 @@ def run(capture: Path, out: Path, config_file: Path | None, frames, init_frame, 
         click.echo(f"warning: {w}", err=True)
     click.echo(f"results in {s.out}/ (joints.npz, motion.bvh, joints.trc, features.npz, body.toml, "
                f"config.toml{', volumes/' if config.volumes else ''})")
+
+
+@click.command("eval")
+@click.argument("out", type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.argument("capture", type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object (keys: docs/run.md).")
+@click.option("--sample", type=int, default=40, help="Frames scored for silhouettes and hull. [40]")
+def evaluate(out: Path, capture: Path, as_json: bool, sample: int) -> None:
+    """Score the results folder OUT against the truth of the synthetic CAPTURE."""
+    import json
+
+    from .evaluate import evaluate_results
+
+    try:
+        m = evaluate_results(out, capture, sample=sample)
+    except (FileNotFoundError, ValueError) as exc:
+        raise click.ClickException(str(exc)) from None
+    if as_json:
+        click.echo(json.dumps(m, indent=2, allow_nan=True))
+        return
+    click.echo(print_metrics(m))
+
+
+def print_metrics(m: dict) -> str:
+    """The eval metrics as a few lines of text."""
+    lines = [f"{m['frames']} frames, fit mode {m['mode']}",
+             f"MPJPE {m['mpjpe_mm']:.1f} mm (model floor {m['model_floor_mm']:.1f} mm); per joint: "
+             + ", ".join(f"{k} {v:.0f}" for k, v in m["mpjpe_per_joint_mm"].items()),
+             f"flexion error median {m['flexion_error_deg']['median']:.1f} deg "
+             f"({m['flexion_error_deg']['median_where_bent_30']:.1f} where bent 30 deg or more)"]
+    if "features" in m:
+        f = m["features"]
+        lines.append(f"features: median 3D {f['median_3d_mm']:.1f} mm, 2D {f['median_2d_px']:.2f} px; "
+                     f"re-initializations {m['reinitialized']}")
+    if "silhouette" in m:
+        lines.append("silhouettes precision/recall (outside the 1-px band): " + ", ".join(
+            f"{c} {s['precision_outside_band']:.4f}/{s['recall_outside_band']:.4f}" for c, s in m["silhouette"].items()))
+        lines.append(f"hull IoU with the true body: median {m['hull_iou']['median']:.3f}")
+    return "\n".join(lines)
+
+
+@click.command("demo")
+@click.argument("out", type=click.Path(file_okay=False, path_type=Path), default=Path("hullmocap-demo"))
+@click.option("--motion", "-m", default="wave", help="Built-in motion or a .bvh file. [wave]")
+@click.option("--frames", "-f", type=int, default=60, help="Frames to synthesize. [60]")
+@click.option("--overwrite", is_flag=True, help="Replace OUT if it exists.")
+def demo(out: Path, motion: str, frames: int, overwrite: bool) -> None:
+    """Synthesize a capture, run the pipeline on it, and score it against its truth:
+    OUT/capture, OUT/results (with eval.json and, if available, report.html)."""
+    import json
+
+    from .evaluate import evaluate_results
+    from .fileio import atomic_write_text
+    from .runner import run_capture
+    from .synth.config import SynthConfig
+    from .synth.generate import generate_capture
+
+    t0 = time.perf_counter()
+    if out.exists() and not overwrite:
+        raise click.ClickException(f"{out}: already exists (--overwrite replaces it)")
+    try:
+        config = SynthConfig(motion=motion, frames=frames, camera_layout="axes")
+        click.echo(f"synthesizing {frames} frames of {motion} (4 cameras, 320x240) ...")
+        generate_capture(out / "capture", config, overwrite=True)
+        click.echo("running hullmocap run ...")
+        summary = run_capture(out / "capture", out / "results", overwrite=True)
+        m = evaluate_results(out / "results", out / "capture")
+    except (FileNotFoundError, ValueError) as exc:
+        raise click.ClickException(str(exc)) from None
+    atomic_write_text(out / "results" / "eval.json", json.dumps(m, indent=2) + "\n")
+    report = _report(out / "results", out / "capture")
+    click.echo(print_metrics(m))
+    click.echo(f"pipeline {summary.frames / summary.wall:.1f} frames/s; demo in {time.perf_counter() - t0:.1f} s")
+    click.echo(f"results: {out / 'results'}/ (motion.bvh opens in Blender" + (f"; {report}" if report else "") + ")")
+
+
+def _report(out: Path, capture: Path) -> str | None:
+    """Write report.html where the viz package is installed; its path, or None."""
+    try:
+        from .viz.report import write_report
+    except ImportError:
+        return None
+    return str(write_report(out, capture))

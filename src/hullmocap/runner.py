@@ -182,10 +182,12 @@ class _VolumeSaver:
                    header="the voxel grid of volumes/hull (docs/formats.md section 15)")
 
     def save(self, i: int, masks, hull) -> None:
+        # plain writes: the whole results folder is swapped in atomically once complete, so
+        # per-file renames and fsyncs (a few ms each) would buy nothing
         name = f"{self.first + i:06d}.rle"
-        atomic_write_bytes(self.root / "hull" / name, rle.encode(hull))
+        (self.root / "hull" / name).write_bytes(rle.encode(hull))
         for c, m in zip(self.cameras, masks):
-            atomic_write_bytes(self.root / "masks" / c / name, rle.encode(m))
+            (self.root / "masks" / c / name).write_bytes(rle.encode(m))
 
 
 def _write_features(out: Path, features, cameras, frames: np.ndarray) -> None:
