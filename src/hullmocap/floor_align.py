@@ -92,7 +92,8 @@ def camera_world(rig: Rig, atol: float = 1e-6) -> str | None:
 
 def _check_rig(rig) -> Rig:
     if not isinstance(rig, Rig):
-        raise ValueError(f"rig: expected a Rig (Rig.load('calibration.toml')), got {type(rig).__name__}")
+        raise ValueError(f"rig: expected a Rig (Rig.load('calibration.toml')), got "
+                         f"{type(rig).__name__}")
     return rig
 
 
@@ -155,8 +156,8 @@ def align_floor_from_cameras(rig: Rig, camera_height: float) -> FloorAlignment:
         warnings.append(f"the cameras' mean up direction is {tilt:.1f} deg from the plane's "
                         "normal: cameras tilted or rolled, or not at one height? The floor may "
                         "be tilted; use a board on the floor")
-    checks = {"height_rms_m": float(np.sqrt(np.mean(h ** 2))), "height_max_m": float(np.abs(h).max()),
-              "tilt_deg": tilt, "roll_max_deg": roll}
+    checks = {"height_rms_m": float(np.sqrt(np.mean(h ** 2))),
+              "height_max_m": float(np.abs(h).max()), "tilt_deg": tilt, "roll_max_deg": roll}
     assumption = (f"cameras at one height, {camera_height:g} above a level floor (the plane "
                   "through their centres is horizontal; up is the side opposite their image "
                   f"+y axes); origin below their centroid, x along {rig[0].name}'s image right "
@@ -218,7 +219,8 @@ def align_floor_from_board(rig: Rig, detections: Mapping[str, Any], board) -> Fl
     if unknown:
         raise ValueError(f"detections: unknown cameras {unknown} (the rig has "
                          f"{', '.join(rig.names)})")
-    views = {n: _corners(d, len(obj), f"camera {n!r}") for n, d in detections.items() if d is not None}
+    views = {n: _corners(d, len(obj), f"camera {n!r}") for n, d in detections.items()
+             if d is not None}
     if not views:
         raise ValueError(f"no camera sees the floor board (detections for {', '.join(detections)} "
                          "are all empty)")
@@ -236,8 +238,9 @@ def align_floor_from_board(rig: Rig, detections: Mapping[str, Any], board) -> Fl
                              f"{', '.join(names)} (need 4); are the detections of one moment?")
         old_from_board, scale = _rigid_fit(obj[ok], X[ok])
         if abs(scale - 1) > SCALE_WARN:
-            warnings.append(f"the board triangulates {scale:.4g} times its size: the rig is not in "
-                            "the board's units (import it with --units) or the board string is wrong")
+            warnings.append(f"the board triangulates {scale:.4g} times its size: the rig is not "
+                            "in the board's units (import it with --units) or the board string "
+                            "is wrong")
     else:
         n = names[0]
         ids, p = views[n]
@@ -260,7 +263,8 @@ def align_floor_from_board(rig: Rig, detections: Mapping[str, Any], board) -> Fl
     if below:
         warnings.append(f"cameras {', '.join(below)} end up below the floor: does the board lie "
                         "printed side up?")
-    checks = {"cameras": float(len(names)), "scale": scale, "rms_px": float(np.sqrt(np.mean(err ** 2)))}
+    checks = {"cameras": float(len(names)), "scale": scale,
+              "rms_px": float(np.sqrt(np.mean(err ** 2)))}
     assumption = ("a board lying flat on the floor, printed side up, seen by "
                   f"{', '.join(names)}: origin at its corner 0, x along its rows, z up")
     return FloorAlignment(out, T, "board", assumption, checks, tuple(warnings))
