@@ -158,7 +158,7 @@ def align_floor_from_cameras(rig: Rig, camera_height: float) -> FloorAlignment:
                         "be tilted; use a board on the floor")
     checks = {"height_rms_m": float(np.sqrt(np.mean(h ** 2))),
               "height_max_m": float(np.abs(h).max()), "tilt_deg": tilt, "roll_max_deg": roll}
-    assumption = (f"cameras at one height, {camera_height:g} above a level floor (the plane "
+    assumption = (f"cameras at one height, {camera_height:g} m above a level floor (the plane "
                   "through their centres is horizontal; up is the side opposite their image "
                   f"+y axes); origin below their centroid, x along {rig[0].name}'s image right "
                   "made horizontal")
