@@ -18,12 +18,23 @@ Failures colour trackers are known for, and what is done about them:
   whose 3D prediction is farther from the blob is re-detected;
 - **swapped between cameras** (camera A's left-hand tracker follows the right hand): the pair's
   triangulation is tried with the two exchanged in one camera; if that fits far better, the
-  trackers are exchanged there.
+  trackers are exchanged there (also where the partner is seen by one camera only);
+- **swapped in every camera** (consistent in 3D, after the hands crossed): the hands are
+  relabelled when one lies clearly beyond arm's reach of its own shoulder and, exchanged, both
+  are within.
 Re-initialized features are reported per frame.
+
+Speed: the per-frame work is a few small windows per camera, so per-call overhead is what
+counts; the hot parts are numba kernels (:mod:`hullmocap.tracking_camshift`: HSV,
+back-projection, CAMShift, moments in one call per tracker; :mod:`hullmocap.tracking_geometry`:
+triangulation, projection, reprojection error, silhouette test in one call), each tested
+against OpenCV or numpy. :mod:`hullmocap.tracking_reference` keeps the straightforward
+per-frame code as the tests' oracle and the benchmark's baseline.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -239,12 +250,16 @@ class FeatureTracker:
         (exchanged where relabelled); ``predicted_xyz`` (5, 3) is exchanged in place.
         Shared with the reference tracker."""
         i, j = PAIRS[0]
-        if not (np.isfinite(xyz[[0, i, j]]).all()):
+        head, hand_i, hand_j = xyz[[0, i, j]].tolist()            # scalar: three points
+        if not all(map(math.isfinite, head + hand_i + hand_j)):
             return uv, xyz, err, misses
-        shoulders = xyz[0] + self._shoulders                      # (2, 3): left, right
-        d = np.linalg.norm(xyz[[i, j]] - shoulders, axis=1) - self._reach
-        d_swapped = np.linalg.norm(xyz[[j, i]] - shoulders, axis=1) - self._reach
-        if d.max() < self.config.reach_swap_m or d_swapped.max() > 0:
+        (si, sj), (ri, rj) = self._shoulders.tolist(), self._reach.tolist()
+        beyond = max(math.dist(hand_i, [h + o for h, o in zip(head, si)]) - ri,
+                     math.dist(hand_j, [h + o for h, o in zip(head, sj)]) - rj)
+        if beyond < self.config.reach_swap_m:
+            return uv, xyz, err, misses
+        if max(math.dist(hand_j, [h + o for h, o in zip(head, si)]) - ri,
+               math.dist(hand_i, [h + o for h, o in zip(head, sj)]) - rj) > 0:
             return uv, xyz, err, misses
         for tr in self.tracks:
             tr[i], tr[j] = tr[j], tr[i]
