@@ -135,3 +135,44 @@ def test_demo(tmp_path):
     assert (tmp_path / "demo" / "results" / "eval.json").is_file()
     assert (tmp_path / "demo" / "results" / "motion.bvh").is_file()
     assert "MPJPE" in res.output and "demo in" in res.output
+
+
+def test_fit_refits_from_the_saved_volumes(results, tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(results[0], out)
+    before = {k: v for k, v in np.load(out / "joints.npz").items()}
+    res = CliRunner().invoke(main, ["fit", str(out)])          # same settings: same result
+    assert res.exit_code == 0, res.output
+    after = np.load(out / "joints.npz")
+    assert all(np.array_equal(before[k], after[k]) for k in before)
+    res = CliRunner().invoke(main, ["fit", str(out), "--mode", "paper"])
+    assert res.exit_code == 0, res.output
+    assert RunConfig.load(out / "config.toml").fit.mode == "paper"
+    assert not np.array_equal(np.load(out / "joints.npz")["positions"], before["positions"])
+    shutil.rmtree(out / "volumes")
+    res = CliRunner().invoke(main, ["fit", str(out)])
+    assert res.exit_code != 0 and "volumes/grid.toml" in res.output
+
+
+def test_check_says_what_to_fix(capture, tmp_path):
+    res = CliRunner().invoke(main, ["check", str(capture)])
+    assert res.exit_code == 0, res.output
+    assert "initialization pose found at frame 0" in res.output and "ready for hullmocap run" in res.output
+    res = CliRunner().invoke(main, ["check", str(tmp_path / "nope")])
+    assert res.exit_code == 1 and "no such capture folder" in res.output
+    broken = tmp_path / "broken"
+    shutil.copytree(capture, broken, ignore=shutil.ignore_patterns("truth"))
+    for png in sorted((broken / "videos" / "cam2").glob("*.png"))[-3:]:
+        png.unlink()                                              # cam2 three frames short
+    res = CliRunner().invoke(main, ["check", str(broken)])
+    assert res.exit_code == 1 and "frame counts differ" in res.output and "cam2: 33" in res.output
+
+
+def test_check_warns_of_cameras_on_one_axis(tmp_path):
+    from hullmocap.check import check_capture
+
+    path = tmp_path / "ring"
+    generate_capture(path, SynthConfig(motion="init", frames=3, init_frames=3, size=(160, 120),
+                                       camera_layout="ring"))
+    warnings = [f.message for f in check_capture(path) if f.level == "warning"]
+    assert any("nearly the same axis" in w for w in warnings), warnings

@@ -11,7 +11,7 @@ import click
 
 from . import __version__
 from .commands_calibrate import calibrate
-from .commands_run import demo, evaluate, run
+from .commands_run import check, demo, evaluate, refit_command, run
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -138,6 +138,8 @@ main.add_command(calibrate)
 main.add_command(run)
 main.add_command(evaluate)
 main.add_command(demo)
+main.add_command(refit_command)
+main.add_command(check)
 
 
 @main.command("sync")

@@ -156,3 +156,43 @@ def _report(out: Path, capture: Path) -> str | None:
     except ImportError:
         return None
     return str(write_report(out, capture))
+
+
+@click.command("fit")
+@click.argument("out", type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.option("--config", "config_file", type=click.Path(dir_okay=False, exists=True, path_type=Path),
+              help="A config.toml whose [fit] table to use (the other tables are ignored).")
+@click.option("--mode", "fit_mode", type=click.Choice(["paper", "improved"]), default=None,
+              help="Skeleton fit mode.")
+def refit_command(out: Path, config_file: Path | None, fit_mode: str | None) -> None:
+    """Fit the skeleton again in the results folder OUT from its saved features and volumes,
+    with other fit settings (rewrites joints.npz, motion.bvh, joints.trc, config.toml)."""
+    from dataclasses import replace
+
+    from .runner import refit
+
+    try:
+        fit = RunConfig.load(config_file).fit if config_file else RunConfig.load(out / "config.toml").fit
+        if fit_mode is not None:
+            fit = replace(fit, mode=fit_mode, **{k: None for k in ("neck_on_axis", "pelvis_follows_torso",
+                                                                    "ankle_model", "torso_exclusion",
+                                                                    "wide_search")})
+        t0 = time.perf_counter()
+        config = refit(out, fit)
+    except (FileNotFoundError, ValueError) as exc:
+        raise click.ClickException(str(exc)) from None
+    click.echo(f"refitted {out} (fit mode {config.fit.mode}) in {time.perf_counter() - t0:.1f} s")
+
+
+@click.command("check")
+@click.argument("capture", type=click.Path(file_okay=False, path_type=Path))
+def check(capture: Path) -> None:
+    """Validate the capture folder CAPTURE in seconds before a long run (calibration, videos,
+    frame counts and sizes, the volume seen by every camera, camera layout, backgrounds, the
+    initialization pose) and say what to fix. Exit status 1 on any error."""
+    from .check import check_capture, format_findings
+
+    findings = check_capture(capture)
+    click.echo(format_findings(findings, capture))
+    if any(f.level == "error" for f in findings):
+        raise SystemExit(1)

@@ -213,3 +213,49 @@ def _write_features(out: Path, features, cameras, frames: np.ndarray) -> None:
             lines.append(f"{k},{n},{x:.5f},{y:.5f},{z:.5f},{arrays['confidence'][i, j]:.3f},"
                          f"{int(arrays['reinitialized'][i, j])},{int(arrays['predicted'][i, j])}")
     atomic_write_text(out / "features.csv", "\n".join(lines) + "\n")
+
+
+def refit(out: str | os.PathLike, fit=None) -> RunConfig:
+    """Fit the skeleton again from a results folder's saved features and volumes, with
+    ``fit`` (a FitConfig; None: the folder's config.toml's), and rewrite joints.npz,
+    motion.bvh, joints.trc and config.toml. Returns the configuration written. The other
+    stages are not recomputed: the results are those ``hullmocap run`` would give with that
+    fit configuration (tested bitwise)."""
+    from .fit import SkeletonFitter
+    from .flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
+    from .fileio import read_toml
+
+    out = Path(out)
+    for need in ("config.toml", "features.npz", "body.toml", "volumes/grid.toml"):
+        if not (out / need).is_file():
+            raise FileNotFoundError(f"{out}: no {need} (hullmocap fit needs a results folder "
+                                    "written by hullmocap run with its volumes)")
+    config = RunConfig.load(out / "config.toml")
+    if fit is not None:
+        config = replace(config, fit=fit)
+    dims = BodyDims.load(out / "body.toml")
+    g = read_toml(out / "volumes" / "grid.toml")
+    grid = VoxelGrid(tuple(g["origin"]), float(g["voxel_size"]), tuple(g["shape"]))
+    with np.load(out / "features.npz") as f:
+        xyz, frames = f["xyz"], f["frames"]
+        reinit, predicted = f["reinitialized"], f["predicted"]
+    with np.load(out / "joints.npz") as j:
+        fps = float(j["fps"])
+    fitter = SkeletonFitter(dims, grid, config.fit)
+    fits = []
+    for i, k in enumerate(frames):
+        path = out / "volumes" / "hull" / f"{int(k):06d}.rle"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: missing (frame {int(k)}); was the run made with --no-volumes?")
+        hull = rle.decode(path.read_bytes())
+        if hull.shape != grid.shape:
+            raise ValueError(f"{path}: a hull of shape {hull.shape}, expected {grid.shape} (volumes/grid.toml)")
+        fr = fitter.start(xyz[i], hull) if i == 0 else fitter.fit(xyz[i], hull)
+        if reinit[i].any():
+            fr.flags |= FLAG_REINITIALIZED
+        if predicted[i].any():
+            fr.flags |= FLAG_FEATURE_MISSING
+        fits.append(fr)
+    write_results(out, fits, dims, fps, extra={"frames": np.asarray(frames)})
+    config.dump(out / "config.toml")
+    return config
