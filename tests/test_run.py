@@ -176,3 +176,24 @@ def test_check_warns_of_cameras_on_one_axis(tmp_path):
                                        camera_layout="ring"))
     warnings = [f.message for f in check_capture(path) if f.level == "warning"]
     assert any("nearly the same axis" in w for w in warnings), warnings
+
+
+def test_resume_after_an_interruption_gives_the_same_results(results, capture, tmp_path):
+    out = tmp_path / "resumed"
+    config = RunConfig(checkpoint_every=10)
+
+    def interrupt(done, total):
+        if done == 25:
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        run_capture(capture, out, config, progress=interrupt)
+    partial = tmp_path / ".resumed.partial"
+    assert (partial / "checkpoint.pkl").is_file() and not out.exists()
+    seen = []
+    run_capture(capture, out, config, resume=True, progress=lambda d, t: seen.append(d))
+    assert seen[0] == 21                      # continued after the checkpoint at 20 frames
+    assert not partial.exists()
+    a, b = np.load(results[0] / "joints.npz"), np.load(out / "joints.npz")
+    assert all(np.array_equal(a[k], b[k]) for k in a.files)
+    fa, fb = np.load(results[0] / "features.npz"), np.load(out / "features.npz")
+    assert all(np.array_equal(fa[k], fb[k], equal_nan=fa[k].dtype.kind == "f") for k in fa.files)

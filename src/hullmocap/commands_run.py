@@ -35,8 +35,10 @@ def _frames(text: str | None):
               help="Skeleton fit: the paper's method or the improved one. [improved]")
 @click.option("--no-volumes", is_flag=True, help="Do not save silhouettes and hulls (volumes/).")
 @click.option("--overwrite", is_flag=True, help="Replace OUT if it exists (only once the run completes).")
+@click.option("--resume", is_flag=True,
+              help="Continue an interrupted run from its last checkpoint (.OUT.partial/).")
 def run(capture: Path, out: Path, config_file: Path | None, frames, init_frame, voxels, fit_mode,
-        no_volumes: bool, overwrite: bool) -> None:
+        no_volumes: bool, overwrite: bool, resume: bool) -> None:
     """Motion capture of CAPTURE (a capture folder, docs/formats.md) into the results folder OUT:
     silhouettes, visual hulls, initialization, tracking, skeleton fit, exports."""
     from .runner import run_capture
@@ -58,7 +60,7 @@ def run(capture: Path, out: Path, config_file: Path | None, frames, init_frame, 
         bar["bar"].update(1, current_item=f"{fps:.1f} frames/s")
 
     try:
-        summary = run_capture(capture, out, config, overwrite=overwrite, progress=progress)
+        summary = run_capture(capture, out, config, overwrite=overwrite, progress=progress, resume=resume)
     except (FileNotFoundError, FileExistsError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
     finally:

@@ -47,56 +47,125 @@ def process_frames(rig: Rig, backgrounds: Sequence, frames: Iterable[Sequence[np
                    silhouette: SilhouetteConfig | None = None, body_frames: int = 5,
                    keep=None) -> PipelineResult:
     """Run every stage over ``frames`` (an iterable of one (H, W, 3) uint8 BGR image per
-    camera of ``rig``), the first being the initialization pose.
+    camera of ``rig``), the first being the initialization pose (:class:`FramePipeline`).
+
+    ``keep``: optional callable ``keep(index, masks, hull)`` called per frame (to save
+    volumes) before they are dropped."""
+    pipe = FramePipeline(rig, backgrounds, grid, front, dims, fit, tracking, silhouette, body_frames)
+    for images in frames:
+        pipe.push(images, keep)
+    return pipe.finish()
+
+
+class FramePipeline:
+    """The stages' state from frame to frame, fed one frame at a time with :meth:`push`.
 
     ``backgrounds``: per camera, frames of the empty scene ((N, H, W, 3) or a list);
     ``grid``: the capture volume; ``front``: the front pair's camera names; ``dims``: the
     body, or None to estimate it (:func:`hullmocap.body_estimate.estimate_body`) from the
     median of the tracked features over frames 1 .. ``body_frames`` (the person still in the
     initialization pose: the trackers have settled on the skin regions by then, while frame
-    0's features are the GVD regions' centroids) and the highest hull of those frames;
-    those frames are held back until the body is known. ``keep``: optional callable
-    ``keep(index, masks, hull)`` called per frame (to save volumes) before they are dropped.
+    0's features are the GVD regions' centroids) and the highest hull of those frames; those
+    frames are held back until the body is known.
+
+    The object pickles (without its lookup tables, rebuilt on first use), which is how the
+    runner checkpoints a run for ``--resume``: everything that carries from frame to frame
+    (background models, trackers, fitter, results so far) is in it.
     """
-    if isinstance(body_frames, bool) or not isinstance(body_frames, int) or body_frames < 1:
-        raise ValueError(f"body_frames: expected an integer >= 1, got {body_frames!r}")
-    seconds = dict.fromkeys(STAGES, 0.0)
-    measured = _measure(rig, backgrounds, frames, grid, front, tracking, silhouette, seconds, keep)
-    fits, feats, voxels = [], [], []
-    fitter = None
-    held: list = []
-    for i, (ff, hull) in enumerate(measured):
-        feats.append(ff)
-        voxels.append(int(hull.sum()))
-        if fitter is None and dims is None and i <= body_frames:
-            held.append((ff, hull))
-            if i < body_frames:
-                continue
-        if fitter is None:
-            if dims is None:
-                dims = _body_from(held, grid)
-            fitter = SkeletonFitter(dims, grid, fit)
-            pending = held or [(ff, hull)]
-            held = []
+
+    def __init__(self, rig: Rig, backgrounds: Sequence, grid: VoxelGrid, front: tuple[str, str],
+                 dims: BodyDims | None = None, fit: FitConfig = FitConfig(),
+                 tracking: TrackingConfig | None = None, silhouette: SilhouetteConfig | None = None,
+                 body_frames: int = 5):
+        if isinstance(body_frames, bool) or not isinstance(body_frames, int) or body_frames < 1:
+            raise ValueError(f"body_frames: expected an integer >= 1, got {body_frames!r}")
+        self.rig, self.grid, self.front, self.dims = rig, grid, tuple(front), dims
+        self.fit_config, self.tracking, self.body_frames = fit, tracking, body_frames
+        self.models = fit_rig(rig, backgrounds, silhouette)
+        lo, hi = grid.bounds
+        self.centre = (lo + hi) / 2
+        self.seconds = dict.fromkeys(STAGES, 0.0)
+        self.tracker = self.fitter = None
+        self.fits: list[FrameFit] = []
+        self.features: list[FrameFeatures] = []
+        self.hull_voxels: list[int] = []
+        self.held: list = []
+        self._carver = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_carver"] = None
+        return state
+
+    @property
+    def frames_done(self) -> int:
+        """Frames pushed so far."""
+        return len(self.features)
+
+    @property
+    def carver(self) -> HullCarver:
+        if self._carver is None:
+            self._carver = HullCarver(self.rig, self.grid)
+        return self._carver
+
+    def push(self, images: Sequence[np.ndarray], keep=None) -> None:
+        """Process the next frame (one image per camera)."""
+        i = len(self.features)
+        t0 = time.perf_counter()
+        masks = segment_frame(self.models, images, frame=i)
+        t1 = time.perf_counter()
+        hull = self.carver.carve(masks)
+        t2 = time.perf_counter()
+        if self.tracker is None:
+            self.tracker = start_tracking(self.rig, self.front, self.centre, images, masks, self.tracking)
+            ff = FrameFeatures(self.tracker.xyz.copy(), np.full((len(self.rig), 5, 2), np.nan),
+                               np.zeros(5), np.zeros(5, bool), np.zeros(5, bool))
+        else:
+            ff = self.tracker.update(images, masks)
+        t3 = time.perf_counter()
+        for k, dt in zip(STAGES, (t1 - t0, t2 - t1, t3 - t2)):
+            self.seconds[k] += dt
+        if keep is not None:
+            keep(i, masks, hull)
+        self.features.append(ff)
+        self.hull_voxels.append(int(hull.sum()))
+        if self.fitter is None and self.dims is None and i <= self.body_frames:
+            self.held.append((ff, hull))
+            if i < self.body_frames:
+                return
+        if self.fitter is None:
+            self._start_fitter()
+            pending, self.held = self.held or [(ff, hull)], []
         else:
             pending = [(ff, hull)]
         for f_, h_ in pending:
-            t = time.perf_counter()
-            frame_fit = fitter.fit(f_.xyz, h_) if fits else fitter.start(f_.xyz, h_)
-            if f_.reinitialized.any():
-                frame_fit.flags |= FLAG_REINITIALIZED
-            if f_.predicted.any():
-                frame_fit.flags |= FLAG_FEATURE_MISSING
-            seconds["fit"] += time.perf_counter() - t
-            fits.append(frame_fit)
-    if not feats:
-        raise ValueError("frames: no frame given")
-    if fitter is None:                      # fewer frames than body_frames
-        dims = _body_from(held, grid)
-        fitter = SkeletonFitter(dims, grid, fit)
-        for f_, h_ in held:
-            fits.append(fitter.fit(f_.xyz, h_) if fits else fitter.start(f_.xyz, h_))
-    return PipelineResult(fits, feats, voxels, dims, seconds)
+            self._fit(f_, h_)
+
+    def finish(self) -> PipelineResult:
+        """The results so far (fits every frame still held back for the body)."""
+        if not self.features:
+            raise ValueError("frames: no frame given")
+        if self.fitter is None:                      # fewer frames than body_frames
+            self._start_fitter()
+            pending, self.held = self.held, []
+            for f_, h_ in pending:
+                self._fit(f_, h_)
+        return PipelineResult(self.fits, self.features, self.hull_voxels, self.dims, self.seconds)
+
+    def _start_fitter(self) -> None:
+        if self.dims is None:
+            self.dims = _body_from(self.held, self.grid)
+        self.fitter = SkeletonFitter(self.dims, self.grid, self.fit_config)
+
+    def _fit(self, ff: FrameFeatures, hull: np.ndarray) -> None:
+        t = time.perf_counter()
+        frame_fit = self.fitter.fit(ff.xyz, hull) if self.fits else self.fitter.start(ff.xyz, hull)
+        if ff.reinitialized.any():
+            frame_fit.flags |= FLAG_REINITIALIZED
+        if ff.predicted.any():
+            frame_fit.flags |= FLAG_FEATURE_MISSING
+        self.seconds["fit"] += time.perf_counter() - t
+        self.fits.append(frame_fit)
 
 
 def _body_from(held, grid: VoxelGrid) -> BodyDims:
@@ -105,30 +174,3 @@ def _body_from(held, grid: VoxelGrid) -> BodyDims:
     xyz = np.nanmedian(np.stack([ff.xyz for ff, _ in settled]), axis=0)
     tallest = max((h for _, h in settled), key=lambda h: np.flatnonzero(h.any(axis=(0, 1))).max(initial=-1))
     return estimate_body(xyz, tallest, grid)
-
-
-def _measure(rig, backgrounds, frames, grid, front, tracking, silhouette, seconds, keep):
-    """Per frame: (FrameFeatures, hull): silhouettes, hull, trackers."""
-    models = fit_rig(rig, backgrounds, silhouette)
-    carver = HullCarver(rig, grid)
-    lo, hi = grid.bounds
-    centre = (lo + hi) / 2
-    tracker = None
-    for i, images in enumerate(frames):
-        t0 = time.perf_counter()
-        masks = segment_frame(models, images, frame=i)
-        t1 = time.perf_counter()
-        hull = carver.carve(masks)
-        t2 = time.perf_counter()
-        if tracker is None:
-            tracker = start_tracking(rig, front, centre, images, masks, tracking)
-            ff = FrameFeatures(tracker.xyz.copy(), np.full((len(rig), 5, 2), np.nan),
-                               np.zeros(5), np.zeros(5, bool), np.zeros(5, bool))
-        else:
-            ff = tracker.update(images, masks)
-        t3 = time.perf_counter()
-        for k, dt in zip(STAGES, (t1 - t0, t2 - t1, t3 - t2)):
-            seconds[k] += dt
-        if keep is not None:
-            keep(i, masks, hull)
-        yield ff, hull

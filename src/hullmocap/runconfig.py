@@ -45,6 +45,7 @@ class RunConfig:
     body_frames: int = 5                    # init frames held back to estimate the body
     background_frames: int = 30             # background frames per camera for the model
     init_search: int = 300                  # frames searched for the initialization pose
+    checkpoint_every: int = 100             # frames between checkpoints for --resume (0: none)
     silhouette: SilhouetteConfig = field(default_factory=SilhouetteConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     fit: FitConfig = field(default_factory=FitConfig)
@@ -69,6 +70,7 @@ class RunConfig:
         integer("body_frames", self.body_frames, 1)
         integer("background_frames", self.background_frames, 1)
         integer("init_search", self.init_search, 1)
+        integer("checkpoint_every", self.checkpoint_every, 0)
 
     # -- TOML -----------------------------------------------------------------------------
     def to_toml_dict(self) -> dict[str, Any]:

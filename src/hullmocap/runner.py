@@ -1,10 +1,10 @@
 """The offline runner behind ``hullmocap run CAPTURE OUT``: every stage over a capture folder,
-the results folder written atomically (docs/run.md, docs/formats.md section 15).
+the results folder written atomically (docs/run.md).
 
 Frames are streamed (one frame of every camera in memory at a time, plus the few init frames
-held back for the body). The results folder is built in a temporary folder beside OUT and
+held back for the body). The results folder is built in ``.OUT.partial`` beside OUT and
 replaces OUT only when complete, so an interrupted run (Ctrl-C, a kill, an error) leaves the
-previous complete results as they were.
+previous complete results as they were; with checkpoints there, ``--resume`` continues.
 """
 
 from __future__ import annotations
@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 import logging
 import os
+import pickle
+import shutil
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -23,11 +25,11 @@ from . import rle
 from .body import BodyDims
 from .capture import Capture
 from .export.results import write_results
-from .fileio import atomic_folder, atomic_write_bytes, atomic_write_text, write_toml
+from .fileio import atomic_write_bytes, atomic_write_text, write_toml
 from .gvd import check_init_pose, front_facing, person_left_in_image
 from .grid import VoxelGrid
 from .joints import FEATURE_NAMES
-from .pipeline import process_frames
+from .pipeline import FramePipeline
 from .runconfig import RunConfig
 from .silhouette import fit_rig
 
@@ -99,8 +101,14 @@ def find_init_frame(capture: Capture, models, start: int, stop: int, limit: int)
 
 def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
                 config: RunConfig = RunConfig(), overwrite: bool = False,
-                progress: Callable[[int, int], None] | None = None) -> RunSummary:
+                progress: Callable[[int, int], None] | None = None,
+                resume: bool = False) -> RunSummary:
     """Run every stage on the capture folder and write the results folder ``out``.
+
+    The results are built in ``.OUT.partial`` beside ``out``, which replaces ``out`` only when
+    complete. Every ``config.checkpoint_every`` frames the state of every stage is saved there
+    (``checkpoint.pkl``); an interrupted run keeps that folder, and ``resume=True`` continues
+    from its last checkpoint, giving the same joints.npz (bitwise) as an uninterrupted run.
 
     ``progress(done, total)`` is called after each frame. Raises FileExistsError when ``out``
     exists and not ``overwrite``, FileNotFoundError / ValueError for a bad capture (naming the
@@ -109,51 +117,48 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
     out = Path(out)
     if out.exists() and not overwrite:
         raise FileExistsError(f"{out}: already exists (--overwrite replaces it)")
+    partial = out.parent / f".{out.name}.partial"
+    checkpoint = partial / "checkpoint.pkl"
     capture = Capture.open(capture_path)
     with capture:
-        first, stop = capture.frame_range
-        if config.frames is not None:
-            a, b = config.frames
-            if not first <= a < b <= stop:
-                raise ValueError(f"frames {a}:{b}: outside the capture's frames [{first}, {stop})")
-            first, stop = a, b
-        grid = capture_grid(capture, config.voxels)
-        backgrounds = [capture.background_frames(c, config.background_frames) for c in capture.camera_names]
-        models = fit_rig(capture.rig, backgrounds, config.silhouette)
-        if config.init_frame is None:
-            init = find_init_frame(capture, models, first, stop, config.init_search)
+        if resume and checkpoint.is_file():
+            with open(checkpoint, "rb") as fh:
+                state = pickle.load(fh)
+            effective, pipe, warnings_ = state["config"], state["pipeline"], state["warnings"]
+            if config.frames is not None and config.frames != effective.frames or \
+                    config.init_frame is not None and config.init_frame != effective.init_frame:
+                raise ValueError(f"{partial}: the checkpoint is of frames {effective.frames} from "
+                                 f"init frame {effective.init_frame}; run without --resume to start over")
+            log.info("resuming %s after %d frames", out, pipe.frames_done)
         else:
-            init = config.init_frame
-            if not first <= init < stop:
-                raise ValueError(f"init frame {init}: outside the frames [{first}, {stop})")
-        dims = BodyDims.load(capture.body_path) if capture.body_path else None
-        effective = replace(config, frames=(first, stop), init_frame=init,
-                            voxels=config.voxels or capture.config.voxels)
-        warnings_: list[str] = []
-        if init > first:
-            warnings_.append(f"frames {first}..{init - 1} come before the initialization pose "
-                             f"(frame {init}) and are not fitted")
+            if resume:
+                log.warning("%s: no checkpoint to resume from; starting from the beginning", partial)
+            effective, pipe, warnings_ = _start(capture, config)
+            if partial.exists():
+                shutil.rmtree(partial)
+            partial.mkdir(parents=True)
+            effective.dump(partial / "config.toml")
+        init, stop = effective.init_frame, effective.frames[1]
+        grid = pipe.grid
+        saver = _VolumeSaver(partial / "volumes", capture.camera_names, grid, init) if effective.volumes else None
         total = stop - init
-        with atomic_folder(out, overwrite=overwrite) as tmp:
-            effective.dump(tmp / "config.toml")
-            saver = _VolumeSaver(tmp / "volumes", capture.camera_names, grid, init) if config.volumes else None
-            done = [0]
 
-            def keep(i, masks, hull):
-                if saver is not None:
-                    saver.save(i, masks, hull)
-                done[0] += 1
-                if progress is not None:
-                    progress(done[0], total)
+        def keep(i, masks, hull):
+            if saver is not None:
+                saver.save(i, masks, hull)
+            if progress is not None:
+                progress(i + 1, total)
 
-            frames = (images for _, images in capture.frames(init, stop))
-            result = process_frames(capture.rig, backgrounds, frames, grid, capture.front_cameras,
-                                    dims=dims, fit=config.fit, tracking=config.tracking,
-                                    silhouette=config.silhouette, body_frames=config.body_frames,
-                                    keep=keep)
+        try:
+            for k, images in capture.frames(init + pipe.frames_done, stop):
+                pipe.push(images, keep)
+                every = effective.checkpoint_every
+                if every and pipe.frames_done % every == 0 and k + 1 < stop:
+                    _save_checkpoint(checkpoint, effective, pipe, warnings_)
+            result = pipe.finish()
             frame_ids = np.arange(init, init + len(result.fits))
-            write_results(tmp, result.fits, result.dims, capture.fps, extra={"frames": frame_ids})
-            _write_features(tmp, result.features, capture.camera_names, frame_ids)
+            write_results(partial, result.fits, result.dims, capture.fps, extra={"frames": frame_ids})
+            _write_features(partial, result.features, capture.camera_names, frame_ids)
             reinit = int(sum(int(f.reinitialized.sum()) for f in result.features))
             empty = int(sum(1 for v in result.hull_voxels if v == 0))
             if empty:
@@ -162,9 +167,62 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
                 warnings_.append(f"trackers were re-initialized {reinit} times")
             summary = RunSummary(out, init, init + len(result.fits), init, dict(result.seconds),
                                  time.perf_counter() - t_wall, reinit, empty, warnings_)
-            atomic_write_text(tmp / "run.json", json.dumps(summary.to_dict(), indent=2) + "\n")
+            atomic_write_text(partial / "run.json", json.dumps(summary.to_dict(), indent=2) + "\n")
+            checkpoint.unlink(missing_ok=True)
+        except BaseException:
+            if not checkpoint.is_file():
+                shutil.rmtree(partial, ignore_errors=True)
+            raise
+        _replace(partial, out)
         summary.wall = time.perf_counter() - t_wall
         return summary
+
+
+def _start(capture: Capture, config: RunConfig):
+    """(effective config, a new FramePipeline, warnings) of a run from the beginning."""
+    first, stop = capture.frame_range
+    if config.frames is not None:
+        a, b = config.frames
+        if not first <= a < b <= stop:
+            raise ValueError(f"frames {a}:{b}: outside the capture's frames [{first}, {stop})")
+        first, stop = a, b
+    grid = capture_grid(capture, config.voxels)
+    backgrounds = [capture.background_frames(c, config.background_frames) for c in capture.camera_names]
+    if config.init_frame is None:
+        models = fit_rig(capture.rig, backgrounds, config.silhouette)
+        init = find_init_frame(capture, models, first, stop, config.init_search)
+    else:
+        init = config.init_frame
+        if not first <= init < stop:
+            raise ValueError(f"init frame {init}: outside the frames [{first}, {stop})")
+    dims = BodyDims.load(capture.body_path) if capture.body_path else None
+    effective = replace(config, frames=(first, stop), init_frame=init,
+                        voxels=config.voxels or capture.config.voxels)
+    warnings_: list[str] = []
+    if init > first:
+        warnings_.append(f"frames {first}..{init - 1} come before the initialization pose "
+                         f"(frame {init}) and are not fitted")
+    pipe = FramePipeline(capture.rig, backgrounds, grid, capture.front_cameras, dims=dims,
+                         fit=config.fit, tracking=config.tracking, silhouette=config.silhouette,
+                         body_frames=config.body_frames)
+    return effective, pipe, warnings_
+
+
+def _save_checkpoint(path: Path, config: RunConfig, pipe, warnings_) -> None:
+    data = pickle.dumps({"config": config, "pipeline": pipe, "warnings": list(warnings_)},
+                        protocol=pickle.HIGHEST_PROTOCOL)
+    atomic_write_bytes(path, data)
+
+
+def _replace(partial: Path, out: Path) -> None:
+    """Move the completed ``partial`` folder to ``out`` (an existing ``out`` replaced)."""
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        os.replace(out, old)
+        os.replace(partial, out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(partial, out)
 
 
 class _VolumeSaver:
@@ -173,9 +231,9 @@ class _VolumeSaver:
 
     def __init__(self, root: Path, cameras, grid: VoxelGrid, first: int):
         self.root, self.cameras, self.first = root, tuple(cameras), first
-        (root / "hull").mkdir(parents=True)
+        (root / "hull").mkdir(parents=True, exist_ok=True)
         for c in self.cameras:
-            (root / "masks" / c).mkdir(parents=True)
+            (root / "masks" / c).mkdir(parents=True, exist_ok=True)
         write_toml(root / "grid.toml", {"format_version": 1, "origin": list(map(float, grid.origin)),
                                         "voxel_size": float(grid.voxel_size),
                                         "shape": list(map(int, grid.shape))},
