@@ -17,7 +17,8 @@ from hullmocap.capture import Capture
 from hullmocap.cli import main
 from hullmocap.fileio import read_toml, write_toml
 from hullmocap.sync import (LOW_CONFIDENCE, SyncConfig, estimate_offsets, motion_energy,
-                            ncc_curve, open_for_sync, peak_margin, write_offsets, _periodicity)
+                            ncc_curve, open_for_sync, peak_margin, write_offsets, _frame_loss,
+                            _periodicity)
 
 FRAMES = 120          # frames of each synchronized capture
 REF_START = 30        # the reference camera's video starts at this frame of it (90 frames)
@@ -107,6 +108,16 @@ def test_periodicity_of_a_repeating_signal():
     assert p > 0.99 and lag == 21
     p, _ = _periodicity(np.random.default_rng(0).normal(size=150), 60, 30)
     assert p < 0.5
+
+
+def test_frame_loss_is_capped_but_keeps_ranking_past_the_cap():
+    cfg = SyncConfig()
+    f = np.array([0.0, 0.0005, 0.00125, 0.002, 0.01, 0.05, 0.1, 0.5])
+    loss = np.array([_frame_loss(v, cfg) for v in f])
+    np.testing.assert_allclose(loss[:4], [0, 0, 0.5, 1.0])
+    assert np.all(np.diff(loss[3:7]) > 0) and loss[6] == pytest.approx(1 + cfg.tail)
+    assert loss[-1] == loss[-2]                      # the tail ends at tail_span x error_cap
+    assert _frame_loss(0.5, SyncConfig(tail=0.0)) == 1.0
 
 
 # ---- accuracy -------------------------------------------------------------------------------
@@ -262,7 +273,8 @@ def test_unsynchronized_folder_problems_are_named(synced, tmp_path):
 
 def test_config_is_checked():
     for bad in (dict(gap=0), dict(min_overlap=2.5), dict(error_floor=0.01, error_cap=0.005),
-                dict(refine="yes"), dict(low_confidence=2), dict(bootstrap=1)):
+                dict(refine="yes"), dict(low_confidence=2), dict(bootstrap=1), dict(tail=2),
+                dict(tail_span=1), dict(period_moves=-0.5)):
         with pytest.raises(ValueError, match="sync"):
             SyncConfig(**bad)
     assert SyncConfig().low_confidence == LOW_CONFIDENCE

@@ -18,18 +18,21 @@ model per camera), then offsets are estimated in two stages:
    loss grows from 0 at ``error_floor`` to 1 at ``error_cap`` (shares of the silhouette pixels
    left unexplained) and a configuration's score is the mean loss, so that pixel noise costs
    nothing and a few frames with segmentation errors cannot outvote the many that agree.
-   Cameras are placed (the two that see the scene from the most different directions first,
-   jointly, then one at a time, over stage 1's peaks and a grid over the whole range), placed
-   again against all others, and polished jointly by +-1 frame, where stage 1's mean pair
-   correlation (times ``energy_weight``) is added to the score: where the silhouettes cannot
-   tell two offsets apart, the motion energies decide.
+   Past the cap the loss keeps growing a little (``tail``), so that offsets are still ranked
+   where every frame exceeds it. Cameras are placed (the two that see the scene from the most
+   different directions first, jointly, then one at a time, over stage 1's peaks and a grid
+   over the whole range), placed again against all others, tried a motion period away in
+   groups (a walk can leave several cameras a cycle off together), and polished jointly by +-1
+   frame, where stage 1's mean pair correlation (times ``energy_weight``) is added to the
+   score: where the silhouettes cannot tell two offsets apart, the motion energies decide.
 
 Confidence: on *held-out* frames (interleaved with the scored ones, so that an offset that
 merely fits the noise of the scored frames is not rewarded), the frames are resampled
 (bootstrap) and the configuration that explains the silhouettes best found each time, among
 the polish's (+-1 frame for every camera, the reference included) and each camera's
 alternatives at least ``min_separation`` frames away; a camera's confidence is the share of
-resamples whose winner, alone, gives it the offset found. Silhouettes only: where only the
+resamples whose winner, alone, gives it the offset found, and at most the same share among the
++-1 configurations only and against the alternatives only. Silhouettes only: where only the
 motion energies decided, the confidence is low. A motion that repeats nearly exactly (its
 motion energy's self-correlation past the central lobe at least :attr:`SyncConfig.periodic`,
 in the camera or the reference) caps the confidence at ``1 - self-correlation``. Below
@@ -87,11 +90,16 @@ class SyncConfig:
     energy_weight: float = 1.0    # stage 1's mean pair correlation, weighed into the polish
     error_floor: float = 0.0005   # unexplained share of a frame's silhouettes taken as noise
     error_cap: float = 0.002      # unexplained share of a frame's silhouettes that counts fully
+    tail: float = 0.01            # ... beyond it the loss still grows, by up to this much at
+    #                               tail_span x error_cap, so that frames that all exceed the cap
+    tail_span: float = 50.0       # (thin limbs at low resolution) still rank the offsets
     voxels: int = 64              # stage-2 hull resolution, voxels along the longest side
     bootstrap: int = 200          # frame resamples for the confidence
     low_confidence: float = LOW_CONFIDENCE  # threshold below which an offset is unreliable
     periodic: float = 0.9         # self-correlation from which a motion counts as repeating
     min_motion: float = 0.03      # motion energy (95th percentile - median) below: "no motion"
+    period_moves: float = 0.5     # self-correlation from which groups of cameras are also tried
+    #                               a whole period (of any camera's motion) away, together
 
     def __post_init__(self):
         ints = {"gap": 1, "min_overlap": 5, "min_separation": 1, "background_frames": 1,
@@ -110,7 +118,11 @@ class SyncConfig:
                              f"{self.energy_floor!r}")
         if not isinstance(self.refine, bool):
             raise ValueError(f"sync refine: expected true or false, got {self.refine!r}")
-        for key in ("low_confidence", "periodic", "min_motion", "energy_weight"):
+        if not (isinstance(self.tail_span, (int, float)) and not isinstance(self.tail_span, bool)
+                and self.tail_span > 1):
+            raise ValueError(f"sync tail_span: expected a number > 1, got {self.tail_span!r}")
+        for key in ("low_confidence", "periodic", "min_motion", "energy_weight", "period_moves",
+                    "tail"):
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v <= 1:
                 raise ValueError(f"sync {key}: expected a number in [0, 1], got {v!r}")
@@ -563,8 +575,10 @@ def _select_frames(e_ref: np.ndarray, offsets: Mapping[str, int], n_frames: Mapp
 
 def _stage2(names, consistency: _Consistency, masks: dict[str, _Masks], curves: _PairCurves,
             e_ref: np.ndarray, offsets1: dict[str, int], conf1: dict[str, float],
-            n_frames: dict[str, int], max_lag: int, cfg: SyncConfig):
+            n_frames: dict[str, int], max_lag: int, cfg: SyncConfig,
+            periods: Mapping[str, tuple[float, int | None]] | None = None):
     """Offsets and confidences by silhouette consistency (module docstring and docs/sync.md).
+    ``periods``: each camera's (periodicity, period) for the period moves.
 
     Returns (offsets, confidence, frame_conf, peak_conf, explained)."""
     ref, M, R, sep = names[0], max_lag, cfg.refine_radius, cfg.min_separation
@@ -611,8 +625,7 @@ def _stage2(names, consistency: _Consistency, masks: dict[str, _Masks], curves: 
                 got = [masks[c].get(k + offs[c]) for c in cams]
                 if all(g is not None for g in got):
                     u, t = consistency.unexplained(ids, [g[0] for g in got], [g[1] for g in got])
-                    L[r, col] = min(1.0, max(0.0, u / t - cfg.error_floor) /
-                                    (cfg.error_cap - cfg.error_floor)) if t > 0 else np.nan
+                    L[r, col] = _frame_loss(u / t, cfg) if t > 0 else np.nan
         return L
 
     def evaluate(cams: Sequence[str], configs: Sequence[Mapping[str, int]]) -> list[float]:
@@ -706,6 +719,52 @@ def _stage2(names, consistency: _Consistency, masks: dict[str, _Masks], curves: 
     if use_frames(offsets, cfg.refine_frames):
         offsets = replace_each(offsets)
         keep_near(offsets)
+    # 1b. period moves: in a motion that nearly repeats (a walk), several cameras can end up a
+    #     whole cycle off together, where none can move back alone (the others hold it); every
+    #     group of cameras is tried a period (any camera's) earlier and later, together
+    shifts = sorted({s * p for c, (r, p) in (periods or {}).items()
+                     if p is not None and r >= cfg.period_moves and p >= 2 * sep for s in (-1, 1)})
+
+    def period_configs(offs: Mapping[str, int]) -> list[dict[str, int]]:
+        others = names[1:]
+        groups = [g for k in range(1, len(others) + 1) for g in itertools.combinations(others, k)] \
+            if len(others) <= 4 else [(c,) for c in others] + [tuple(others)]
+        out = []
+        for d in shifts:
+            for g in groups:
+                cfg_ = {**offs, **{c: offs[c] + d for c in g}}
+                if all(inside(o) for o in cfg_.values()) and cfg_ not in out:
+                    out.append(cfg_)
+        return out
+
+    def versus(a: Mapping[str, int], b: Mapping[str, int]) -> tuple[float, float]:
+        """Scores (with the prior) of configurations a and b on frames both have (the frames
+        chosen for a alone may be missing from b's videos)."""
+        both_n = {(c, i): n_frames[c] for c in names for i in (0, 1)}
+        both_o = {**{(c, 0): a[c] for c in names}, **{(c, 1): b[c] for c in names}}
+        frames = _select_frames(e_ref, both_o, both_n, cfg.refine_frames)
+        if len(frames) < max(4, cfg.refine_frames // 2):
+            return 0.0, math.inf
+        saved = state["frames"]
+        state["frames"] = frames
+        try:
+            sa, sb = _scores(losses(names, [a, b]), max(2, len(frames) // 2))
+        finally:
+            state["frames"] = saved
+        pa, pb = prior([a, b])
+        return sa + pa, sb + pb
+
+    for _ in range(2):
+        scored = [(versus(offsets, m), m) for m in period_configs(offsets)]
+        scored = [(sb - sa, m) for (sa, sb), m in scored if sb < sa - 1e-9]
+        if not scored:
+            break
+        move = min(scored, key=lambda x: x[0])[1]
+        log.info("sync: period move %s", {c: move[c] - offsets[c] for c in names
+                                          if move[c] != offsets[c]})
+        offsets = replace_each(dict(move))
+        use_frames(offsets, cfg.refine_frames)
+        keep_near(offsets)
     # 2. polish: every camera (the reference too, by moving all others) by +-1 frame; jointly
     #    (all 3^(C-1) combinations) up to 5 cameras, else one camera at a time; on more
     #    frames (`polish_frames`), since +-1 frame is a small difference among segmentation
@@ -731,7 +790,7 @@ def _stage2(names, consistency: _Consistency, masks: dict[str, _Masks], curves: 
         keep_near(offsets)
     final = configs.index(offsets)
     score = _scores(L[:, [final]], state["need"])[0]
-    explained = 1.0 - score if math.isfinite(score) else 0.0
+    explained = max(0.0, 1.0 - score) if math.isfinite(score) else 0.0
     # 3. confidence: bootstrap support on the held-out frames, silhouettes only (no prior).
     #    The frames are resampled; each time, the configuration that explains the silhouettes
     #    best is found among the polish's (+-1 frame) and, per camera, its alternatives at
@@ -750,16 +809,30 @@ def _stage2(names, consistency: _Consistency, masks: dict[str, _Masks], curves: 
         alts = {i - M for i in _local_maxima(curve, cfg.candidate_peaks + 1)} | set(grid) | \
             set(range(now - sep - 2 * R, now + sep + 2 * R + 1))
         alts = sorted(o for o in alts if inside(o) and abs(o - now) >= sep)
-        alt_configs = [{**offsets, cam: o} for o in alts]
+        alt_configs = [{**offsets, cam: o} for o in alts] + [
+            c for c in period_configs(offsets) if abs(c[cam] - now) >= sep]
         L_alt = losses(names, alt_configs, held=True)
         mine = [c[cam] == now for c in configs]
         frame_conf[cam] = _support(L, mine, resamples, need)
         peak_conf[cam] = _support(np.column_stack([L[:, final], L_alt]),
-                                  [True] + [False] * len(alts), resamples, need)
-        confidence[cam] = _support(np.column_stack([L, L_alt]), mine + [False] * len(alts),
+                                  [True] + [False] * len(alt_configs), resamples, need)
+        confidence[cam] = _support(np.column_stack([L, L_alt]), mine + [False] * len(alt_configs),
                                    resamples, need)
+        # both doubts must be settled: with other cameras moved by a frame, the camera's
+        # offset can beat its alternatives more often than at the offsets found (a walk: the
+        # others a frame off), so the combined support must not exceed either part
+        confidence[cam] = min(confidence[cam], frame_conf[cam], peak_conf[cam])
         keep_near(offsets)
     return offsets, confidence, frame_conf, peak_conf, explained
+
+
+def _frame_loss(f: float, cfg: SyncConfig) -> float:
+    """A frame's loss from ``f``, the share of its silhouette pixels that the hull leaves
+    unexplained: 0 up to ``error_floor``, 1 at ``error_cap``, then up to ``1 + tail`` at
+    ``tail_span * error_cap`` (see _scores)."""
+    core = min(1.0, max(0.0, f - cfg.error_floor) / (cfg.error_cap - cfg.error_floor))
+    over = min(1.0, max(0.0, f - cfg.error_cap) / ((cfg.tail_span - 1) * cfg.error_cap))
+    return core + cfg.tail * over
 
 
 def _support(L: np.ndarray, mine: Sequence[bool], resamples: np.ndarray, need: int) -> float:
@@ -788,7 +861,9 @@ def _scores(L: np.ndarray, need: int) -> list[float]:
     clipped to [0, 1], ``f`` the share of the silhouette pixels (all cameras) that the hull
     leaves unexplained: pixel noise costs nothing, and a frame counts fully once ``error_cap``
     is reached, so that a few frames with large errors whatever the offset (segmentation
-    errors, thin limbs between voxel centres) cannot outvote the many that agree."""
+    errors, thin limbs between voxel centres) cannot outvote the many that agree. Beyond the
+    cap a small tail (``tail``, reached at ``tail_span * error_cap``) keeps ranking the offsets
+    where every frame exceeds the cap (thin arms at 160x120: otherwise all offsets tie at 1)."""
     ok = np.isfinite(L)
     n = ok.sum(axis=0)
     total = np.where(ok, L, 0.0).sum(axis=0)
@@ -886,6 +961,8 @@ def _estimate(src: _Sources, max_lag, frames, cfg: SyncConfig, silhouette, progr
             r = curves.curves[a, b]
             j, peak, _ = peak_margin(r)
             pair_lags[a, b], pair_scores[a, b] = int(curves.lags[j]), peak
+    # how nearly each camera's motion repeats (stage 2's period moves, the confidence cap)
+    periods = {c: _periodicity(series[c], 2 * max_lag, cfg.min_overlap) for c in names}
     refined = cfg.refine and src.rig is not None
     if cfg.refine and src.rig is None:
         notes.append("no calibration.toml: offsets from motion energy alone (stage 1), which "
@@ -898,10 +975,11 @@ def _estimate(src: _Sources, max_lag, frames, cfg: SyncConfig, silhouette, progr
         masks = {c: _Masks(src.videos[c], models[c], ranges[c][0], n_frames[c], consistency, i)
                  for i, c in enumerate(names)}
         offsets, confidence, frame_conf, peak_conf, explained = _stage2(
-            names, consistency, masks, curves, signals[names[0]], off1, conf1, n_frames, M, cfg)
-    # how nearly each camera's motion repeats; a repeating motion caps the confidence of the
-    # camera's offset relative to the reference (so the reference's own repetition caps all)
-    periods = {c: _periodicity(series[c], 2 * max_lag, cfg.min_overlap) for c in names}
+            names, consistency, masks, curves, signals[names[0]], off1, conf1, n_frames, M, cfg,
+            periods)
+    # how nearly each camera's motion repeats (computed above); a repeating motion caps the
+    # confidence of the camera's offset relative to the reference (so the reference's own
+    # repetition caps all)
     ref = names[0]
     for c in names[1:]:
         p = max(periods[ref][0], periods[c][0])
