@@ -11,7 +11,8 @@ import click
 
 from . import __version__
 from .commands_calibrate import calibrate
-from .commands_run import check, demo, evaluate, refit_command, run
+from .commands_report import report
+from .commands_run import bench, check, demo, evaluate, refit_command, run
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -136,10 +137,12 @@ def _synth_board(out: Path, config_file: Path | None, overwrite: bool, size, **f
 
 main.add_command(calibrate)
 main.add_command(run)
+main.add_command(report)
 main.add_command(evaluate)
 main.add_command(demo)
 main.add_command(refit_command)
 main.add_command(check)
+main.add_command(bench)
 
 
 @main.command("sync")

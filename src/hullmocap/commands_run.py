@@ -198,3 +198,17 @@ def check(capture: Path) -> None:
     click.echo(format_findings(findings, capture))
     if any(f.level == "error" for f in findings):
         raise SystemExit(1)
+
+
+@click.command("bench")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--quick", is_flag=True, help="Only the 4-camera 320x240 set-up.")
+def bench(as_json: bool, quick: bool) -> None:
+    """Time every stage on synthetic captures against baselines, in one process, with the
+    paper's Table 1 beside ours (docs/run.md). About a minute; --quick about 15 s."""
+    import json
+
+    from .bench import format_bench, run_bench
+
+    r = run_bench(quick=quick)
+    click.echo(json.dumps(r, indent=2) if as_json else format_bench(r))
