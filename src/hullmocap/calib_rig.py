@@ -21,7 +21,7 @@ Steps (:func:`calibrate_rig`):
    them, and the first gives the origin (its corner 0, on the plane) and the x direction.
    Without a floor frame: the reference camera's frame (``reference``, default the first
    camera): origin at its centre, its x, y, z axes (z forward, y down), metres. That world is
-   not Z up; align it later (issue 7: floor alignment).
+   not Z up; align it afterwards (:mod:`hullmocap.floor_align`, ``hullmocap calibrate align``).
 
 Frames are synchronized: frame ``f`` of every camera is the same instant. Checkerboards should
 be asymmetric (COLS + ROWS odd, e.g. 9x6 or 8x5), so that every camera numbers the corners
@@ -268,7 +268,7 @@ def calibrate_rig(detections: Mapping[str, Any], board, cameras=None, *,
     else:
         T_ref_world = np.eye(4)
         world = (f"camera {names[ref]!r}: origin at its centre, its axes (z forward, y down), "
-                 "metres; not Z up (no floor frame)")
+                 "metres; not Z up (no floor frame; hullmocap calibrate align re-aligns it)")
     out = []
     for c, cam in enumerate(cams):
         K, dist = cam.K, cam.dist
