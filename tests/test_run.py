@@ -197,3 +197,29 @@ def test_resume_after_an_interruption_gives_the_same_results(results, capture, t
     assert all(np.array_equal(a[k], b[k]) for k in a.files)
     fa, fb = np.load(results[0] / "features.npz"), np.load(out / "features.npz")
     assert all(np.array_equal(fa[k], fb[k], equal_nan=fa[k].dtype.kind == "f") for k in fa.files)
+
+
+def test_memory_stays_flat_over_a_long_capture(capture):
+    """Frames are streamed: over 80 frames (the capture's frames fed again and again) the
+    memory the pipeline holds grows by its per-frame results only (a few KB per frame), not by
+    images, masks or hulls."""
+    import tracemalloc
+
+    from hullmocap.capture import Capture
+    from hullmocap.pipeline import FramePipeline
+    from hullmocap.runner import capture_grid
+
+    with Capture.open(capture) as cap:
+        frames = [images for _, images in cap.frames()]
+        pipe = FramePipeline(cap.rig, [cap.background_frames(c, 10) for c in cap.camera_names],
+                             capture_grid(cap), cap.front_cameras)
+    for images in frames[:10]:
+        pipe.push(images)
+    tracemalloc.start()
+    base = tracemalloc.get_traced_memory()[0]
+    for i in range(70):
+        pipe.push(frames[10 + i % 26])
+    grown = tracemalloc.get_traced_memory()[0] - base
+    tracemalloc.stop()
+    print(f"\nmemory held after 70 more frames: {grown / 1e3:.0f} KB ({grown / 70 / 1e3:.1f} KB per frame)")
+    assert grown / 70 < 20e3
