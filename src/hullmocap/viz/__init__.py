@@ -8,7 +8,8 @@
 - ``plots``: rho/phi over time, per-joint errors, time per stage (matplotlib, Agg)
 - ``view3d``: hull voxels and skeleton in 3D (matplotlib)
 - ``metrics``: per-joint errors, MPJPE, flexion against the truth
-- ``report``: the HTML page
+- ``page``: the HTML of the page (sections, tables, embedded figures)
+- ``report``: :func:`write_report`, which writes the pictures and the page
 """
 
 from .metrics import ErrorSummary, joint_errors, summarize_errors, true_flexion
