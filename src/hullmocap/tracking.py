@@ -46,6 +46,7 @@ from .tracking_camshift import backprojection_table, track_step
 from .tracking_geometry import RigGeometry
 
 PAIRS = ((1, 2), (3, 4))           # (l_hand, r_hand), (l_foot, r_foot) in FEATURE_NAMES order
+_PARTNER = {3: 4, 4: 3}            # a foot may hide the other foot in a front view
 _TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)   # CamShift's criteria
 _RANGES = [0, 180, 0, 256]
 
@@ -71,6 +72,9 @@ class TrackingConfig:
     max_growth: float = 2.5          # a window never grows beyond this times its initial size
     reach_margin: float = 1.15       # a hand farther than this times its arm from its shoulder ...
     reach_swap_m: float = 0.10       # ... by this much, where exchanged both are within: relabel
+    feet_order_m: float = 0.05       # the left foot this far right of the right one: relabel
+    feet_apart_m: float = 0.06       # feet closer than this: one is on the other's blob
+    foot_max_height: float = 0.35    # a foot above this fraction of the init height: wrong blob
 
     def __post_init__(self):
         if self.mode not in ("paper", "all"):
@@ -136,6 +140,7 @@ class FeatureTracker:
         self.xyz = xyz.copy()
         self.xyz_velocity = np.zeros_like(xyz)
         self._shoulders, self._reach = _arm_reach(xyz, config.reach_margin)
+        self._lateral, self._foot_top = _body_axes(xyz, config.foot_max_height)
 
     # -- initialization -----------------------------------------------------------------------
     @classmethod
@@ -226,17 +231,15 @@ class FeatureTracker:
             uv = self._uv()
             xyz, err, misses = self._triangulate_and_check(uv)
         uv, xyz, err, misses = self._fix_reach(uv, xyz, err, misses, predicted_xyz)
+        uv, xyz, err, misses = self._fix_feet(uv, xyz, err, misses, predicted_xyz)
         dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
-        lost_any = False
         hsvs = {}
-        for k, c in enumerate(self.cameras):          # re-detect what is lost
-            for i, t in enumerate(self.tracks[k]):
-                if t.lost:
-                    lost_any = True
-                    if k not in hsvs:
-                        hsvs[k] = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
-                    if self._reacquire(k, c, i, hsvs[k], masks[c], predicted_xyz[i]):
-                        reinit[i] = True
+
+        def hsv_of(k):                                  # the whole image, once, when needed
+            if k not in hsvs:
+                hsvs[k] = cv2.cvtColor(images[self.cameras[k]], cv2.COLOR_BGR2HSV)
+            return hsvs[k]
+        lost_any = self._redetect(hsv_of, masks, predicted_xyz, reinit)
         if lost_any or dropped:
             uv = self._uv()
             xyz, err, _ = self._triangulate_and_check(uv, silhouettes=False)
@@ -261,6 +264,37 @@ class FeatureTracker:
         if max(math.dist(hand_j, [h + o for h, o in zip(head, si)]) - ri,
                math.dist(hand_i, [h + o for h, o in zip(head, sj)]) - rj) > 0:
             return uv, xyz, err, misses
+        return self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
+
+    def _fix_feet(self, uv, xyz, err, misses, predicted_xyz):
+        """The feet's checks the geometry of one frame cannot make. A foot triangulated above
+        knee height, or a hand far beyond arm's reach (after ``_fix_reach``), is on a wrong blob
+        (counted as a silhouette miss, so that the camera that strays from the prediction is
+        re-detected). Feet labelled the wrong way round along the
+        body's lateral axis (the init pose's hand-to-hand direction; the person keeps roughly
+        facing the front pair) by more than ``feet_order_m`` are relabelled in every camera.
+        Returns uv, xyz, err, misses; shared with the reference tracker."""
+        i, j = PAIRS[1]
+        for f in (i, j):
+            if xyz[f, 2] > self._foot_top:               # (NaN compares False)
+                misses[f] += 1
+        for f in PAIRS[0]:                               # a hand far beyond arm's reach
+            if (np.isfinite(xyz[f]).all() and np.isfinite(xyz[0]).all()
+                    and self._beyond_reach(f, xyz[f], xyz[0]) > self.config.reach_swap_m):
+                misses[f] += 1
+        if (np.isfinite(xyz[[i, j]]).all()
+                and math.dist(xyz[i].tolist(), xyz[j].tolist()) < self.config.feet_apart_m):
+            near = [math.dist(xyz[f].tolist(), predicted_xyz[f].tolist()) for f in (i, j)]
+            misses[(i, j)[int(near[1] > near[0])]] += 1     # one foot's trackers on the other
+        lx, ly = self._lateral
+        side = (xyz[j, 0] - xyz[i, 0]) * lx + (xyz[j, 1] - xyz[i, 1]) * ly
+        if not side < -self.config.feet_order_m or misses[i] or misses[j]:
+            return uv, xyz, err, misses
+        return self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
+
+    def _relabel(self, uv, xyz, err, misses, predicted_xyz, i, j):
+        """Exchange features ``i`` and ``j`` in every camera (their colours stay), and in the
+        predictions (in place); returns uv, xyz, err, misses exchanged."""
         for tr in self.tracks:
             tr[i], tr[j] = tr[j], tr[i]
             tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist      # keep each feature's colours
@@ -485,55 +519,144 @@ class FeatureTracker:
         jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))
         return float(np.nanmax(err)) + 25.0 * int(misses.sum()) + self.config.jump_px_per_m * jump
 
-    def _reacquire(self, k, c, i, hsv, mask, guess) -> bool:
-        """Re-detect feature ``i`` in tracked camera ``k`` among the silhouette's skin blobs: the
-        blob that, with the other cameras' observations of the feature, triangulates inside
-        every silhouette and nearest the prediction ``guess`` (3,); or, seen nowhere else, the
-        blob nearest where the prediction projects. ``hsv``: the whole image in HSV."""
+    # -- re-detection (not a hot path; shared with the reference tracker) -------------------
+    def _redetect(self, hsv_of, masks, predicted_xyz, reinit) -> bool:
+        """Re-detect every lost tracker (``hsv_of(k)``: tracked camera k's image in HSV): where
+        some camera still tracks the feature, in each lost camera against those observations
+        (:meth:`_reacquire`); where none does, in two cameras at once (:meth:`_reacquire_joint`),
+        so that no camera's guess from the prediction alone decides. Flags ``reinit`` (5,) in
+        place; returns whether any tracker was lost. (Joint re-detection is for the feet only:
+        for the hands, crossing near the head in ``reach``, it made identity swaps longer.)"""
+        lost_any = False
+        n = len(self.cameras)
+        for i in range(len(FEATURE_NAMES)):
+            lost = [k for k in range(n) if self.tracks[k][i].lost]
+            if not lost:
+                continue
+            lost_any = True
+            if len(lost) == n and n >= 2 and i in PAIRS[1]:
+                if self._reacquire_joint(lost[:2], i, hsv_of, masks, predicted_xyz):
+                    reinit[i] = True
+                lost = lost[2:]
+            for k in lost:
+                if self._reacquire(k, i, hsv_of(k), masks[self.cameras[k]], predicted_xyz):
+                    reinit[i] = True
+        return lost_any
+
+    def _candidates(self, k, i, hsv, mask):
+        """Candidate blobs for feature ``i`` in tracked camera ``k``: boxes (N, 4) int, centres
+        (N, 2). The silhouette's skin blobs (the feature's back-projection), minus what other
+        trackers hold (so a hand touching the head is a blob of its own); and, a foot tracked
+        in the front pair only, the blob the other foot holds (in walks one foot often hides
+        the other in one front view; with more views the foot is seen elsewhere)."""
         t = self.tracks[k][i]
-        cfg = self.config
         bp = cv2.calcBackProject([hsv], [0, 1], t.hist, _RANGES, 1)
         blobs = ((bp > 32) & mask).astype(np.uint8)
         taken = [o.window for o in self.tracks[k] if o is not t and not o.lost]
-        for x, y, w, h in taken:          # what other trackers hold is no candidate, so a hand
-            blobs[y:y + h, x:x + w] = 0   # touching the head becomes a blob of its own
-        n, labels, stats, cents = cv2.connectedComponentsWithStats(blobs, connectivity=8)
-        others = [kk for kk in range(len(self.cameras)) if kk != k and not self.tracks[kk][i].lost]
-        trust = 1.0 / (1.0 + t.lost_frames / 5.0)        # an old prediction counts less
-        cand = [b for b in range(1, n) if stats[b, cv2.CC_STAT_AREA] >= 3
-                and not any(_overlap(tuple(int(v) for v in stats[b, :4]), o) >= cfg.merge_overlap
+        for x, y, w, h in taken:
+            blobs[y:y + h, x:x + w] = 0
+        n, _, stats, cents = cv2.connectedComponentsWithStats(blobs, connectivity=8)
+        keep = [b for b in range(1, n) if stats[b, cv2.CC_STAT_AREA] >= 3
+                and not any(_overlap(tuple(int(v) for v in stats[b, :4]), o) >= self.config.merge_overlap
                             for o in taken)]
-        best, best_score = None, cfg.reacquire_px * (1 + 0.1 * min(t.lost_frames, 20))
-        if cand and others:           # every candidate triangulated with the other views at once
-            uv = np.full((len(self.cameras), len(cand), 2), np.nan)
-            uv[k] = cents[cand]
-            for kk in others:
-                uv[kk] = self.tracks[kk][i].centre
-            X, err, miss = self._geo.check(uv, self._masks)
-            err = np.where(np.isnan(err), -np.inf, err).max(axis=0)          # over the views
-            for n_, b in enumerate(cand):
-                if not np.isfinite(X[n_]).all():
-                    continue
-                score = (float(err[n_]) + 25.0 * miss[n_]
-                         + trust * cfg.jump_px_per_m * float(np.linalg.norm(X[n_] - guess)))
-                if score < best_score:
-                    best, best_score = b, score
-        elif cand:
-            target = self._geo.project(c, guess[None])[0]
-            if np.all(np.isfinite(target)):
-                for b in cand:
-                    score = float(np.linalg.norm(cents[b] - target))
-                    if score < best_score:
-                        best, best_score = b, score
-        if best is None:
-            t.lost_frames += 1
-            return False
-        t.window = tuple(int(v) for v in stats[best, :4])
-        t.centre = cents[best].copy()
+        boxes, centres = [tuple(int(v) for v in stats[b, :4]) for b in keep], [cents[b] for b in keep]
+        partner = _PARTNER.get(i)
+        if partner is not None and len(self.cameras) == 2 and not self.tracks[k][partner].lost:
+            boxes.append(tuple(self.tracks[k][partner].window))
+            centres.append(self.tracks[k][partner].centre)
+        return boxes, np.array(centres, float).reshape(-1, 2)
+
+    def _check_candidates(self, uv):
+        """Candidate observations ``uv`` (C_tracked, N, 2): triangulated (N, 3), the worst
+        reprojection error over the views (N,), silhouette misses (N,)."""
+        X, err, miss = self._geo.check(uv, self._masks)
+        return X, np.where(np.isnan(err), -np.inf, err).max(axis=0), miss
+
+    def _implausible(self, i, X, head) -> np.ndarray:
+        """A penalty (pixels) per candidate position ``X`` (N, 3) of feature ``i``: a foot above
+        knee height counts as a silhouette missed (25 px); a hand beyond arm's reach of its
+        shoulder (the head at ``head``), its distance beyond at ``jump_px_per_m``."""
+        if i in PAIRS[1]:
+            return np.where(X[:, 2] > self._foot_top, 25.0, 0.0)
+        if i in PAIRS[0] and np.isfinite(head).all():
+            a = PAIRS[0].index(i)
+            d = np.linalg.norm(X - head - self._shoulders[a], axis=1) - self._reach[a]
+            return self.config.jump_px_per_m * np.maximum(0.0, d)
+        return np.zeros(len(X))
+
+    def _score(self, i, X, err, miss, predicted_xyz, trust):
+        """Candidates' scores (N,) (lower is better; inf where not triangulated)."""
+        with np.errstate(invalid="ignore"):
+            score = (err + 25.0 * miss + self._implausible(i, X, predicted_xyz[0])
+                     + trust * self.config.jump_px_per_m * np.linalg.norm(X - predicted_xyz[i], axis=1))
+        return np.where(np.isfinite(score), score, np.inf)
+
+    def _take(self, t: _Track, box, centre) -> None:
+        t.window = tuple(int(v) for v in box)
+        t.centre = np.array(centre, float)
         t.velocity = np.zeros(2)
         t.lost = False
         t.lost_frames = 0
+
+    def _reacquire(self, k, i, hsv, mask, predicted_xyz) -> bool:
+        """Re-detect feature ``i`` in tracked camera ``k``: the candidate blob that, with the
+        other cameras' observations of the feature, triangulates inside every silhouette, where
+        the feature can be, and nearest its prediction; or, seen nowhere else, the blob nearest
+        where the prediction projects. ``hsv``: the whole image in HSV."""
+        t = self.tracks[k][i]
+        cfg = self.config
+        boxes, cents = self._candidates(k, i, hsv, mask)
+        others = [kk for kk in range(len(self.cameras)) if kk != k and not self.tracks[kk][i].lost]
+        trust = 1.0 / (1.0 + t.lost_frames / 5.0)        # an old prediction counts less
+        limit = cfg.reacquire_px * (1 + 0.1 * min(t.lost_frames, 20))
+        best = None
+        if len(cents) and others:     # every candidate triangulated with the other views at once
+            uv = np.full((len(self.cameras), len(cents), 2), np.nan)
+            uv[k] = cents
+            for kk in others:
+                uv[kk] = self.tracks[kk][i].centre
+            score = self._score(i, *self._check_candidates(uv), predicted_xyz, trust)
+            b = int(np.argmin(score))
+            if score[b] < limit:
+                best = b
+        elif len(cents):
+            target = self.sub[k].project(predicted_xyz[i][None])[0]
+            if np.all(np.isfinite(target)):
+                d = np.linalg.norm(cents - target, axis=1)
+                b = int(np.argmin(d))
+                if d[b] < limit:
+                    best = b
+        if best is None:
+            t.lost_frames += 1
+            return False
+        self._take(t, boxes[best], cents[best])
         return True
+
+    def _reacquire_joint(self, ks, i, hsv_of, masks, predicted_xyz) -> bool:
+        """Re-detect feature ``i``, lost in every camera, in tracked cameras ``ks`` (two) at
+        once: the pair of candidate blobs whose triangulation scores best (as in
+        :meth:`_reacquire`)."""
+        k0, k1 = ks
+        t0, t1 = self.tracks[k0][i], self.tracks[k1][i]
+        b0, c0 = self._candidates(k0, i, hsv_of(k0), masks[self.cameras[k0]])
+        b1, c1 = self._candidates(k1, i, hsv_of(k1), masks[self.cameras[k1]])
+        lost_frames = min(t0.lost_frames, t1.lost_frames)
+        if len(c0) and len(c1):
+            uv = np.full((len(self.cameras), len(c0) * len(c1), 2), np.nan)
+            uv[k0] = np.repeat(c0, len(c1), axis=0)
+            uv[k1] = np.tile(c1, (len(c0), 1))
+            score = self._score(i, *self._check_candidates(uv), predicted_xyz,
+                                1.0 / (1.0 + lost_frames / 5.0))
+            if i in _PARTNER and not (self.tracks[k0][_PARTNER[i]].lost or self.tracks[k1][_PARTNER[i]].lost):
+                score[-1] = np.inf           # the partner's blob in both: the partner itself
+            b = int(np.argmin(score))
+            if score[b] < self.config.reacquire_px * (1 + 0.1 * min(lost_frames, 20)):
+                self._take(t0, b0[b // len(c1)], c0[b // len(c1)])
+                self._take(t1, b1[b % len(c1)], c1[b % len(c1)])
+                return True
+        t0.lost_frames += 1
+        t1.lost_frames += 1
+        return False
 
 
 def _arm_reach(xyz, margin):
@@ -547,6 +670,16 @@ def _arm_reach(xyz, margin):
     shoulders = axis + 0.29 * (hands - axis)
     reach = margin * np.linalg.norm(hands - shoulders, axis=1) + 0.05
     return shoulders - head, reach
+
+
+def _body_axes(xyz, top):
+    """From the init pose's features ``xyz`` (5, 3): the body's lateral axis (2,), horizontal,
+    the left hand towards the right one, and the height (m) above which a foot is no foot:
+    ``top`` times the head's height above the feet, above the feet."""
+    lateral = xyz[2, :2] - xyz[1, :2]
+    lateral = lateral / max(float(np.linalg.norm(lateral)), 1e-9)
+    feet = float(xyz[3:, 2].mean())
+    return lateral, feet + top * (float(xyz[0, 2]) - feet)
 
 
 def _overlap(a, b) -> float:

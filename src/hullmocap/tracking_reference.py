@@ -54,14 +54,9 @@ class ReferenceTracker(FeatureTracker):
             misses = self._misses_where_finite(xyz)
             err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
         uv, xyz, err, misses = self._fix_reach(uv, xyz, err, misses, predicted_xyz)   # shared
+        uv, xyz, err, misses = self._fix_feet(uv, xyz, err, misses, predicted_xyz)    # shared
         dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
-        lost_any = False
-        for k, c in enumerate(self.cameras):          # re-detect what is lost
-            for i, t in enumerate(self.tracks[k]):
-                if t.lost:
-                    lost_any = True
-                    if self._reacquire(k, c, i, hsvs[k], masks[c], predicted_xyz[i]):
-                        reinit[i] = True
+        lost_any = self._redetect(lambda k: hsvs[k], masks, predicted_xyz, reinit)   # shared
         if lost_any or dropped:
             uv = self._uv()
             xyz = self.sub.triangulate(uv, refine=False)
@@ -151,53 +146,19 @@ class ReferenceTracker(FeatureTracker):
                 db = np.linalg.norm(proj[j] - b.centre)
                 (a if da > db else b).lost = True
 
-    def _reacquire(self, k, c, i, hsv, mask, guess) -> bool:
-        """Re-detect feature ``i`` in tracked camera ``k`` among the silhouette's skin blobs: the
-        blob that, with the other cameras' observations of the feature, triangulates inside
-        every silhouette and nearest the prediction ``guess`` (3,); or, seen nowhere else, the
-        blob nearest where the prediction projects."""
-        t = self.tracks[k][i]
-        cam = self.rig[c]
-        cfg = self.config
-        bp = cv2.calcBackProject([hsv], [0, 1], t.hist, [0, 180, 0, 256], 1)
-        blobs = ((bp > 32) & mask).astype(np.uint8)
-        taken = [o.window for o in self.tracks[k] if o is not t and not o.lost]
-        for x, y, w, h in taken:          # what other trackers hold is no candidate, so a hand
-            blobs[y:y + h, x:x + w] = 0   # touching the head becomes a blob of its own
-        n, labels, stats, cents = cv2.connectedComponentsWithStats(blobs, connectivity=8)
-        others = [kk for kk in range(len(self.cameras)) if kk != k and not self.tracks[kk][i].lost]
-        trust = 1.0 / (1.0 + t.lost_frames / 5.0)        # an old prediction counts less
-        target = cam.project(guess[None])[0]
-        best, best_score = None, cfg.reacquire_px * (1 + 0.1 * min(t.lost_frames, 20))
-        for b in range(1, n):
-            box = tuple(int(v) for v in stats[b, :4])
-            if stats[b, cv2.CC_STAT_AREA] < 3 or any(_overlap(box, o) >= cfg.merge_overlap for o in taken):
+    def _check_candidates(self, uv):
+        """Candidate observations ``uv`` (C_tracked, N, 2) one by one through the rig:
+        triangulated (N, 3), worst reprojection error (N,), silhouette misses (N,)."""
+        n = uv.shape[1]
+        X, err, miss = np.full((n, 3), np.nan), np.full(n, -np.inf), np.zeros(n, int)
+        for b in range(n):
+            x = self.sub.triangulate(uv[:, b:b + 1], refine=False)
+            if not np.isfinite(x).all():
                 continue
-            if others:
-                uv = np.full((len(self.cameras), 1, 2), np.nan)
-                uv[k, 0] = cents[b]
-                for kk in others:
-                    uv[kk, 0] = self.tracks[kk][i].centre
-                X = self.sub.triangulate(uv, refine=False)
-                if not np.isfinite(X).all():
-                    continue
-                err = float(np.nanmax(self.sub.reprojection_error(X, uv)))
-                score = err + 25.0 * self._misses(X)[0] + trust * cfg.jump_px_per_m * float(np.linalg.norm(X[0] - guess))
-            elif np.all(np.isfinite(target)):
-                score = float(np.linalg.norm(cents[b] - target))
-            else:
-                continue
-            if score < best_score:
-                best, best_score = b, score
-        if best is None:
-            t.lost_frames += 1
-            return False
-        t.window = tuple(int(v) for v in stats[best, :4])
-        t.centre = cents[best].copy()
-        t.velocity = np.zeros(2)
-        t.lost = False
-        t.lost_frames = 0
-        return True
+            X[b] = x[0]
+            err[b] = float(np.nanmax(self.sub.reprojection_error(x, uv[:, b:b + 1])))
+            miss[b] = self._misses(x)[0]
+        return X, err, miss
 
 
 def _clamp_window(win, size0, growth, shape):
