@@ -34,11 +34,13 @@ def _frames(text: str | None):
 @click.option("--mode", "fit_mode", type=click.Choice(["paper", "improved"]), default=None,
               help="Skeleton fit: the paper's method or the improved one. [improved]")
 @click.option("--no-volumes", is_flag=True, help="Do not save silhouettes and hulls (volumes/).")
+@click.option("--no-report", is_flag=True, help="Do not write report.html and its pictures.")
+@click.option("--no-video", is_flag=True, help="Write the report without the overlay video.")
 @click.option("--overwrite", is_flag=True, help="Replace OUT if it exists (only once the run completes).")
 @click.option("--resume", is_flag=True,
               help="Continue an interrupted run from its last checkpoint (.OUT.partial/).")
 def run(capture: Path, out: Path, config_file: Path | None, frames, init_frame, voxels, fit_mode,
-        no_volumes: bool, overwrite: bool, resume: bool) -> None:
+        no_volumes: bool, no_report: bool, no_video: bool, overwrite: bool, resume: bool) -> None:
     """Motion capture of CAPTURE (a capture folder, docs/formats.md) into the results folder OUT:
     silhouettes, visual hulls, initialization, tracking, skeleton fit, exports."""
     from .runner import run_capture
@@ -46,7 +48,9 @@ def run(capture: Path, out: Path, config_file: Path | None, frames, init_frame, 
     try:
         config = RunConfig.load(config_file) if config_file else RunConfig()
         config = config.with_overrides(frames=_frames(frames), init_frame=init_frame, voxels=voxels,
-                                       fit_mode=fit_mode, volumes=False if no_volumes else None)
+                                       fit_mode=fit_mode, volumes=False if no_volumes else None,
+                                       report=False if no_report else None,
+                                       report_video=False if no_video else None)
     except ValueError as exc:
         raise click.ClickException(str(exc)) from None
     bar = {"bar": None, "t0": time.perf_counter()}
@@ -73,8 +77,9 @@ def run(capture: Path, out: Path, config_file: Path | None, frames, init_frame, 
     click.echo(f"per frame: {per}")
     for w in s.warnings:
         click.echo(f"warning: {w}", err=True)
+    extra = (", volumes/" if config.volumes else "") + (", report.html" if config.report else "")
     click.echo(f"results in {s.out}/ (joints.npz, motion.bvh, joints.trc, features.npz, body.toml, "
-               f"config.toml{', volumes/' if config.volumes else ''})")
+               f"config.toml{extra})")
 
 
 @click.command("eval")
@@ -145,19 +150,12 @@ def demo(out: Path, motion: str, frames: int, overwrite: bool) -> None:
     except (FileNotFoundError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
     atomic_write_text(out / "results" / "eval.json", json.dumps(m, indent=2) + "\n")
-    report = _report(out / "results", out / "capture")
     click.echo(print_metrics(m))
-    click.echo(f"pipeline {summary.frames / summary.wall:.1f} frames/s; demo in {time.perf_counter() - t0:.1f} s")
-    click.echo(f"results: {out / 'results'}/ (motion.bvh opens in Blender" + (f"; {report}" if report else "") + ")")
-
-
-def _report(out: Path, capture: Path) -> str | None:
-    """Write report.html where the viz package is installed; its path, or None."""
-    try:
-        from .viz.report import write_report
-    except ImportError:
-        return None
-    return str(write_report(out, capture))
+    click.echo(f"pipeline {summary.frames / summary.wall:.1f} frames/s (report included); demo in "
+               f"{time.perf_counter() - t0:.1f} s")
+    report = out / "results" / "report.html"
+    click.echo(f"results: {out / 'results'}/ (motion.bvh opens in Blender"
+               + (f"; open {report} in a browser" if report.is_file() else "") + ")")
 
 
 @click.command("fit")

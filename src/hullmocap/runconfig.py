@@ -9,6 +9,7 @@ creation); ``[run]`` holds the runner's own settings::
     init_frame = 12          # absent: the first frame in the initialization pose
     voxels = 64              # absent: capture.toml's
     volumes = true           # save silhouettes and hulls per frame (RLE)
+    report = true            # report.html and pictures; report_video = overlay.mp4
     body_frames = 5
     background_frames = 30
     [silhouette]             # hullmocap.silhouette.SilhouetteConfig
@@ -46,6 +47,8 @@ class RunConfig:
     background_frames: int = 30             # background frames per camera for the model
     init_search: int = 300                  # frames searched for the initialization pose
     checkpoint_every: int = 100             # frames between checkpoints for --resume (0: none)
+    report: bool = True                     # write report.html and its pictures (docs/report.md)
+    report_video: bool = True               # ... with the overlay video (overlay.mp4)
     silhouette: SilhouetteConfig = field(default_factory=SilhouetteConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     fit: FitConfig = field(default_factory=FitConfig)
@@ -65,8 +68,9 @@ class RunConfig:
             integer("init_frame", self.init_frame, 0)
         if self.voxels is not None:
             integer("voxels", self.voxels, 8)
-        if not isinstance(self.volumes, bool):
-            raise ValueError(f"run volumes: expected true or false, got {self.volumes!r}")
+        for key in ("volumes", "report", "report_video"):
+            if not isinstance(getattr(self, key), bool):
+                raise ValueError(f"run {key}: expected true or false, got {getattr(self, key)!r}")
         integer("body_frames", self.body_frames, 1)
         integer("background_frames", self.background_frames, 1)
         integer("init_search", self.init_search, 1)

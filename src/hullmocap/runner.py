@@ -168,6 +168,8 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
             summary = RunSummary(out, init, init + len(result.fits), init, dict(result.seconds),
                                  time.perf_counter() - t_wall, reinit, empty, warnings_)
             atomic_write_text(partial / "run.json", json.dumps(summary.to_dict(), indent=2) + "\n")
+            if effective.report:
+                _report(partial, capture, effective, warnings_)
             checkpoint.unlink(missing_ok=True)
         except BaseException:
             if not checkpoint.is_file():
@@ -206,6 +208,16 @@ def _start(capture: Capture, config: RunConfig):
                          fit=config.fit, tracking=config.tracking, silhouette=config.silhouette,
                          body_frames=config.body_frames)
     return effective, pipe, warnings_
+
+
+def _report(folder: Path, capture: Capture, config: RunConfig, warnings_: list[str]) -> None:
+    """report.html and its pictures (hullmocap.viz); a failure there is a warning, not a lost run."""
+    try:
+        from .viz.report import write_report
+        write_report(folder, capture, video=config.report_video)
+    except Exception as exc:                     # noqa: BLE001 - the results are complete
+        log.warning("report.html not written: %s", exc)
+        warnings_.append(f"report.html not written: {exc}")
 
 
 def _save_checkpoint(path: Path, config: RunConfig, pipe, warnings_) -> None:
