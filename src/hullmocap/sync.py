@@ -970,8 +970,10 @@ def _estimate(src: _Sources, max_lag, frames, cfg: SyncConfig, silhouette, progr
     offsets, confidence = dict(off1), dict(conf1)
     frame_conf, peak_conf, explained = {}, {}, None
     if refined:
+        # images reduced so that a voxel covers about a pixel (160 px wide at 64 voxels):
+        # finer images leave every frame's silhouettes partly unexplained by the coarse hull
         consistency = _Consistency(src.rig, src.config.volume_min, src.config.volume_max,
-                                   cfg.voxels)
+                                   cfg.voxels, max_width=round(2.5 * cfg.voxels))
         masks = {c: _Masks(src.videos[c], models[c], ranges[c][0], n_frames[c], consistency, i)
                  for i, c in enumerate(names)}
         offsets, confidence, frame_conf, peak_conf, explained = _stage2(
