@@ -46,7 +46,8 @@ def synced(work: Path, motion: str, size=(160, 120)) -> Path:
     out = work / (Path(motion).stem + suffix)
     if not (out / "capture.toml").exists():
         generate_capture(out, SynthConfig(motion=motion, frames=FRAMES, cameras=4,
-                                          size=tuple(size), background_frames=10))
+                                          size=tuple(size), background_frames=10,
+                                          camera_layout="ring"))
     return out
 
 

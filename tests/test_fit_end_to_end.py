@@ -12,7 +12,7 @@ from hullmocap.joints import JOINT_NAMES
 from hullmocap.pipeline import process_frames
 from hullmocap.synth.fitdata import capture_grid
 
-SIZE = dict(size=(320, 240), cameras=4, camera_layout="axes")
+SIZE = dict(size=(320, 240), cameras=4)          # the default camera_layout, "axes"
 
 
 def end_to_end(rec, mode, dims=None):

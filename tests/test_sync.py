@@ -40,7 +40,8 @@ def synced(tmp_path_factory, bvh_dir):
             source = str(bvh_dir / motion) if motion.endswith(".bvh") else motion
             frames = 70 if motion == "init" else FRAMES
             generate_capture(root / name, SynthConfig(
-                motion=source, frames=frames, cameras=4, size=(160, 120), background_frames=10))
+                motion=source, frames=frames, cameras=4, size=(160, 120), background_frames=10,
+                camera_layout="ring"))   # the layout docs/sync.md's figures were measured with
             made[motion] = root / name
         return made[motion]
 

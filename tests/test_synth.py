@@ -303,7 +303,9 @@ def test_features_are_visible_in_the_init_pose_and_hands_hide_while_reaching(sce
     sc = scenes["reach"]
     renderer = Renderer(sc.rig, sc.room, seed=0)
     init = renderer.render(sc.primitives(0), 0, noise=False)
-    assert all(np.all(cf.visible_fraction >= 0.8) for cf in init)
+    # the front pair sees every feature (the side cameras of the "axes" layout may not see the
+    # far hand behind the body)
+    assert all(np.all(cf.visible_fraction >= 0.8) for cf in init[:2])
     # the hands cross in front of the torso, then come near the head (frames 62-80), where the
     # front cameras lose one behind the other arm or the head
     hidden = [cf.visible_fraction[1:3].min() for f in range(62, 81, 2)

@@ -122,7 +122,7 @@ class BoardSynthConfig:
         return ring_rig(self.cameras, tuple(self.size), self.volume_min, self.volume_max,
                         distance=self.camera_distance, height=self.camera_height,
                         front_half_angle=np.radians(self.front_half_angle_deg),
-                        distortion=distortion)
+                        distortion=distortion, layout="ring")   # the board faces neighbouring pairs
 
     def to_toml_dict(self) -> dict:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}

@@ -7,7 +7,7 @@ The person starts facing +Y; the front pair stands at azimuths 90 deg -+ ``front
   camera almost opposite a front one (azimuths 60, 120, 220, 320 deg): opposite cameras see
   nearly the same silhouette, so the hull is carved from about two directions only and is fat
   front to back (too fat for the torso PCA to find the shoulder line).
-- ``"axes"``: the cameras' viewing axes (azimuth modulo 180 deg) evenly spread
+- ``"axes"`` (the default): the cameras' viewing axes (azimuth modulo 180 deg) evenly spread
   over the half circle the front pair leaves, each camera on the back half of the ring (4
   cameras: 60, 120, 200, 340 deg), as one would place cameras for a visual hull. Each camera looks at the volume centre; its focal length is chosen so that the
 whole capture volume is in view with a margin (so every camera sees every voxel).
@@ -43,7 +43,7 @@ def ring_azimuths(n: int, front_half_angle: float, layout: str = "axes") -> np.n
 
 def ring_rig(n: int, size: tuple[int, int], volume_min, volume_max, distance: float = 3.6,
              height: float = 1.7, front_half_angle: float = np.radians(30),
-             margin_px: float = 4.0, distortion=None, layout: str = "ring") -> Rig:
+             margin_px: float = 4.0, distortion=None, layout: str = "axes") -> Rig:
     """The ring rig (see module docstring). ``distortion``: (C, 5) or (5,) OpenCV coefficients."""
     vmin, vmax = np.asarray(volume_min, float), np.asarray(volume_max, float)
     target = (vmin + vmax) / 2

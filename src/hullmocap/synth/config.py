@@ -36,7 +36,7 @@ class SynthConfig:
     camera_distance: float = 4.5       # metres from the volume's vertical axis
     camera_height: float = 1.6         # metres above the floor
     front_half_angle_deg: float = 30.0  # front pair at 90 deg -+ this azimuth
-    camera_layout: str = "ring"        # the other cameras: "axes" (viewing axes spread) or
+    camera_layout: str = "axes"        # the other cameras: "axes" (viewing axes spread) or
     #                                    "ring" (evenly spread azimuths; docs/synth.md)
     distortion_k1: float = 0.0         # radial distortion of every camera (e.g. -0.1 barrel)
     noise_sigma: float = 2.0           # sensor noise, grey levels (0-255)
