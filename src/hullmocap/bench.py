@@ -268,6 +268,9 @@ def format_bench(r: dict) -> str:
                  f"{PAPER_ONLINE_FPS} frames/s without fitting):")
     lines.append(f"  {'':38s} {'paper 2002':>10s} {'paper mode':>11s} {'improved':>9s}")
     t = r["fit_table_ms"]
+    paper = dict(PAPER_TABLE_1)
+    paper["whole fit (both layers, four limbs)"] = (sum(PAPER_TABLE_1.values())
+                                                    + 3 * PAPER_TABLE_1["one layer-2 segment"])
     for k in t["paper"]:
-        lines.append(f"  {k:38s} {PAPER_TABLE_1.get(k, float('nan')):10.1f} {t['paper'][k]:11.3f} {t['improved'][k]:9.3f}")
+        lines.append(f"  {k:38s} {paper.get(k, float('nan')):10.1f} {t['paper'][k]:11.3f} {t['improved'][k]:9.3f}")
     return "\n".join(lines)
