@@ -57,7 +57,7 @@ def floor_views():
 
 @pytest.mark.parametrize("n", [3, 4, 8])
 def test_ring_in_camera_frame_comes_back_z_up(n):
-    truth = ring_rig(n, (320, 240), (-1, -1, 0), (1, 1, 2.1), distance=4.5, height=1.6)
+    truth = ring_rig(n, (320, 240), (-1, -1, 0), (1, 1, 2.1), distance=4.5, height=1.6, layout="ring")
     res = align_floor_from_cameras(_camera_frame(truth, 1), camera_height=1.6)
     assert res.method == "cameras" and "one height" in res.assumption and not res.warnings
     np.testing.assert_allclose(res.rig.centers[:, 2], 1.6, atol=1e-9)
@@ -73,7 +73,7 @@ def test_ring_in_camera_frame_comes_back_z_up(n):
 
 
 def test_uneven_heights_and_tilted_cameras_are_warned_about():
-    truth = ring_rig(4, (320, 240), (-1, -1, 0), (1, 1, 2.1), distance=4.5, height=1.6)
+    truth = ring_rig(4, (320, 240), (-1, -1, 0), (1, 1, 2.1), distance=4.5, height=1.6, layout="ring")
     raised = transform_rig(truth, np.eye(4))
     cams = list(raised)
     c = cams[2]
@@ -85,7 +85,7 @@ def test_uneven_heights_and_tilted_cameras_are_warned_about():
 
 
 def test_too_few_or_collinear_cameras_refused():
-    truth = ring_rig(4, (320, 240), (-1, -1, 0), (1, 1, 2.1), distance=4.5, height=1.6)
+    truth = ring_rig(4, (320, 240), (-1, -1, 0), (1, 1, 2.1), distance=4.5, height=1.6, layout="ring")
     with pytest.raises(ValueError, match="at least 3 cameras.*board"):
         align_floor_from_cameras(truth.subset(["cam0", "cam1"]), camera_height=1.6)
     line = Rig(tuple(Camera.look_at(f"c{i}", [i, -4.0, 1.6], [i, 0, 1.0], (320, 240), fx=300)
@@ -181,7 +181,7 @@ def test_cli_calibrate_align(tmp_path, floor_views):
 
 
 def test_import_of_a_camera_frame_rig_says_so_then_align(tmp_path):
-    truth = ring_rig(4, (320, 240), (-1, -1, 0), (1, 1, 2.1), distance=4.5, height=2.0)
+    truth = ring_rig(4, (320, 240), (-1, -1, 0), (1, 1, 2.1), distance=4.5, height=2.0, layout="ring")
     _camera_frame(truth, 0).dump(tmp_path / "anipose.toml")       # anipose's layout and world
     out = tmp_path / "calibration.toml"
     run = CliRunner().invoke(main, ["calibrate", "import", str(tmp_path / "anipose.toml"),
