@@ -138,16 +138,24 @@ def atomic_folder(out: str | os.PathLike, overwrite: bool = False):
     os.chmod(tmp, 0o777 & ~_umask())          # mkdtemp's folder is private (0700)
     try:
         yield tmp
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
+        replace_folder(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def replace_folder(new: str | os.PathLike, out: str | os.PathLike) -> None:
+    """Move the completed folder ``new`` to ``out`` (same file system), replacing an existing
+    ``out``: it is renamed aside first, so ``out`` is at every moment either the old folder or
+    the new one (for a moment neither), never a mixture."""
+    new, out = Path(new), Path(out)
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        os.replace(out, old)
+        os.replace(new, out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(new, out)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:

@@ -25,7 +25,7 @@ from . import rle
 from .body import BodyDims
 from .capture import Capture
 from .export.results import write_results
-from .fileio import atomic_write_bytes, atomic_write_text, write_toml
+from .fileio import atomic_write_bytes, atomic_write_text, replace_folder, write_toml
 from .gvd import check_init_pose, front_facing, person_left_in_image
 from .grid import VoxelGrid
 from .joints import FEATURE_NAMES
@@ -175,7 +175,7 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
             if not checkpoint.is_file():
                 shutil.rmtree(partial, ignore_errors=True)
             raise
-        _replace(partial, out)
+        replace_folder(partial, out)
         summary.wall = time.perf_counter() - t_wall
         return summary
 
@@ -224,17 +224,6 @@ def _save_checkpoint(path: Path, config: RunConfig, pipe, warnings_) -> None:
     data = pickle.dumps({"config": config, "pipeline": pipe, "warnings": list(warnings_)},
                         protocol=pickle.HIGHEST_PROTOCOL)
     atomic_write_bytes(path, data)
-
-
-def _replace(partial: Path, out: Path) -> None:
-    """Move the completed ``partial`` folder to ``out`` (an existing ``out`` replaced)."""
-    if out.exists():
-        old = out.with_name(f".{out.name}.old-{os.getpid()}")
-        os.replace(out, old)
-        os.replace(partial, out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(partial, out)
 
 
 class _VolumeSaver:
