@@ -50,3 +50,22 @@ def test_end_to_end_with_estimated_body(rendered):
     print(f"\nwave improved: estimated body {err.mean() * 1000:.1f} mm, true body {err_true.mean() * 1000:.1f} mm")
     assert abs(res.dims.height - rec.scene.dims.height) <= 0.05
     assert err.mean() <= err_true.mean() + 0.005
+
+
+#: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm), today's
+#: level: the issue's target is <= 45 mm on each (met on cmu_12_01_walk only); the feet
+#: trackers of issue 4 decide the rest (docs/fitting.md)
+BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 46.2, "bvhtoolbox_walk01.bvh": 53.8,
+              "cmu_12_01_walk.bvh": 40.8, "cmu_131_01.bvh": 52.5}
+
+
+@pytest.mark.parametrize("name", sorted(BVH_LEVELS))
+def test_end_to_end_on_captures_from_the_bvh_files(rendered, bvh_files, name):
+    path = next(f for f in bvh_files if f.name == name)
+    rec = rendered(str(path), frames=90, sample=90, camera_layout="axes", **SIZE)
+    _, _, impr = end_to_end(rec, "improved")
+    _, _, paper = end_to_end(rec, "paper")
+    print(f"\n{name}: end-to-end MPJPE paper {paper.mean() * 1000:.1f} mm, improved "
+          f"{impr.mean() * 1000:.1f} mm (issue target 45)")
+    assert impr.mean() * 1000 <= BVH_LEVELS[name] + 8.0
+    assert impr.mean() < paper.mean()
