@@ -149,8 +149,8 @@ def synth_pose(motion: str, frames: int = 40):
     right = _unit(p[:, J["r_hip"]] - p[:, J["l_hip"]])
     up = _unit(_perp(p[:, J["neck"]] - p[:, J["pelvis"]], right))
     pelvis = np.stack([right, np.cross(up, right), up], axis=-1)
-    spine = p[:, J["pelvis"]] + 0.5 * s.neck_pelvis * up
-    neck = spine + 0.5 * s.neck_pelvis * _unit(p[:, J["neck"]] - spine)
+    spine = p[:, J["pelvis"]].copy()          # the BVH's Spine sits at the pelvis
+    neck = spine + s.neck_pelvis * _unit(p[:, J["neck"]] - spine)
     upper = [J[n] for n in ("head", "neck", "l_shoulder", "l_elbow", "l_hand",
                             "r_shoulder", "r_elbow", "r_hand")]
     p[:, upper] += (neck - p[:, J["neck"]])[:, None]

@@ -32,6 +32,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 def run_dirs(tmp_path_factory):
     """(capture, results): a 30-frame synthetic 'wave' capture (4 cameras on the axes,
     320x240) and its ``hullmocap run`` results folder."""
+    from hullmocap.runconfig import RunConfig
     from hullmocap.runner import run_capture
     from hullmocap.synth.config import SynthConfig
     from hullmocap.synth.generate import generate_capture
@@ -39,7 +40,7 @@ def run_dirs(tmp_path_factory):
     root = tmp_path_factory.mktemp("viz")
     cap, out = root / "capture", root / "results"
     generate_capture(cap, SynthConfig(motion="wave", frames=30, camera_layout="axes"))
-    run_capture(cap, out)
+    run_capture(cap, out, RunConfig(report=False))   # the tests write the report themselves
     return cap, out
 
 
