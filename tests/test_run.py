@@ -223,3 +223,19 @@ def test_memory_stays_flat_over_a_long_capture(capture):
     tracemalloc.stop()
     print(f"\nmemory held after 70 more frames: {grown / 1e3:.0f} KB ({grown / 70 / 1e3:.1f} KB per frame)")
     assert grown / 70 < 20e3
+
+
+def test_partial_hulls_of_camera_pairs_equal_one_carve(results, capture, tmp_path):
+    """hull_groups "pairs" (the default: a partial hull per camera pair, RLE-encoded and
+    intersected, as the paper's camera PCs do) gives the same hulls as one carve of all."""
+    out, _ = results
+    assert RunConfig.load(out / "config.toml").hull_groups == "pairs"
+    other = tmp_path / "all"
+    run_capture(capture, other, RunConfig(hull_groups="all", report=False))
+    for k in (0, 17, 35):
+        name = f"volumes/hull/{k:06d}.rle"
+        assert (out / name).read_bytes() == (other / name).read_bytes()
+    a, b = np.load(out / "joints.npz"), np.load(other / "joints.npz")
+    assert np.array_equal(a["positions"], b["positions"])
+    with pytest.raises(ValueError, match="every camera"):
+        run_capture(capture, tmp_path / "bad", RunConfig(hull_groups=[["cam0", "cam1"]]))

@@ -1,8 +1,9 @@
 """``hullmocap bench``: every stage timed on synthetic captures in one process, ours against
 baselines, with the paper's Table 1 beside ours (issue 6, section 5).
 
-Per set-up (4 cameras 320x240 64^3, 8 cameras 640x480 128^3): silhouettes, hull, tracking and
-fit per frame, and the whole pipeline's frames per second, decoding excluded (the frames are
+Per set-up (4 cameras 320x240 64^3, 8 cameras 640x480 128^3): silhouettes, hull (partial
+hulls of camera pairs, run-length encoded, decoded and intersected, as ``hullmocap run``
+does), tracking and fit per frame, and the whole pipeline's frames per second, decoding excluded (the frames are
 rendered into memory first), against: OpenCV's MOG2 for the silhouettes, the naive carve that
 projects every voxel every frame for the hull, the previous per-frame tracker
 (:class:`hullmocap.tracking_reference.ReferenceTracker`) for tracking, and a generic
@@ -180,11 +181,11 @@ def bench_setup(cameras: int, size: tuple[int, int], voxels: int, frames: int = 
     rec = RenderedCapture(cfg, sample=frames)
     grid = VoxelGrid.from_bounds(cfg.volume_min, cfg.volume_max, voxels)
     front = ("cam0", "cam1")
-    warm = FramePipeline(rec.rig, rec.backgrounds, grid, front, dims=rec.scene.dims)
+    warm = FramePipeline(rec.rig, rec.backgrounds, grid, front, dims=rec.scene.dims, hull_groups="pairs")
     for images in rec.images[:3]:                  # compile the kernels, build the tables
         warm.push(images)
-    pipe = FramePipeline(rec.rig, rec.backgrounds, grid, front, dims=rec.scene.dims)
-    pipe._carver = warm.carver
+    pipe = FramePipeline(rec.rig, rec.backgrounds, grid, front, dims=rec.scene.dims, hull_groups="pairs")
+    pipe._carver, pipe._partials = warm._carver, warm._partials
     masks, hulls = [], []
     pipe.push(rec.images[0])                       # initialization: not a per-frame cost
     pipe.seconds = dict.fromkeys(STAGES, 0.0)

@@ -21,6 +21,7 @@ from .features import start_tracking
 from .fit import FitConfig, FrameFit, SkeletonFitter
 from .flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
 from .grid import VoxelGrid
+from . import rle
 from .hull import HullCarver
 from .silhouette import SilhouetteConfig, fit_rig, segment_frame
 from .tracking import FrameFeatures, TrackingConfig
@@ -76,7 +77,7 @@ class FramePipeline:
     def __init__(self, rig: Rig, backgrounds: Sequence, grid: VoxelGrid, front: tuple[str, str],
                  dims: BodyDims | None = None, fit: FitConfig = FitConfig(),
                  tracking: TrackingConfig | None = None, silhouette: SilhouetteConfig | None = None,
-                 body_frames: int = 5):
+                 body_frames: int = 5, hull_groups="all"):
         if isinstance(body_frames, bool) or not isinstance(body_frames, int) or body_frames < 1:
             raise ValueError(f"body_frames: expected an integer >= 1, got {body_frames!r}")
         self.rig, self.grid, self.front, self.dims = rig, grid, tuple(front), dims
@@ -90,11 +91,12 @@ class FramePipeline:
         self.features: list[FrameFeatures] = []
         self.hull_voxels: list[int] = []
         self.held: list = []
-        self._carver = None
+        self.groups = camera_groups(rig, hull_groups)
+        self._carver = self._partials = None
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        state["_carver"] = None
+        state["_carver"] = state["_partials"] = None
         return state
 
     @property
@@ -108,13 +110,26 @@ class FramePipeline:
             self._carver = HullCarver(self.rig, self.grid)
         return self._carver
 
+    def carve(self, masks) -> np.ndarray:
+        """The frame's visual hull: one carve of every camera, or (paper section 2) a partial
+        hull per camera group, run-length encoded as a camera node would send it, decoded and
+        intersected; the same voxels either way (tested)."""
+        if self.groups is None:
+            return self.carver.carve(masks)
+        if self._partials is None:
+            self._partials = [HullCarver(self.rig.subset(g), self.grid, min_views=0) for g in self.groups]
+        index = {c.name: i for i, c in enumerate(self.rig)}
+        encoded = [rle.encode(carver.carve([masks[index[n]] for n in g]))
+                   for carver, g in zip(self._partials, self.groups)]
+        return rle.intersect(encoded) & self.carver.in_view
+
     def push(self, images: Sequence[np.ndarray], keep=None) -> None:
         """Process the next frame (one image per camera)."""
         i = len(self.features)
         t0 = time.perf_counter()
         masks = segment_frame(self.models, images, frame=i)
         t1 = time.perf_counter()
-        hull = self.carver.carve(masks)
+        hull = self.carve(masks)
         t2 = time.perf_counter()
         if self.tracker is None:
             self.tracker = start_tracking(self.rig, self.front, self.centre, images, masks, self.tracking)
@@ -166,6 +181,24 @@ class FramePipeline:
             frame_fit.flags |= FLAG_FEATURE_MISSING
         self.seconds["fit"] += time.perf_counter() - t
         self.fits.append(frame_fit)
+
+
+def camera_groups(rig: Rig, groups) -> list[tuple[str, ...]] | None:
+    """The camera groups of the partial hulls: ``"all"`` (None: one carve of every camera),
+    ``"pairs"`` (consecutive pairs in rig order, as the paper's two cameras per PC; an odd last
+    camera alone) or a list of lists of camera names covering every camera once."""
+    names = [c.name for c in rig]
+    if groups == "all":
+        return None
+    if groups == "pairs":
+        return [tuple(names[i:i + 2]) for i in range(0, len(names), 2)]
+    if isinstance(groups, str) or not all(isinstance(g, (list, tuple)) for g in groups):
+        raise ValueError(f"hull_groups: expected \"all\", \"pairs\" or a list of lists of camera "
+                         f"names, got {groups!r}")
+    flat = [n for g in groups for n in g]
+    if sorted(flat) != sorted(names):
+        raise ValueError(f"hull_groups: the groups {groups!r} must hold every camera ({names}) once")
+    return [tuple(g) for g in groups]
 
 
 def _body_from(held, grid: VoxelGrid) -> BodyDims:

@@ -49,6 +49,7 @@ class RunConfig:
     checkpoint_every: int = 100             # frames between checkpoints for --resume (0: none)
     report: bool = True                     # write report.html and its pictures (docs/report.md)
     report_video: bool = True               # ... with the overlay video (overlay.mp4)
+    hull_groups: Any = "pairs"              # partial hulls per camera group: "pairs", "all", [[names]]
     silhouette: SilhouetteConfig = field(default_factory=SilhouetteConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     fit: FitConfig = field(default_factory=FitConfig)
@@ -75,6 +76,13 @@ class RunConfig:
         integer("background_frames", self.background_frames, 1)
         integer("init_search", self.init_search, 1)
         integer("checkpoint_every", self.checkpoint_every, 0)
+        g = self.hull_groups
+        if isinstance(g, list):
+            object.__setattr__(self, "hull_groups", tuple(tuple(x) if isinstance(x, list) else x for x in g))
+        if not (self.hull_groups in ("pairs", "all") or (isinstance(self.hull_groups, tuple) and all(
+                isinstance(x, tuple) and x and all(isinstance(n, str) for n in x) for x in self.hull_groups))):
+            raise ValueError(f"run hull_groups: expected \"pairs\", \"all\" or a list of lists of "
+                             f"camera names, got {self.hull_groups!r}")
 
     # -- TOML -----------------------------------------------------------------------------
     def to_toml_dict(self) -> dict[str, Any]:
@@ -85,7 +93,7 @@ class RunConfig:
                 continue
             v = getattr(self, f.name)
             if v is not None:
-                run[f.name] = list(v) if isinstance(v, tuple) else v
+                run[f.name] = [list(x) if isinstance(x, tuple) else x for x in v] if isinstance(v, tuple) else v
         out: dict[str, Any] = {"format_version": CONFIG_FORMAT_VERSION, "run": run}
         for name in STAGE_TABLES:
             stage = getattr(self, name)

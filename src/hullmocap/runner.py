@@ -206,7 +206,7 @@ def _start(capture: Capture, config: RunConfig):
                          f"(frame {init}) and are not fitted")
     pipe = FramePipeline(capture.rig, backgrounds, grid, capture.front_cameras, dims=dims,
                          fit=config.fit, tracking=config.tracking, silhouette=config.silhouette,
-                         body_frames=config.body_frames)
+                         body_frames=config.body_frames, hull_groups=config.hull_groups)
     return effective, pipe, warnings_
 
 
