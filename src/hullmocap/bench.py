@@ -2,8 +2,7 @@
 baselines, with the paper's Table 1 beside ours (issue 6, section 5).
 
 Per set-up (4 cameras 320x240 64^3, 8 cameras 640x480 128^3): silhouettes, hull (partial
-hulls of camera pairs, run-length encoded, decoded and intersected, as ``hullmocap run``
-does), tracking and fit per frame, and the whole pipeline's frames per second, decoding excluded (the frames are
+hulls of camera pairs, intersected, as ``hullmocap run`` does), tracking and fit per frame, and the whole pipeline's frames per second, decoding excluded (the frames are
 rendered into memory first), against: OpenCV's MOG2 for the silhouettes, the naive carve that
 projects every voxel every frame for the hull, the previous per-frame tracker
 (:class:`hullmocap.tracking_reference.ReferenceTracker`) for tracking, and a generic

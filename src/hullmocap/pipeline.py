@@ -21,8 +21,7 @@ from .features import start_tracking
 from .fit import FitConfig, FrameFit, SkeletonFitter
 from .flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
 from .grid import VoxelGrid
-from . import rle
-from .hull import HullCarver
+from .hull import HullCarver, intersect_partial_hulls
 from .silhouette import SilhouetteConfig, fit_rig, segment_frame
 from .tracking import FrameFeatures, TrackingConfig
 
@@ -112,16 +111,16 @@ class FramePipeline:
 
     def carve(self, masks) -> np.ndarray:
         """The frame's visual hull: one carve of every camera, or (paper section 2) a partial
-        hull per camera group, run-length encoded as a camera node would send it, decoded and
-        intersected; the same voxels either way (tested)."""
+        hull per camera group, intersected; the same voxels either way (tested). In one process
+        the partial hulls are intersected as they are; a camera node would send them
+        run-length encoded (:mod:`hullmocap.rle`, whose round trip is exact)."""
         if self.groups is None:
             return self.carver.carve(masks)
         if self._partials is None:
             self._partials = [HullCarver(self.rig.subset(g), self.grid, min_views=0) for g in self.groups]
         index = {c.name: i for i, c in enumerate(self.rig)}
-        encoded = [rle.encode(carver.carve([masks[index[n]] for n in g]))
-                   for carver, g in zip(self._partials, self.groups)]
-        return rle.intersect(encoded) & self.carver.in_view
+        partials = [carver.carve([masks[index[n]] for n in g]) for carver, g in zip(self._partials, self.groups)]
+        return intersect_partial_hulls(partials, self.carver.in_view)
 
     def push(self, images: Sequence[np.ndarray], keep=None) -> None:
         """Process the next frame (one image per camera)."""
