@@ -30,6 +30,7 @@ import numpy as np
 from hullmocap.sync import estimate_offsets
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.generate import generate_capture
+from hullmocap.synth.unsync import unsynced_copy
 
 FRAMES = 180       # frames of each synchronized capture
 REF_START = 30     # the reference camera's video starts at this frame of it
@@ -53,27 +54,10 @@ def synced(work: Path, motion: str, size=(160, 120)) -> Path:
 
 def unsynced(base: Path, out: Path, offsets: dict[str, int], lengths: dict[str, int]) -> Path:
     """Camera c's video of the copy is frames [REF_START - offsets[c], + lengths[c]) of the
-    synchronized capture, so its offset is exactly offsets[c] (as in tests/test_sync.py)."""
+    synchronized capture, so its offset is exactly offsets[c] (hullmocap.synth.unsync)."""
     if out.exists():
         shutil.rmtree(out)
-    out.mkdir(parents=True)
-    for name in ("calibration.toml", "capture.toml"):
-        shutil.copy(base / name, out / name)
-    shutil.copytree(base / "background", out / "background", copy_function=_link)
-    for cam, offset in offsets.items():
-        start = REF_START - offset
-        (out / "videos" / cam).mkdir(parents=True)
-        for j in range(lengths[cam]):
-            _link(base / "videos" / cam / f"{start + j:06d}.png",
-                  out / "videos" / cam / f"{j:06d}.png")
-    return out
-
-
-def _link(src, dst):
-    try:
-        os.link(src, dst)
-    except OSError:
-        shutil.copy2(src, dst)
+    return unsynced_copy(base, out, offsets, lengths, REF_START)
 
 
 def draw(rng: np.random.Generator, n_base: int) -> tuple[dict[str, int], dict[str, int]]:

@@ -4,7 +4,6 @@ start, so its offset is known exactly."""
 
 from __future__ import annotations
 
-import os
 import shutil
 import warnings
 from pathlib import Path
@@ -16,6 +15,7 @@ from click.testing import CliRunner
 from hullmocap.capture import Capture
 from hullmocap.cli import main
 from hullmocap.fileio import read_toml, write_toml
+from hullmocap.synth.unsync import unsynced_copy
 from hullmocap.sync import (LOW_CONFIDENCE, SyncConfig, estimate_offsets, motion_energy,
                             ncc_curve, open_for_sync, peak_margin, write_offsets, _frame_loss,
                             _periodicity)
@@ -50,29 +50,9 @@ def synced(tmp_path_factory, bvh_dir):
 
 def unsynced(base: Path, out: Path, offsets: dict[str, int], lengths: dict[str, int],
              ref_start: int = REF_START) -> Path:
-    """A copy of capture ``base`` whose camera c's video is frames [ref_start - offsets[c],
-    + lengths[c]) of the synchronized one (renumbered from 0), so that the offset of c is
-    exactly ``offsets[c]``: capture frame k (the reference's video frame k, base frame
-    ref_start + k) is c's video frame k + offsets[c]. Images are hard links where possible."""
-    out.mkdir(parents=True)
-    for name in ("calibration.toml", "capture.toml"):
-        shutil.copy(base / name, out / name)
-    shutil.copytree(base / "background", out / "background", copy_function=_link)
-    for cam, offset in offsets.items():
-        start = ref_start - offset
-        assert 0 <= start and start + lengths[cam] <= len(os.listdir(base / "videos" / cam))
-        (out / "videos" / cam).mkdir(parents=True)
-        for j in range(lengths[cam]):
-            _link(base / "videos" / cam / f"{start + j:06d}.png",
-                  out / "videos" / cam / f"{j:06d}.png")
-    return out
-
-
-def _link(src, dst):
-    try:
-        os.link(src, dst)
-    except OSError:
-        shutil.copy2(src, dst)
+    """A copy of capture ``base`` in which camera c's offset is exactly ``offsets[c]``
+    (:func:`hullmocap.synth.unsync.unsynced_copy`)."""
+    return unsynced_copy(base, out, offsets, lengths, ref_start)
 
 
 # ---- the parts ------------------------------------------------------------------------------
