@@ -117,9 +117,10 @@ class FramePipeline:
         if self.groups is None:
             return self.carver.carve(masks)
         if self._partials is None:
-            self._partials = [HullCarver(self.rig.subset(g), self.grid, min_views=0) for g in self.groups]
-        index = {c.name: i for i, c in enumerate(self.rig)}
-        partials = [carver.carve([masks[index[n]] for n in g]) for carver, g in zip(self._partials, self.groups)]
+            index = {c.name: i for i, c in enumerate(self.rig)}
+            self._partials = [(HullCarver(self.rig.subset(g), self.grid, min_views=0), [index[n] for n in g])
+                              for g in self.groups]
+        partials = [carver.carve([masks[i] for i in idx]) for carver, idx in self._partials]
         return intersect_partial_hulls(partials, self.carver.in_view)
 
     def push(self, images: Sequence[np.ndarray], keep=None) -> None:
