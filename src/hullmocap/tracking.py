@@ -75,6 +75,9 @@ class TrackingConfig:
     feet_order_m: float = 0.05       # the left foot this far right of the right one: relabel
     feet_apart_m: float = 0.06       # feet closer than this: one is on the other's blob
     foot_max_height: float = 0.35    # a foot above this fraction of the init height: wrong blob
+    hands_close_m: float = 0.15      # hands closer than this: their labelling is decided ...
+    hands_apart_m: float = 0.20      # ... once they are this far apart again for 3 frames ...
+    hands_window_gain: float = 1.5   # ... by the smoother joining trajectories (this much smoother)
 
     def __post_init__(self):
         if self.mode not in ("paper", "all"):
@@ -141,6 +144,10 @@ class FeatureTracker:
         self.xyz_velocity = np.zeros_like(xyz)
         self._shoulders, self._reach = _arm_reach(xyz, config.reach_margin)
         self._lateral, self._foot_top = _body_axes(xyz, config.foot_max_height)
+        self._hand_hist = []          # (frame, hands (2, 3)) of the last triangulated frames
+        self._hands_entry = None      # (frame, positions (2, 3), velocities (2, 3)) when they came close
+        self._hands_apart = 0         # triangulated frames apart since
+        self._frame_no = 0
 
     # -- initialization -----------------------------------------------------------------------
     @classmethod
@@ -292,6 +299,53 @@ class FeatureTracker:
             return uv, xyz, err, misses
         return self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
 
+    def _fix_hands_window(self, uv, xyz, err, predicted_xyz):
+        """Decide the hands' labelling over the frames they were close: when they came closer
+        than ``hands_close_m``, their positions and velocities were kept; once they have been
+        ``hands_apart_m`` apart for 3 triangulated frames, the two ways of joining those states
+        to the present ones (as labelled, or exchanged) are compared by the integrated squared
+        acceleration of the cubic joining each hand's two states; the exchange is made (every
+        camera) when it is ``hands_window_gain`` times smoother. Shared with the reference
+        tracker."""
+        cfg = self.config
+        i, j = PAIRS[0]
+        hands = xyz[[i, j]]
+        self._frame_no += 1
+        if not np.isfinite(hands).all():
+            return uv, xyz, err
+        now, hist = self._frame_no, self._hand_hist
+        hist.append((now, hands.copy()))
+        if len(hist) > 4:
+            del hist[0]
+        d = float(np.linalg.norm(hands[0] - hands[1]))
+        if self._hands_entry is None:
+            if d < cfg.hands_close_m and len(hist) >= 3 and now - hist[-3][0] <= 6:
+                (f0, p0), (fb, pb) = hist[-2], hist[-3]
+                self._hands_entry = (f0, p0, (p0 - pb) / (f0 - fb))
+                self._hands_apart = 0
+            return uv, xyz, err
+        if d < cfg.hands_apart_m:
+            self._hands_apart = 0
+            return uv, xyz, err
+        self._hands_apart += 1
+        if self._hands_apart < 3:
+            return uv, xyz, err
+        f0, p0, v0 = self._hands_entry
+        self._hands_entry = None
+        (f1, p1), (fb, pb) = hist[-1], hist[-3]
+        v1, T = (p1 - pb) / (f1 - fb), float(f1 - f0)
+
+        def cost(a, b):                       # cubic from (p0[a], v0[a]) to (p1[b], v1[b]) over T
+            dp = p1[b] - p0[a]
+            return (4.0 / T * (v0[a] @ v0[a] + v0[a] @ v1[b] + v1[b] @ v1[b])
+                    - 12.0 / T ** 2 * dp @ (v0[a] + v1[b]) + 12.0 / T ** 3 * dp @ dp)
+        same, crossed = cost(0, 0) + cost(1, 1), cost(0, 1) + cost(1, 0)
+        if crossed * cfg.hands_window_gain < same:
+            hist.clear()
+            misses = np.zeros(len(FEATURE_NAMES), int)
+            uv, xyz, err, _ = self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
+        return uv, xyz, err
+
     def _relabel(self, uv, xyz, err, misses, predicted_xyz, i, j):
         """Exchange features ``i`` and ``j`` in every camera (their colours stay), and in the
         predictions (in place); returns uv, xyz, err, misses exchanged."""
@@ -310,6 +364,7 @@ class FeatureTracker:
         triangulation ``xyz`` (5, 3) and reprojection errors ``err`` (C_tracked, 5): positions
         of the features not triangulated, confidence, and the prediction's state. Shared with
         the reference tracker (not a hot path)."""
+        uv, xyz, err = self._fix_hands_window(uv, xyz, err, predicted_xyz)
         seen = np.isfinite(uv[..., 0])
         n_seen = seen.sum(axis=0)
         with np.errstate(invalid="ignore", divide="ignore"):
