@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hullmocap.evaluate import swap_and_recovery
 from hullmocap.features import stack, start_tracking, track_sequence
 from hullmocap.joints import FEATURE_JOINTS
 from hullmocap.tracking import TrackingConfig
@@ -46,22 +47,9 @@ def capture(seed: int, cache: Path | None):
 
 def score(out, truth, visible):
     """Longest identity swap (frames), recovery after each occlusion (frames; 99: never),
-    median 3D error (m); the test's definitions."""
-    e3 = np.linalg.norm(out["xyz"] - truth, axis=2)
-    longest = 0
-    for a, b in ((1, 2), (2, 1), (3, 4), (4, 3)):
-        swapped = (np.linalg.norm(out["xyz"][:, a] - truth[:, b], axis=1)
-                   < np.linalg.norm(out["xyz"][:, a] - truth[:, a], axis=1))
-        swapped &= (np.linalg.norm(truth[:, a] - truth[:, b], axis=1) > 0.1) & ~out["predicted"][:, a]
-        runs = np.diff(np.r_[0, swapped.astype(int), 0])
-        longest = max(longest, (np.flatnonzero(runs == -1) - np.flatnonzero(runs == 1)).max(initial=0))
-    seen = visible[:, :2].all(axis=1)
-    recovery = []
-    for i in range(5):
-        for e in np.flatnonzero(np.diff(np.r_[0, (~seen[:, i]).astype(int), 0]) == -1):
-            back = np.flatnonzero(e3[e:e + 30, i] < 0.030)
-            recovery.append(int(back[0]) if len(back) else 99)
-    return int(longest), recovery, float(np.median(e3))
+    median 3D error (m): the test's definitions (hullmocap.evaluate.swap_and_recovery)."""
+    longest, recovery = swap_and_recovery(out["xyz"], out["predicted"], truth, visible[:, :2].all(axis=1))
+    return longest, recovery, float(np.median(np.linalg.norm(out["xyz"] - truth, axis=2)))
 
 
 def run(seed: int, cache: Path | None, config: TrackingConfig):

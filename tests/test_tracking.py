@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
+from hullmocap.evaluate import swap_and_recovery
 from hullmocap.features import stack, start_tracking, track_sequence
 from hullmocap.gvd import NotInitPose, check_init_pose, decompose, front_facing, person_left_in_image
 from hullmocap.joints import FEATURE_JOINTS, FEATURE_NAMES
@@ -108,19 +109,8 @@ def test_reach_keeps_identities_and_recovers_after_occlusions(rendered):
     truth = rec.scene.joints[rec.frame_indices[1:]][:, list(FEATURE_JOINTS)]
     # an identity swap: a feature the tracker reports as triangulated (not a guess) that lies
     # nearer the other hand's (foot's) truth than its own, the two being apart
-    longest = 0
-    for a, b in ((1, 2), (2, 1), (3, 4), (4, 3)):
-        swapped = (np.linalg.norm(out["xyz"][:, a] - truth[:, b], axis=1)
-                   < np.linalg.norm(out["xyz"][:, a] - truth[:, a], axis=1))
-        swapped &= (np.linalg.norm(truth[:, a] - truth[:, b], axis=1) > 0.1) & ~out["predicted"][:, a]
-        runs = np.diff(np.r_[0, swapped.astype(int), 0])
-        longest = max(longest, (np.flatnonzero(runs == -1) - np.flatnonzero(runs == 1)).max(initial=0))
     seen = rec.visible[1:, :2].all(axis=1)                               # (F, 5) in both front cameras
-    recovery = []
-    for i in range(5):
-        for e in np.flatnonzero(np.diff(np.r_[0, (~seen[:, i]).astype(int), 0]) == -1):
-            back = np.flatnonzero(e3[e:e + 30, i] < 0.030)
-            recovery.append(int(back[0]) if len(back) else 99)
+    longest, recovery = swap_and_recovery(out["xyz"], out["predicted"], truth, seen)
     print(f"\nreach: longest identity swap {longest} frames; back within 30 mm after occlusions "
           f"{recovery} frames; median 3D {np.median(e3) * 1000:.1f} mm")
     assert longest <= 5

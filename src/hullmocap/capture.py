@@ -244,12 +244,7 @@ class Capture:
                 problems.append(f"no frame common to all cameras: counts {listing}, offsets "
                                 f"{offsets} give capture frames [{first}, {stop})")
         if problems or missing:
-            for src in (s for d in sources.values() for s in d.values()):
-                src.close()
-            lines = problems + missing
-            text = lines[0] if len(lines) == 1 else f"{len(lines)} problems:\n" + "\n".join(
-                f"  - {p}" for p in lines)
-            raise (ValueError if problems else FileNotFoundError)(f"{path}: {text}")
+            raise_problems(path, problems, missing, sources)
         return cls(path, rig, config, videos, sources["background"])
 
     def frames(self, start: int | None = None, stop: int | None = None
@@ -322,6 +317,18 @@ class Capture:
 
     def __repr__(self) -> str:
         return f"Capture('{self.path}', {list(self.camera_names)}, frames {self.frame_range})"
+
+
+def raise_problems(path: Path, problems: list[str], missing: list[str],
+                   sources: dict[str, dict[str, FrameSource]]) -> None:
+    """Close the ``sources`` opened so far and raise one error listing every problem of the
+    folder ``path``: ValueError, or FileNotFoundError when only files are ``missing``."""
+    for src in (s for d in sources.values() for s in d.values()):
+        src.close()
+    lines = problems + missing
+    text = lines[0] if len(lines) == 1 else f"{len(lines)} problems:\n" + "\n".join(
+        f"  - {p}" for p in lines)
+    raise (ValueError if problems else FileNotFoundError)(f"{path}: {text}")
 
 
 def _overlap(counts: Mapping[str, int], offsets: Mapping[str, int]) -> tuple[int, int]:

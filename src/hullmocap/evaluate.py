@@ -165,3 +165,28 @@ def _hull_iou(vol: Path, truth, picks) -> dict:
         ious.append(_ratio((hull & body).sum(), union))
     return {"mean": float(np.nanmean(ious)), "median": float(np.nanmedian(ious)),
             "min": float(np.nanmin(ious))}
+
+
+def swap_and_recovery(xyz: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
+                      seen: np.ndarray) -> tuple[int, list[int]]:
+    """Issue 4's identity measures of tracked features against the truth.
+
+    ``xyz``, ``truth`` (F, 5, 3) metres; ``predicted`` (F, 5) bool (a guess, not an identity
+    claim); ``seen`` (F, 5) bool: the feature is visible in both front cameras. Returns the
+    longest identity swap in frames (a triangulated hand or foot nearer the other one's truth
+    than its own, the two more than 10 cm apart) and, for every occlusion, the frames after it
+    ends until the feature is within 30 mm of the truth (99: not within 30 frames)."""
+    e3 = np.linalg.norm(xyz - truth, axis=2)
+    longest = 0
+    for a, b in ((1, 2), (2, 1), (3, 4), (4, 3)):
+        swapped = (np.linalg.norm(xyz[:, a] - truth[:, b], axis=1)
+                   < np.linalg.norm(xyz[:, a] - truth[:, a], axis=1))
+        swapped &= (np.linalg.norm(truth[:, a] - truth[:, b], axis=1) > 0.1) & ~predicted[:, a]
+        runs = np.diff(np.r_[0, swapped.astype(int), 0])
+        longest = max(longest, int((np.flatnonzero(runs == -1) - np.flatnonzero(runs == 1)).max(initial=0)))
+    recovery = []
+    for i in range(xyz.shape[1]):
+        for e in np.flatnonzero(np.diff(np.r_[0, (~seen[:, i]).astype(int), 0]) == -1):
+            back = np.flatnonzero(e3[e:e + 30, i] < 0.030)
+            recovery.append(int(back[0]) if len(back) else 99)
+    return longest, recovery

@@ -60,7 +60,7 @@ import cv2
 import numpy as np
 
 from .camera import Rig
-from .capture import Capture, CaptureConfig
+from .capture import Capture, CaptureConfig, raise_problems
 from .fileio import read_toml, write_toml
 from .grid import VoxelGrid
 from .silhouette import BackgroundModel, SilhouetteConfig
@@ -265,12 +265,7 @@ def open_for_sync(capture: str | os.PathLike | Capture) -> _Sources:
                                 + (" as in calibration.toml" if rig is not None else
                                    " as the camera's video"))
     if problems or missing:
-        for src in (s for d in opened.values() for s in d.values()):
-            src.close()
-        lines = problems + missing
-        text = lines[0] if len(lines) == 1 else f"{len(lines)} problems:\n" + "\n".join(
-            f"  - {p}" for p in lines)
-        raise (ValueError if problems else FileNotFoundError)(f"{path}: {text}")
+        raise_problems(path, problems, missing, opened)
     return _Sources(path, tuple(names), rig, config, opened["videos"], opened["background"],
                     owned=True)
 

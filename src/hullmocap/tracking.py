@@ -497,41 +497,34 @@ class FeatureTracker:
                     + cfg.jump_px_per_m * float(max(jumps[i], jumps[j])))
             if base < cfg.swap_threshold:
                 continue
-            best, best_k = base, None
-            for k in range(len(self.cameras)):
-                alt = uv.copy()
-                alt[k, [i, j]] = alt[k, [j, i]]
-                e = self._pair_score(alt, i, j, predicted_xyz)
-                if e < best:
-                    best, best_k = e, k
-            if best_k is not None and best * cfg.swap_gain < base:
-                tr = self.tracks[best_k]
-                tr[i], tr[j] = tr[j], tr[i]
-                tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist   # keep each feature's colours
-                changed = True
+            changed |= self._exchange_if_better(uv, i, j, predicted_xyz, base, self._pair_score)
         return changed
+
+    def _exchange_if_better(self, uv, i, j, predicted_xyz, base: float, score) -> bool:
+        """Exchange features i and j in the one camera where that makes ``score`` (a pair
+        score, lower is better) ``swap_gain`` times better than ``base``; whether it did."""
+        best, best_k = base, None
+        for k in range(len(self.cameras)):
+            alt = uv.copy()
+            alt[k, [i, j]] = alt[k, [j, i]]
+            e = score(alt, i, j, predicted_xyz)
+            if e < best:
+                best, best_k = e, k
+        if best_k is None or best * self.config.swap_gain >= base:
+            return False
+        tr = self.tracks[best_k]
+        tr[i], tr[j] = tr[j], tr[i]
+        tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist   # keep each feature's colours
+        return True
 
     def _fix_mixed_swap(self, uv, i, j, predicted_xyz) -> bool:
         """The swap check where one of the pair triangulates and the other is seen by one
         camera only (its tracker there lost, often because its blob is held by the swapped
         one): exchange in the camera where that makes the pair fit much better."""
-        cfg = self.config
         base = self._mixed_score(uv, i, j, predicted_xyz)
-        if base < cfg.swap_threshold:
+        if base < self.config.swap_threshold:
             return False
-        best, best_k = base, None
-        for k in range(len(self.cameras)):
-            alt = uv.copy()
-            alt[k, [i, j]] = alt[k, [j, i]]
-            e = self._mixed_score(alt, i, j, predicted_xyz)
-            if e < best:
-                best, best_k = e, k
-        if best_k is None or best * cfg.swap_gain >= base:
-            return False
-        tr = self.tracks[best_k]
-        tr[i], tr[j] = tr[j], tr[i]
-        tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist
-        return True
+        return self._exchange_if_better(uv, i, j, predicted_xyz, base, self._mixed_score)
 
     def _mixed_score(self, uv, i, j, predicted_xyz) -> float:
         """How badly a pair fits, each feature on its own: triangulated, its reprojection
