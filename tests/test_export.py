@@ -335,11 +335,11 @@ def test_npz_round_trip(tmp_path):
 
 def test_flag_bits():
     assert (npzmod.FLAG_REINITIALIZED, npzmod.FLAG_RHO_CARRIED, npzmod.FLAG_EMPTY_HULL,
-            npzmod.FLAG_FEATURE_MISSING, npzmod.FLAG_LOW_SCORE) == (1, 2, 4, 8, 16)
-    assert npzmod.flag_names(2 | 16) == ["rho_carried", "low_score"]
+            npzmod.FLAG_FEATURE_MISSING, npzmod.FLAG_LOW_SCORE, npzmod.FLAG_FEET_FROM_HULL) == (1, 2, 4, 8, 16, 32)
+    assert npzmod.flag_names(2 | 16 | 32) == ["rho_carried", "low_score", "feet_from_hull"]
     assert npzmod.flag_names(0) == []
     with pytest.raises(ValueError, match="unknown bits"):
-        npzmod.flag_names(32)
+        npzmod.flag_names(64)
 
 
 def test_npz_write_checks(tmp_path):

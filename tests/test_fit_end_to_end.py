@@ -52,11 +52,12 @@ def test_end_to_end_with_estimated_body(rendered):
     assert err.mean() <= err_true.mean() + 0.005
 
 
-#: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm), today's
-#: level: the issue's target is <= 45 mm on each (met on cmu_12_01_walk only); the feet
-#: trackers of issue 4 decide the rest (docs/fitting.md)
-BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 46.2, "bvhtoolbox_walk01.bvh": 53.8,
-              "cmu_12_01_walk.bvh": 40.8, "cmu_131_01.bvh": 52.5}
+#: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm); the
+#: issue's target is <= 45 mm on each: asserted where met, elsewhere today's level + 8 mm
+#: (mocapbank: its hands held together are one blob in a front view; docs/tracking.md)
+BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 46.2, "bvhtoolbox_walk01.bvh": 34.9,
+              "cmu_12_01_walk.bvh": 37.2, "cmu_131_01.bvh": 42.6}
+BVH_TARGET = 45.0
 
 
 @pytest.mark.parametrize("name", sorted(BVH_LEVELS))
@@ -67,5 +68,6 @@ def test_end_to_end_on_captures_from_the_bvh_files(rendered, bvh_files, name):
     _, _, paper = end_to_end(rec, "paper")
     print(f"\n{name}: end-to-end MPJPE paper {paper.mean() * 1000:.1f} mm, improved "
           f"{impr.mean() * 1000:.1f} mm (issue target 45)")
-    assert impr.mean() * 1000 <= BVH_LEVELS[name] + 8.0
+    level = BVH_LEVELS[name]
+    assert impr.mean() * 1000 <= (BVH_TARGET if level <= BVH_TARGET else level + 8.0)
     assert impr.mean() < paper.mean()

@@ -39,7 +39,11 @@ against paper mode (docs/fitting.md):
   limb is bent enough for rho to matter (elbow circle radius at least ``wide_min_radius``),
   rho is searched over the whole circle, and the search moves there if it matches at least
   ``wide_margin`` of the samples more (recovers from a wrong rho(t-1), e.g. after the arms
-  crossed, instead of keeping it; the margin keeps noise on a fat hull from moving it).
+  crossed, instead of keeping it; the margin keeps noise on a fat hull from moving it);
+- ``feet_from_hull``: the tracked feet are checked against the hull's components below the
+  knees (:mod:`hullmocap.hull_feet`): a foot not on its own component (the colour trackers
+  both on one foot, or exchanged, where the feet pass in a walk) is replaced by that
+  component's foot point; the frame is flagged ``feet_from_hull``.
 
 The joints written out are a rigid skeleton: every bone of the standard skeleton keeps its
 length (the foot joint is at ``shank`` from the knee, toward the tracked foot centre), so that
@@ -57,16 +61,19 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from .body import BodyDims
-from .flags import FLAG_EMPTY_HULL, FLAG_FEATURE_MISSING, FLAG_LOW_SCORE, FLAG_RHO_CARRIED
+from .flags import (FLAG_EMPTY_HULL, FLAG_FEATURE_MISSING, FLAG_FEET_FROM_HULL, FLAG_LOW_SCORE,
+                    FLAG_RHO_CARRIED)
 from .grid import VoxelGrid
+from .hull_feet import HullFeet
 from .joints import FEATURE_INDEX, JOINT_INDEX as JI
 from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylinder_offsets,
                        elbow_circle, limb_lengths, limb_radii, limb_reference, limb_samples,
                        normalize, place_limb, rho_of_middle)
 
 MODES = ("paper", "improved")
+FEET = [FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"]]
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
-                "wide_search")
+                "wide_search", "feet_from_hull")
 #: the improvements that improved mode switches on by default (all; docs/fitting.md measures
 #: each)
 IMPROVED_DEFAULTS = IMPROVEMENTS
@@ -98,6 +105,7 @@ class FitConfig:
     ankle_model: bool | None = None
     torso_exclusion: bool | None = None
     wide_search: bool | None = None
+    feet_from_hull: bool | None = None
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -257,6 +265,7 @@ class SkeletonFitter:
         self.offsets = np.linspace(-s, s, config.angles) if config.angles > 1 else np.zeros(1)
         self.state: FitState | None = None
         self._last_features: np.ndarray | None = None
+        self._feet = HullFeet(grid, dims.height) if config.uses("feet_from_hull") else None
 
     # -- public ---------------------------------------------------------------------------
     def start(self, features: np.ndarray, occupancy: np.ndarray) -> FrameFit:
@@ -272,6 +281,8 @@ class SkeletonFitter:
         torso = body_frame(right, UP)
         neck = head - self.dims.segments.head_neck * UP
         self.state = FitState(torso, torso.copy(), neck, np.zeros(4))
+        if self._feet is not None:
+            self._feet.start(f[FEET], self.grid.check(occupancy))
         return self.fit(features, occupancy, _keep_torso=True)
 
     def fit(self, features: np.ndarray, occupancy: np.ndarray, torso: tuple | None = None,
@@ -290,6 +301,10 @@ class SkeletonFitter:
         feats = self._features(features)
         flags = FLAG_FEATURE_MISSING if self._missing else 0
         occ = Occupancy(self.grid, self.grid.check(occupancy))
+        if self._feet is not None and not _keep_torso:
+            feats[FEET], replaced = self._feet.correct(feats[FEET], occ.occ, st.pelvis[:, 0])
+            if replaced.any():
+                flags |= FLAG_FEET_FROM_HULL
         # 1. torso
         n_torso = 0
         if torso is not None:
@@ -348,7 +363,7 @@ class SkeletonFitter:
 
     # -- steps ----------------------------------------------------------------------------
     def _features(self, features, initial: bool = False) -> np.ndarray:
-        f = np.asarray(features, float)
+        f = np.array(features, float)                 # a copy: the hull may correct the feet
         if f.shape != (5, 3):
             raise ValueError(f"features: expected shape (5, 3) metres (head, l_hand, r_hand, "
                              f"l_foot, r_foot), got {f.shape}")

@@ -13,11 +13,14 @@ FLAG_EMPTY_HULL = 4
 FLAG_FEATURE_MISSING = 8
 #: at least one limb's match score is below the configured threshold
 FLAG_LOW_SCORE = 16
+#: a tracked foot was not on its own component of the hull below the knees and the hull's foot
+#: point replaced it (fit improvement ``feet_from_hull``)
+FLAG_FEET_FROM_HULL = 32
 #: bit -> name, in bit order
 FLAG_NAMES: dict[int, str] = {FLAG_REINITIALIZED: "reinitialized", FLAG_RHO_CARRIED: "rho_carried",
                               FLAG_EMPTY_HULL: "empty_hull",
                               FLAG_FEATURE_MISSING: "feature_missing",
-                              FLAG_LOW_SCORE: "low_score"}
+                              FLAG_LOW_SCORE: "low_score", FLAG_FEET_FROM_HULL: "feet_from_hull"}
 _ALL_FLAGS = sum(FLAG_NAMES)
 
 

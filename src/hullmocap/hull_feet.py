@@ -1,0 +1,236 @@
+"""The tracked feet checked against the visual hull (fit improvement ``feet_from_hull``).
+
+In a walk the two feet pass each other a few centimetres apart; at ~4.5 m a foot is a skin blob
+of ~10 px, so in the front pair's views the feet touch or hide each other at every step, and
+the colour trackers (:mod:`hullmocap.tracking`) end up both on one foot, or exchanged, for tens
+of frames (docs/tracking.md, "Walks"). The hull does not have that problem: below the knees,
+every camera's view carves the two feet apart as soon as they are a voxel or two apart, because
+the side cameras see the gap that the front pair cannot.
+
+Per frame (:meth:`HullFeet.correct`):
+
+1. **Foot components**: the occupied voxels below ``slab`` metres (a share of the body height,
+   below the knees), split into 26-connected components; those smaller than ``min_volume``
+   are dropped (phantom bits). A component's **foot point** is the centroid of its lowest
+   ``sole`` metres (the sole, not the shin above it) at the height of a foot centre above its
+   lowest voxel (that height is measured on the initialization frame).
+2. **Which foot is which**: with two or more components, each foot is given a different one:
+   the pair of components that minimizes the feet's distances (on the floor plane) to where
+   this module predicts them (last position + velocity, the distance trusted less the longer
+   the prediction has run), plus a penalty for a left foot to the right of the right foot along
+   the pelvis's right axis. One component large enough for two feet (``merged`` times the
+   size of one foot in the initialization frame) holds both: its sole is split in two
+   (2-means on the floor plane from the predictions); a smaller one holds the foot predicted
+   nearer, the other foot is raised above the slab.
+3. **What is output**: a tracked foot that lies on its component (within ``near`` metres of
+   its foot point, or next to one of its sole voxels) is kept (the colour tracker is finer than
+   the voxels); otherwise the foot point replaces it. On a merged component, a tracked foot is
+   kept when it lies on the component and nearer its own half than the other's (else its
+   half's centroid replaces it). A raised foot keeps its tracked position, unless the trackers
+   are exchanged (the raised foot's tracker on the component, the other's off it).
+
+The state (positions, velocities) moves on from the foot points of frames in which a foot had a
+component of its own: during a merge the prediction runs from the last such frame, so the
+planted foot and the swinging foot keep their identities through the 2-3 frames they pass.
+
+Written by hand: scipy's ``ndimage.label`` finds the components; the assignment of two feet to
+a handful of components is enumerated (at most a few dozen pairs).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from .grid import VoxelGrid
+
+_NEIGHBOURS = np.ones((3, 3, 3), bool)
+
+
+@dataclass(frozen=True)
+class HullFeetSettings:
+    """``slab``: share of the body height below which the feet's components are looked for;
+    ``min_volume`` m^3: smaller components are dropped; ``sole`` m: height of the lowest layer
+    whose centroid is a component's foot point; ``near`` m: a tracked foot this close to its foot
+    point is kept; ``merged``: a component this many times one foot's initial size holds both;
+    ``horizon`` frames: the prediction's distance counts half after this many frames;
+    ``coast`` frames: the prediction moves on with the last velocity for at most this many;
+    ``lateral``: weight of a left foot's distance to the right of the right foot."""
+
+    slab: float = 0.14
+    min_volume: float = 0.0006
+    sole: float = 0.05
+    near: float = 0.03
+    merged: float = 1.6
+    horizon: float = 4.0
+    coast: int = 3
+    lateral: float = 3.0
+
+
+@dataclass
+class FootComponent:
+    """One component of the low hull: ``points`` (N, 3) voxel centres, ``sole`` (M, 3) its
+    lowest voxels, ``foot`` (3,) its foot point (metres), ``bottom`` (metres) the lowest voxel's
+    lower face."""
+
+    points: np.ndarray
+    sole: np.ndarray
+    foot: np.ndarray
+    bottom: float
+
+    @property
+    def size(self) -> int:
+        return len(self.points)
+
+
+def foot_components(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float, settings: HullFeetSettings,
+                    centre_height: float) -> list[FootComponent]:
+    """The components of ``occupancy`` (X, Y, Z) bool below ``slab_m`` metres (world z up, the
+    floor at 0), largest first, each with its foot point ``centre_height`` above its bottom."""
+    size = grid.voxel_size
+    origin = np.asarray(grid.origin, float)
+    nz = int(np.clip(math.ceil((slab_m - origin[2]) / size), 0, grid.shape[2]))
+    if nz == 0:
+        return []
+    labels, n = ndimage.label(occupancy[:, :, :nz], structure=_NEIGHBOURS)
+    if n == 0:
+        return []
+    counts = np.bincount(labels.ravel(), minlength=n + 1)
+    keep = [c for c in range(1, n + 1) if counts[c] * size ** 3 >= settings.min_volume]
+    out = []
+    if not keep:
+        return out
+    ijk = np.argwhere(labels > 0)
+    lab = labels[tuple(ijk.T)]
+    for c in sorted(keep, key=lambda c: -counts[c]):
+        pts = origin + (ijk[lab == c] + 0.5) * size
+        zmin = float(pts[:, 2].min())
+        sole = pts[pts[:, 2] <= zmin + settings.sole]
+        bottom = zmin - size / 2
+        out.append(FootComponent(pts, sole, np.array([*sole[:, :2].mean(axis=0), bottom + centre_height]), bottom))
+    return out
+
+
+class HullFeet:
+    """The feet's positions checked against the hull, frame by frame (module docstring).
+
+    ``start(feet, occupancy)`` on the initialization frame (legs apart: two components), then
+    ``correct(feet, occupancy, right)`` per frame; ``feet`` (2, 3) metres, left then right."""
+
+    def __init__(self, grid: VoxelGrid, height: float, settings: HullFeetSettings = HullFeetSettings()):
+        self.grid, self.settings = grid, settings
+        self.slab_m = settings.slab * height
+        self.pos = self.vel = None
+        self.since = 0                  # frames since the state was measured, per foot
+        self.one_foot = None            # voxels of one foot's component in the init frame
+        self.centre_height = 0.03       # the foot centre above a component's bottom (measured at start)
+        self._hist: list = []
+
+    def start(self, feet: np.ndarray, occupancy: np.ndarray) -> None:
+        feet = np.asarray(feet, float)
+        comps = foot_components(occupancy, self.grid, self.slab_m, self.settings, self.centre_height)
+        self.pos, self.vel = feet.copy(), np.zeros((2, 3))
+        self.since = np.zeros(2, int)
+        self._hist = [feet.copy()]
+        if len(comps) >= 2:
+            pair = _assign(feet, comps, np.zeros(2), None, self.settings)
+            if pair is not None:
+                a, b = (comps[k] for k in pair)
+                self.one_foot = 0.5 * (a.size + b.size)
+                self.centre_height = float(np.clip(np.mean([feet[0, 2] - a.bottom, feet[1, 2] - b.bottom]),
+                                                   0.0, 0.15))
+
+    def correct(self, feet: np.ndarray, occupancy: np.ndarray, right: np.ndarray):
+        """``feet`` (2, 3) the tracked feet; ``right`` (3,) the pelvis's right axis. Returns
+        the feet (2, 3) to fit and which (2,) bool were replaced by the hull's."""
+        if self.pos is None:
+            raise RuntimeError("HullFeet.correct: call start() on the initialization frame first")
+        s = self.settings
+        feet = np.asarray(feet, float)
+        out, replaced = feet.copy(), np.zeros(2, bool)
+        comps = foot_components(occupancy, self.grid, self.slab_m, s, self.centre_height)
+        self.since += 1
+        pred = self.pos + self.vel * np.minimum(self.since, s.coast)[:, None]
+        measured = [None, None]
+        own = [c for c in comps if self.one_foot is None or c.size < s.merged * self.one_foot]
+        if len(comps) >= 2:
+            pair = _assign(pred, comps, self.since, right, s)
+            for k, c in enumerate(pair):
+                measured[k] = comps[c]
+        elif len(comps) == 1 and not own:                       # both feet on one component
+            halves = _split(comps[0], pred)
+            for k in range(2):
+                if not (_on(feet[k], comps[0], s, self.grid.voxel_size)
+                        and _plane_dist(feet[k], halves[k]) < _plane_dist(feet[k], halves[1 - k])):
+                    out[k], replaced[k] = halves[k], True
+        elif len(comps) == 1:                                   # one foot down, one raised
+            k = int(np.argmin([_plane_dist(pred[j], comps[0].foot) for j in range(2)]))
+            measured[k] = comps[0]
+            if not _on(feet[k], comps[0], s, self.grid.voxel_size) and _on(feet[1 - k], comps[0], s,
+                                                                            self.grid.voxel_size):
+                out[1 - k], replaced[1 - k] = feet[k], True     # the trackers exchanged: the raised
+                #                                                 foot is the one off the component
+        for k, comp in enumerate(measured):
+            if comp is None:
+                continue
+            if not _on(feet[k], comp, s, self.grid.voxel_size):
+                out[k], replaced[k] = comp.foot.copy(), True
+            self._measure(k, comp.foot)
+        return out, replaced
+
+    def _measure(self, k: int, point: np.ndarray) -> None:
+        """Move foot ``k``'s state on to a measured ``point``: velocity over the frames since
+        the last measurement (an average over two steps where the last was a frame ago)."""
+        step = self.since[k]
+        v = (point - self.pos[k]) / step
+        self.vel[k] = 0.5 * (self.vel[k] + v) if step == 1 else v
+        self.pos[k], self.since[k] = point, 0
+
+
+def _plane_dist(a: np.ndarray, b: np.ndarray) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+def _on(foot: np.ndarray, comp: FootComponent, s: HullFeetSettings, voxel: float) -> bool:
+    """Whether a tracked ``foot`` (3,) lies on ``comp``: near its foot point, or next to one of
+    its sole voxels."""
+    if not np.isfinite(foot).all():
+        return False
+    if _plane_dist(foot, comp.foot) <= s.near:
+        return True
+    return bool(np.min(np.abs(comp.sole - foot).max(axis=1)) <= voxel)
+
+
+def _assign(pred: np.ndarray, comps: list[FootComponent], since: np.ndarray, right, s: HullFeetSettings):
+    """(left, right) component indices minimizing the predictions' plane distances (each
+    weighted down as its prediction ages) plus the lateral-order penalty."""
+    best, pair = math.inf, None
+    weights = 1.0 / (1.0 + np.asarray(since, float) / s.horizon)
+    for a in range(len(comps)):
+        for b in range(len(comps)):
+            if a == b:
+                continue
+            pa, pb = comps[a].foot, comps[b].foot
+            cost = weights[0] * _plane_dist(pred[0], pa) + weights[1] * _plane_dist(pred[1], pb)
+            if right is not None:
+                cost += s.lateral * max(0.0, -float((pb - pa)[:2] @ np.asarray(right, float)[:2]))
+            if cost < best:
+                best, pair = cost, (a, b)
+    return pair
+
+
+def _split(comp: FootComponent, pred: np.ndarray) -> np.ndarray:
+    """Both feet's points (2, 3) on one merged component: its sole voxels split in two by
+    2-means on the floor plane, started from the predictions."""
+    pts = comp.sole[:, :2]
+    centres = pred[:, :2].copy()
+    for _ in range(5):
+        d = ((pts[:, None, :] - centres[None]) ** 2).sum(-1)
+        near = np.argmin(d, axis=1)
+        for k in range(2):
+            if (near == k).any():
+                centres[k] = pts[near == k].mean(axis=0)
+    return np.column_stack([centres, np.full(2, comp.foot[2])])

@@ -1,0 +1,87 @@
+"""The feet checked against the hull (hullmocap.hull_feet) on hand-made occupancies: two boxes
+for the feet, the cases the colour trackers get wrong in walks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hullmocap.grid import VoxelGrid
+from hullmocap.hull_feet import HullFeet, foot_components
+
+GRID = VoxelGrid((-1.0, -1.0, 0.0), 0.03, (67, 67, 67))
+RIGHT = np.array([1.0, 0.0, 0.0])
+
+
+def occupancy(*feet, up_to=0.45):
+    """Boxes for feet centred at ``feet`` (x, y) on the floor (25 x 10 cm, shins up to
+    ``up_to``), plus a torso far above the slab."""
+    occ = np.zeros(GRID.shape, bool)
+    centres = GRID.origin + (np.indices(GRID.shape).transpose(1, 2, 3, 0) + 0.5) * GRID.voxel_size
+    x, y, z = centres[..., 0], centres[..., 1], centres[..., 2]
+    for fx, fy in feet:
+        occ |= (abs(x - fx) <= 0.05) & (abs(y - fy) <= 0.125) & (z <= 0.08)
+        occ |= (abs(x - fx) <= 0.05) & (abs(y - fy + 0.06) <= 0.05) & (z <= up_to)
+    occ |= (abs(x) <= 0.15) & (abs(y) <= 0.1) & (z >= 0.9) & (z <= 1.5)
+    return occ
+
+
+def feet_at(*xy, z=0.04):
+    return np.array([[x, y, z] for x, y in xy], float)
+
+
+@pytest.fixture
+def started():
+    hf = HullFeet(GRID, height=1.75)
+    hf.start(feet_at((-0.15, 0.0), (0.15, 0.0)), occupancy((-0.15, 0.0), (0.15, 0.0)))
+    return hf
+
+
+def test_components_and_foot_points():
+    comps = foot_components(occupancy((-0.15, 0.0), (0.15, 0.1)), GRID, 0.245, HullFeet(GRID, 1.75).settings, 0.04)
+    assert len(comps) == 2                               # the torso is above the slab
+    foot = sorted(c.foot[:2].tolist() for c in comps)
+    assert np.allclose(foot, [[-0.15, 0.0], [0.15, 0.1]], atol=GRID.voxel_size)
+
+
+def test_true_feet_are_kept(started):
+    feet = feet_at((-0.14, 0.02), (0.16, -0.01))
+    out, replaced = started.correct(feet, occupancy((-0.15, 0.0), (0.15, 0.0)), RIGHT)
+    assert not replaced.any() and np.array_equal(out, feet)
+
+
+def test_both_trackers_on_one_foot(started):
+    occ = occupancy((-0.15, 0.0), (0.15, 0.0))
+    out, replaced = started.correct(feet_at((0.15, 0.0), (0.15, 0.0)), occ, RIGHT)
+    assert replaced.tolist() == [True, False]
+    assert np.linalg.norm(out[0, :2] - [-0.15, 0.0]) < GRID.voxel_size
+
+
+def test_exchanged_trackers_follow_the_feet_not_the_labels(started):
+    # the feet walk apart (left forward), the trackers exchanged both ways
+    for step in range(1, 6):
+        ly, ry = 0.04 * step, -0.04 * step
+        occ = occupancy((-0.05, ly), (0.05, ry))
+        out, replaced = started.correct(feet_at((0.05, ry), (-0.05, ly)), occ, RIGHT)
+        assert replaced.all()
+        assert np.linalg.norm(out[0, :2] - [-0.05, ly]) < GRID.voxel_size
+        assert np.linalg.norm(out[1, :2] - [0.05, ry]) < GRID.voxel_size
+
+
+def test_merged_feet_split_and_a_raised_foot(started):
+    hf = started
+    merged = occupancy((-0.04, 0.0), (0.04, 0.0))            # one component, two feet's volume
+    assert len(foot_components(merged, GRID, hf.slab_m, hf.settings, 0.04)) == 1
+    out, replaced = hf.correct(feet_at((0.04, 0.0), (0.04, 0.0)), merged, RIGHT)
+    assert replaced.tolist() == [True, False] and out[0, 0] < 0.0
+    # the right foot raised above the slab; the trackers exchanged: the left one up there
+    hf.correct(feet_at((-0.15, 0.0), (0.15, 0.0)), occupancy((-0.15, 0.0), (0.15, 0.0)), RIGHT)
+    raised = np.array([[0.15, 0.2, 0.4], [-0.15, 0.0, 0.04]])
+    out, replaced = hf.correct(raised, occupancy((-0.15, 0.0)), RIGHT)
+    assert replaced.all()
+    assert np.allclose(out[1], raised[0]) and np.linalg.norm(out[0, :2] - [-0.15, 0.0]) < GRID.voxel_size
+
+
+def test_correct_needs_start():
+    with pytest.raises(RuntimeError, match="start"):
+        HullFeet(GRID, 1.75).correct(feet_at((0, 0), (0, 0)), np.zeros(GRID.shape, bool), RIGHT)
