@@ -52,11 +52,10 @@ def test_end_to_end_with_estimated_body(rendered):
     assert err.mean() <= err_true.mean() + 0.005
 
 
-#: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm); the
-#: issue's target is <= 45 mm on each: asserted where met, elsewhere today's level + 8 mm
-#: (mocapbank: its hands held together are one blob in a front view; docs/tracking.md)
-BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 46.2, "bvhtoolbox_walk01.bvh": 34.9,
-              "cmu_12_01_walk.bvh": 37.2, "cmu_131_01.bvh": 42.6}
+#: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm; see
+#: docs/fitting.md); the issue's target, asserted: <= 45 mm on each
+BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 35.1, "bvhtoolbox_walk01.bvh": 34.3,
+              "cmu_12_01_walk.bvh": 35.8, "cmu_131_01.bvh": 43.6}
 BVH_TARGET = 45.0
 
 
@@ -68,6 +67,5 @@ def test_end_to_end_on_captures_from_the_bvh_files(rendered, bvh_files, name):
     _, _, paper = end_to_end(rec, "paper")
     print(f"\n{name}: end-to-end MPJPE paper {paper.mean() * 1000:.1f} mm, improved "
           f"{impr.mean() * 1000:.1f} mm (issue target 45)")
-    level = BVH_LEVELS[name]
-    assert impr.mean() * 1000 <= (BVH_TARGET if level <= BVH_TARGET else level + 8.0)
+    assert impr.mean() * 1000 <= BVH_TARGET
     assert impr.mean() < paper.mean()

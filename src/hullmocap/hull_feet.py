@@ -58,6 +58,7 @@ class HullFeetSettings:
     point is kept; ``merged``: a component this many times one foot's initial size holds both;
     ``horizon`` frames: the prediction's distance counts half after this many frames;
     ``coast`` frames: the prediction moves on with the last velocity for at most this many;
+    ``feet_height`` m: a merged component's voxels this far above its bottom are split in two;
     ``lateral``: weight of a left foot's distance to the right of the right foot."""
 
     slab: float = 0.14
@@ -67,6 +68,7 @@ class HullFeetSettings:
     merged: float = 1.6
     horizon: float = 4.0
     coast: int = 3
+    feet_height: float = 0.15
     lateral: float = 3.0
 
 
@@ -161,7 +163,7 @@ class HullFeet:
             for k, c in enumerate(pair):
                 measured[k] = comps[c]
         elif len(comps) == 1 and not own:                       # both feet on one component
-            halves = _split(comps[0], pred)
+            halves = _split(comps[0], pred, s, self.centre_height)
             for k in range(2):
                 if not (_on(feet[k], comps[0], s, self.grid.voxel_size)
                         and _plane_dist(feet[k], halves[k]) < _plane_dist(feet[k], halves[1 - k])):
@@ -196,12 +198,12 @@ def _plane_dist(a: np.ndarray, b: np.ndarray) -> float:
 
 def _on(foot: np.ndarray, comp: FootComponent, s: HullFeetSettings, voxel: float) -> bool:
     """Whether a tracked ``foot`` (3,) lies on ``comp``: near its foot point, or next to one of
-    its sole voxels."""
+    its voxels (a raised, tilted foot's centre lies above its sole)."""
     if not np.isfinite(foot).all():
         return False
     if _plane_dist(foot, comp.foot) <= s.near:
         return True
-    return bool(np.min(np.abs(comp.sole - foot).max(axis=1)) <= voxel)
+    return bool(np.min(np.abs(comp.points - foot).max(axis=1)) <= voxel)
 
 
 def _assign(pred: np.ndarray, comps: list[FootComponent], since: np.ndarray, right, s: HullFeetSettings):
@@ -222,15 +224,24 @@ def _assign(pred: np.ndarray, comps: list[FootComponent], since: np.ndarray, rig
     return pair
 
 
-def _split(comp: FootComponent, pred: np.ndarray) -> np.ndarray:
-    """Both feet's points (2, 3) on one merged component: its sole voxels split in two by
-    2-means on the floor plane, started from the predictions."""
-    pts = comp.sole[:, :2]
+def _split(comp: FootComponent, pred: np.ndarray, s: HullFeetSettings, centre_height: float) -> np.ndarray:
+    """Both feet's points (2, 3) on one merged component: its voxels up to ``feet_height``
+    above its bottom (both feet, one of them perhaps raised) split in two by 2-means on the
+    floor plane started from the predictions; each half's foot point as a component's."""
+    pts = comp.points[comp.points[:, 2] <= comp.bottom + s.feet_height]
     centres = pred[:, :2].copy()
+    near = np.zeros(len(pts), int)
     for _ in range(5):
-        d = ((pts[:, None, :] - centres[None]) ** 2).sum(-1)
-        near = np.argmin(d, axis=1)
+        near = np.argmin(((pts[:, None, :2] - centres[None]) ** 2).sum(-1), axis=1)
         for k in range(2):
             if (near == k).any():
-                centres[k] = pts[near == k].mean(axis=0)
-    return np.column_stack([centres, np.full(2, comp.foot[2])])
+                centres[k] = pts[near == k, :2].mean(axis=0)
+    out = np.column_stack([centres, np.full(2, comp.foot[2])])
+    for k in range(2):
+        half = pts[near == k]
+        if len(half):
+            zmin = float(half[:, 2].min())
+            sole = half[half[:, 2] <= zmin + s.sole]
+            bottom = comp.bottom + (zmin - float(comp.points[:, 2].min()))      # the half's own
+            out[k] = [*sole[:, :2].mean(axis=0), bottom + centre_height]
+    return out

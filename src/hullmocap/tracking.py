@@ -70,6 +70,10 @@ class TrackingConfig:
     jump_px_per_m: float = 100.0     # 3D jumps count as this many pixels per metre in that score
     reacquire_px: float = 40.0       # a re-detected blob must lie this close to the prediction
     max_growth: float = 2.5          # a window never grows beyond this times its initial size
+    split_growth: float = 1.5        # a hand's window this many times its initial area: if it
+    #                                  holds two skin blobs, it is shrunk to one (_one_blob) ...
+    split_speed_m: float = 0.01      # ... while both hands move less than this per frame (held
+    #                                  close, not crossing: there the window decision decides)
     reach_margin: float = 1.15       # a hand farther than this times its arm from its shoulder ...
     reach_swap_m: float = 0.10       # ... by this much, where exchanged both are within: relabel
     feet_order_m: float = 0.05       # the left foot this far right of the right one: relabel
@@ -231,6 +235,7 @@ class FeatureTracker:
             for t in self.tracks[k]:
                 if not t.lost:
                     self._step(t, image, mask8)
+            self._one_blob(k, image, mask8, predicted_xyz)
             self._resolve_merges(k, predicted_xyz)
         uv = self._uv()
         xyz, err, misses = self._triangulate_and_check(uv)
@@ -460,6 +465,52 @@ class FeatureTracker:
         t.velocity = 0.5 * t.velocity + 0.5 * (centre - t.centre)
         t.centre = centre
         t.window = (x0 + wx, y0 + wy, wwid, whei)
+
+    def _one_blob(self, k: int, image, mask8, predicted_xyz) -> None:
+        """A hand's window that CAMShift grew over two separate skin blobs (the hands held
+        close: the window takes both and the other hand's tracker finds no blob of its own) is
+        shrunk to one: the blob nearer this hand's predicted position than the other hand's.
+        Looked at only while both hands move less than ``split_speed_m`` per frame (hands
+        crossing at speed are the window decision's, :meth:`_fix_hands_window`), where the
+        window is ``split_growth`` times its initial area and the other hand's prediction
+        projects within a window's size of it (else the blobs are parts of one hand). Shared
+        with the reference tracker."""
+        cfg = self.config
+        tracks = self.tracks[k]
+        speed = np.linalg.norm(self.xyz_velocity[list(PAIRS[0])], axis=1)
+        if not (speed < cfg.split_speed_m).all():
+            return
+        for a, i in enumerate(PAIRS[0]):
+            t = tracks[i]
+            x, y, w, h = t.window
+            if t.lost or w * h < cfg.split_growth * t.size0[0] * t.size0[1]:
+                continue
+            proj = self._predicted_uv(k, predicted_xyz)
+            own, other = proj[i], proj[PAIRS[0][1 - a]]
+            if not (np.isfinite(own).all() and np.isfinite(other).all()
+                    and abs(other[0] - x - w / 2) <= w and abs(other[1] - y - h / 2) <= h):
+                continue                          # the other hand is not near: one hand's blobs
+            hsv = cv2.cvtColor(np.ascontiguousarray(image[y:y + h, x:x + w]), cv2.COLOR_BGR2HSV)
+            bp = cv2.calcBackProject([hsv], [0, 1], t.hist, _RANGES, 1)
+            bp[mask8[y:y + h, x:x + w] == 0] = 0
+            n, labels, stats, _ = cv2.connectedComponentsWithStats((bp > 32).astype(np.uint8), connectivity=8)
+            if n < 3:
+                continue
+            mass = np.bincount(labels.ravel(), weights=bp.ravel().astype(float), minlength=n)[1:]
+            big = [c + 1 for c in np.flatnonzero(mass >= 0.25 * mass.sum())]
+            if len(big) < 2:
+                continue
+            ys, xs = np.indices(labels.shape)
+
+            def centre(c):
+                wgt = np.where(labels == c, bp, 0).astype(float)
+                return np.array([x + (xs * wgt).sum() / wgt.sum(), y + (ys * wgt).sum() / wgt.sum()])
+            cents = [centre(c) for c in big]
+            rel = [np.linalg.norm(c - own) - np.linalg.norm(c - other) for c in cents]
+            b = int(np.argmin(rel))
+            bx, by, bw, bh = (int(v) for v in stats[big[b], :4])
+            t.window = (x + bx, y + by, bw, bh)
+            t.centre = cents[b]
 
     def _resolve_merges(self, k: int, predicted_xyz) -> None:
         tracks = self.tracks[k]

@@ -43,6 +43,7 @@ class ReferenceTracker(FeatureTracker):
             for t in self.tracks[k]:
                 if not t.lost:
                     self._step(t, hsv, mask8)
+            self._one_blob(k, images[c], mask8, predicted_xyz)      # shared
             self._resolve_merges(k, predicted_xyz)
         uv = self._uv()
         xyz = self.sub.triangulate(uv, refine=False)
