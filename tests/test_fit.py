@@ -194,10 +194,9 @@ def test_model_floor_of_the_built_in_motions(inputs, motion):
 
 
 def test_model_floor_on_the_shared_bvh_files(bvh_files):
-    """Improved-mode floor on captures made from the shared BVH files. The issue's target is an
-    average <= 20 mm; we measure 20.3 mm: the rigid clavicles cost the most (the real motions
-    shrug and protract the shoulders by up to 9 cm; docs/fitting.md), so this test holds the
-    measured level (20.5 mm), not the target."""
+    """Improved-mode floor on captures made from the shared BVH files: the issue's target, an
+    average <= 20 mm (20.3 with rigid clavicles; the shoulder_reach clavicle turn takes it
+    below; docs/fitting.md)."""
     from hullmocap.synth.generate import build_scene
     floors = []
     for f in bvh_files:
@@ -208,7 +207,7 @@ def test_model_floor_on_the_shared_bvh_files(bvh_files):
         print(f"\n{f.name}: model floor paper {paper.mean() * 1000:.1f} mm, improved {impr.mean() * 1000:.1f} mm")
         assert impr.mean() < paper.mean()
     print(f"\nmean improved floor over the shared BVH files {np.mean(floors) * 1000:.1f} mm")
-    assert np.mean(floors) <= 0.0205
+    assert np.mean(floors) <= 0.020
 
 
 def test_wide_search_recovers_the_elbows_after_the_arms_cross(inputs):

@@ -169,14 +169,13 @@ def refit_command(out: Path, config_file: Path | None, fit_mode: str | None) -> 
     with other fit settings (rewrites joints.npz, motion.bvh, joints.trc, config.toml)."""
     from dataclasses import replace
 
+    from .fit import IMPROVEMENTS
     from .runner import refit
 
     try:
         fit = RunConfig.load(config_file).fit if config_file else RunConfig.load(out / "config.toml").fit
         if fit_mode is not None:
-            fit = replace(fit, mode=fit_mode, **{k: None for k in ("neck_on_axis", "pelvis_follows_torso",
-                                                                    "ankle_model", "torso_exclusion",
-                                                                    "wide_search")})
+            fit = replace(fit, mode=fit_mode, **dict.fromkeys(IMPROVEMENTS))
         t0 = time.perf_counter()
         config = refit(out, fit)
     except (FileNotFoundError, ValueError) as exc:

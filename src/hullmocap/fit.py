@@ -43,7 +43,12 @@ against paper mode (docs/fitting.md):
 - ``feet_from_hull``: the tracked feet are checked against the hull's components below the
   knees (:mod:`hullmocap.hull_feet`): a foot not on its own component (the colour trackers
   both on one foot, or exchanged, where the feet pass in a walk) is replaced by that
-  component's foot point; the frame is flagged ``feet_from_hull``.
+  component's foot point; the frame is flagged ``feet_from_hull``;
+- ``shoulder_reach``: a hand beyond the arm's full length from its shoulder moves the
+  shoulder toward it by the excess, at most ``shoulder_shift``, and back onto the sphere of
+  ``neck_shoulder`` about the neck: the clavicle turns (protracts, elevates) when a person
+  reaches; the paper's rigid shoulders leave the hand short of its target. The BVH's
+  LeftShoulder/RightShoulder joints carry that turn, so the skeleton stays rigid.
 
 The joints written out are a rigid skeleton: every bone of the standard skeleton keeps its
 length (the foot joint is at ``shank`` from the knee, toward the tracked foot centre), so that
@@ -73,7 +78,7 @@ from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylind
 MODES = ("paper", "improved")
 FEET = [FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"]]
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
-                "wide_search", "feet_from_hull")
+                "wide_search", "feet_from_hull", "shoulder_reach")
 #: the improvements that improved mode switches on by default (all; docs/fitting.md measures
 #: each)
 IMPROVED_DEFAULTS = IMPROVEMENTS
@@ -99,6 +104,7 @@ class FitConfig:
     wide_min_radius: float = 0.06    # ... only where the elbow circle is this wide (m): a nearly
     #                                  straight limb's rho hardly moves the samples
     low_score: float = 0.5           # share of samples inside below which a limb is flagged
+    shoulder_shift: float = 0.06     # shoulder_reach: a shoulder moves at most this far (m) toward a hand out of reach
     floor_height: float = 0.07       # ankle_model: foot centre below this (m) counts as flat on the floor
     neck_on_axis: bool | None = None
     pelvis_follows_torso: bool | None = None
@@ -106,6 +112,7 @@ class FitConfig:
     torso_exclusion: bool | None = None
     wide_search: bool | None = None
     feet_from_hull: bool | None = None
+    shoulder_reach: bool | None = None
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -118,7 +125,7 @@ class FitConfig:
                              ("torso_margin", 0.5, 3.0), ("sample_radius", 0.0, 1.0),
                              ("wide_below", 0.0, 1.0), ("low_score", 0.0, 1.0),
                              ("floor_height", 0.0, 1.0), ("wide_min_radius", 0.0, 1.0),
-                             ("wide_margin", 0.0, 1.0)):
+                             ("wide_margin", 0.0, 1.0), ("shoulder_shift", 0.0, 0.5)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
                 raise ValueError(f"fit {name}: expected a number in [{lo}, {hi}], got {v!r}")
@@ -344,6 +351,9 @@ class SkeletonFitter:
             reach_to, circle_lower = target, lower
             if limb in LEGS and cfg.uses("ankle_model") and target[2] <= cfg.floor_height:
                 reach_to, circle_lower = self._flat_foot_ankle(target, pelvis), self.dims.ankle.knee_ankle
+            if limb in ARMS and cfg.uses("shoulder_reach"):        # the clavicle turns about the neck
+                moved = _toward(p[r], reach_to, upper + circle_lower, cfg.shoulder_shift)
+                p[r] = neck + seg.neck_shoulder * normalize(moved - neck)
             given = None if rho is None else float(rho[limb])
             if middles is not None:
                 given = rho_of_middle(p[r], reach_to, np.asarray(middles[limb], float), ref, fb)
@@ -457,6 +467,15 @@ class SkeletonFitter:
         toe = normalize(toe)
         a = self.dims.ankle
         return foot - a.foot_forward * toe + a.foot_down * UP
+
+
+def _toward(root: np.ndarray, target: np.ndarray, length: float, most: float) -> np.ndarray:
+    """``root`` (3,) moved toward ``target`` (3,) by what ``target`` lies beyond ``length``
+    from it, at most ``most`` metres (a shoulder following a hand out of the arm's reach)."""
+    d = target - root
+    n = float(np.linalg.norm(d))
+    excess = min(n - length, most)
+    return root + (excess / n) * d if excess > 0 else root
 
 
 def _sphere_line(centre: np.ndarray, radius: float, point: np.ndarray, direction: np.ndarray) -> np.ndarray:
