@@ -97,9 +97,15 @@ def foot_components(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float, setti
     nz = int(np.clip(math.ceil((slab_m - origin[2]) / size), 0, grid.shape[2]))
     if nz == 0:
         return []
-    labels, n = ndimage.label(occupancy[:, :, :nz], structure=_NEIGHBOURS)
+    slab = occupancy[:, :, :nz]
+    xs, ys = np.flatnonzero(slab.any(axis=(1, 2))), np.flatnonzero(slab.any(axis=(0, 2)))
+    if len(xs) == 0:
+        return []
+    x0, y0 = int(xs[0]), int(ys[0])                # label the occupied box only (4x faster)
+    labels, n = ndimage.label(slab[x0:xs[-1] + 1, y0:ys[-1] + 1], structure=_NEIGHBOURS)
     if n == 0:
         return []
+    origin = origin + np.array([x0, y0, 0]) * size
     counts = np.bincount(labels.ravel(), minlength=n + 1)
     keep = [c for c in range(1, n + 1) if counts[c] * size ** 3 >= settings.min_volume]
     out = []
