@@ -1,7 +1,8 @@
 """How robust is tracking through ``reach`` (hands crossing in front of the torso, then near the
 head)? Runs the paper-mode tracker over reach captures of several seeds (textures and sensor
 noise) and scores each as tests/test_tracking.py does: the longest identity swap (limit 5
-frames) and the frames until each feature is back within 30 mm after an occlusion (limit 10).
+frames) and the frames until each feature is back within 30 mm after an occlusion (limit 10);
+also the head's and hands' mean 3D error per phase of the motion (where it goes wrong).
 
     python benchmarks/reach_seeds.py [--seeds 0-9] [--cache DIR] [--mode paper|all]
 
@@ -22,6 +23,9 @@ from hullmocap.joints import FEATURE_JOINTS
 from hullmocap.tracking import TrackingConfig
 
 FRAMES = 130
+# reach's phases (tracked frames, 1-based, at 130 frames): the hands cross in front of the
+# torso, are at and behind the head, leave it, and are back in the init pose
+PHASES = {"crossing": (30, 57), "head": (58, 82), "exit": (83, 100), "back": (101, 129)}
 
 
 def capture(seed: int, cache: Path | None):
@@ -47,9 +51,12 @@ def capture(seed: int, cache: Path | None):
 
 def score(out, truth, visible):
     """Longest identity swap (frames), recovery after each occlusion (frames; 99: never),
-    median 3D error (m): the test's definitions (hullmocap.evaluate.swap_and_recovery)."""
+    median 3D error (m): the test's definitions (hullmocap.evaluate.swap_and_recovery); and the
+    mean 3D error (m) of head and hands per phase of :data:`PHASES` (where it goes wrong)."""
     longest, recovery = swap_and_recovery(out["xyz"], out["predicted"], truth, visible[:, :2].all(axis=1))
-    return longest, recovery, float(np.median(np.linalg.norm(out["xyz"] - truth, axis=2)))
+    err = np.linalg.norm(out["xyz"] - truth, axis=2)
+    phases = {name: float(err[a - 1:b, :3].mean()) for name, (a, b) in PHASES.items()}
+    return longest, recovery, float(np.median(err)), phases
 
 
 def run(seed: int, cache: Path | None, config: TrackingConfig):
@@ -70,14 +77,20 @@ def main() -> None:
         seeds = list(range(lo, hi + 1))
     else:
         seeds = [int(v) for v in args.seeds.split(",")]
-    passed = 0
+    passed, totals = 0, dict.fromkeys(PHASES, 0.0)
     for seed in seeds:
-        longest, recovery, med = run(seed, args.cache, TrackingConfig(mode=args.mode))
+        longest, recovery, med, phases = run(seed, args.cache, TrackingConfig(mode=args.mode))
         ok = longest <= 5 and bool(recovery) and max(recovery) <= 10
         passed += ok
+        for name, e in phases.items():
+            totals[name] += e / len(seeds)
         print(f"seed {seed}: longest swap {longest} frames, recovery {recovery} frames, "
-              f"median 3D {med * 1000:.1f} mm: {'pass' if ok else 'FAIL'}", flush=True)
-    print(f"{passed} of {len(seeds)} seeds pass (swap <= 5 frames, recovery <= 10 frames)")
+              f"median 3D {med * 1000:.1f} mm, head+hands mean per phase (mm) "
+              + " ".join(f"{n} {e * 1000:.0f}" for n, e in phases.items())
+              + f": {'pass' if ok else 'FAIL'}", flush=True)
+    print(f"{passed} of {len(seeds)} seeds pass (swap <= 5 frames, recovery <= 10 frames); "
+          "head+hands mean per phase over the seeds (mm): "
+          + " ".join(f"{n} {e * 1000:.0f}" for n, e in totals.items()))
 
 
 if __name__ == "__main__":
