@@ -54,8 +54,8 @@ def test_end_to_end_with_estimated_body(rendered):
 
 #: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm; see
 #: docs/fitting.md); the issue's target, asserted: <= 45 mm on each
-BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 35.1, "bvhtoolbox_walk01.bvh": 34.3,
-              "cmu_12_01_walk.bvh": 35.8, "cmu_131_01.bvh": 43.6}
+BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 34.8, "bvhtoolbox_walk01.bvh": 32.1,
+              "cmu_12_01_walk.bvh": 35.6, "cmu_131_01.bvh": 42.3}
 BVH_TARGET = 45.0
 
 
@@ -69,3 +69,22 @@ def test_end_to_end_on_captures_from_the_bvh_files(rendered, bvh_files, name):
           f"{impr.mean() * 1000:.1f} mm (issue target 45)")
     assert impr.mean() * 1000 <= BVH_TARGET
     assert impr.mean() < paper.mean()
+
+
+def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendered):
+    """smooth_features (One Euro on the features): the joints' acceleration error drops, the
+    MPJPE stays (docs/fitting.md; measured on wave 15.5 -> 11.1 mm/frame^2, 16.8 -> 17.3 mm)."""
+    from hullmocap.evaluate import jitter
+
+    rec = rendered("wave", frames=90, sample=90, **SIZE)
+    truth = rec.scene.joints[rec.frame_indices, :15]
+    out = {}
+    for smooth in (False, True):
+        res = process_frames(rec.rig, rec.backgrounds, (rec.images[i] for i in range(len(rec.images))),
+                             capture_grid(rec.config), ("cam0", "cam1"), fit=FitConfig(smooth_features=smooth))
+        pos = stack_fits(res.fits)["positions"]
+        out[smooth] = (np.linalg.norm(pos - truth, axis=-1).mean(), jitter(pos[6:], truth[6:], rec.frame_indices[6:]))
+        print(f"\nwave improved, smooth_features={smooth}: MPJPE {out[smooth][0] * 1000:.1f} mm, "
+              f"jitter {out[smooth][1]:.2f} mm/frame^2")
+    assert out[True][1] < 0.85 * out[False][1]
+    assert out[True][0] < out[False][0] + 0.001

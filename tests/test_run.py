@@ -113,6 +113,9 @@ def test_eval_json_against_the_truth(results, capture):
     assert m["mpjpe_mm"] == pytest.approx(err.mean())
     assert set(m["mpjpe_per_joint_mm"]) == set(m["model_floor_per_joint_mm"]) and len(m["mpjpe_per_joint_mm"]) == 15
     assert m["model_floor_mm"] < 5 and m["mode"] == "improved"
+    acc = lambda e: np.linalg.norm(e[2:] - 2 * e[1:-1] + e[:-2], axis=-1)
+    pos = read_joints(out / "joints.npz").positions
+    assert m["jitter_mm"] == pytest.approx(acc(pos - truth).mean() * 1000) and 0 < m["jitter_mm"] < 30
     assert m["features"]["median_3d_mm"] < 20 and m["features"]["median_2d_px"] < 3
     for cam, s in m["silhouette"].items():
         assert s["precision_outside_band"] > 0.99 and s["recall_outside_band"] > 0.99, cam

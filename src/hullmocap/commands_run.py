@@ -108,6 +108,7 @@ def print_metrics(m: dict) -> str:
     lines = [f"{m['frames']} frames, fit mode {m['mode']}",
              f"MPJPE {m['mpjpe_mm']:.1f} mm (model floor {m['model_floor_mm']:.1f} mm); per joint: "
              + ", ".join(f"{k} {v:.0f}" for k, v in m["mpjpe_per_joint_mm"].items()),
+             f"jitter (acceleration error) {m['jitter_mm']:.2f} mm/frame^2",
              f"flexion error median {m['flexion_error_deg']['median']:.1f} deg "
              f"({m['flexion_error_deg']['median_where_bent_30']:.1f} where bent 30 deg or more)"]
     if "features" in m:

@@ -2,7 +2,7 @@
 section 3; the JSON keys are documented in docs/run.md and stable).
 
 Measured: MPJPE overall and per joint with the model floor beside it (:mod:`hullmocap.floor`),
-elbow and knee flexion errors, silhouette precision and recall per camera (exact, and outside
+jitter (the acceleration error), elbow and knee flexion errors, silhouette precision and recall per camera (exact, and outside
 the 1-pixel band around the true boundary, where a pixel's colour mixes body and background),
 hull IoU against the voxelized true body, 2D and 3D feature errors, tracker
 re-initializations. Silhouettes and hulls are scored on up to ``sample`` frames spread evenly
@@ -65,6 +65,19 @@ def flexion(positions: np.ndarray, names) -> np.ndarray:
     return np.stack(out, 1)
 
 
+def jitter(positions: np.ndarray, truth: np.ndarray, frames: np.ndarray) -> float:
+    """Mean acceleration error (mm per frame^2) of fitted joints (F, 15, 3) metres against the
+    truth, over runs of consecutive ``frames`` (F,): ``|x(t+1) - 2 x(t) + x(t-1)|`` of the error;
+    0 for a fit that is off by a constant, large for one that shakes. NaN with no three
+    consecutive frames."""
+    ok = (frames[2:] - frames[1:-1] == 1) & (frames[1:-1] - frames[:-2] == 1)
+    if not ok.any():
+        return float("nan")
+    e = positions - truth
+    acc = np.linalg.norm(e[2:] - 2 * e[1:-1] + e[:-2], axis=-1)[ok] * 1000
+    return float(np.nanmean(acc))
+
+
 def evaluate_results(out: str | os.PathLike, capture: str | os.PathLike, sample: int = 40) -> dict:
     """The metrics (a dict of plain numbers, docs/run.md "eval") of results folder ``out``
     against ``capture``'s truth. FileNotFoundError / ValueError naming what is missing."""
@@ -97,6 +110,7 @@ def evaluate_results(out: str | os.PathLike, capture: str | os.PathLike, sample:
     metrics["mpjpe_per_joint_mm"] = {n: float(v) for n, v in zip(JOINT_NAMES, np.nanmean(err, 0))}
     metrics["model_floor_mm"] = float(floor.mean())
     metrics["model_floor_per_joint_mm"] = {n: float(v) for n, v in zip(JOINT_NAMES, floor.mean(0))}
+    metrics["jitter_mm"] = jitter(res.positions, tpos, frames)
     # flexion
     flex_true = flexion(truth.synth_positions[frames], SYNTH_JOINTS)
     flex_err = np.degrees(np.abs(res.phi - flex_true))

@@ -48,7 +48,11 @@ against paper mode (docs/fitting.md):
   shoulder toward it by the excess, at most ``shoulder_shift``, and back onto the sphere of
   ``neck_shoulder`` about the neck: the clavicle turns (protracts, elevates) when a person
   reaches; the paper's rigid shoulders leave the hand short of its target. The BVH's
-  LeftShoulder/RightShoulder joints carry that turn, so the skeleton stays rigid.
+  LeftShoulder/RightShoulder joints carry that turn, so the skeleton stays rigid;
+- ``smooth_features``: the features the fit uses (after the feet's hull check) pass a One
+  Euro filter (:mod:`hullmocap.smoothing`; cutoff ``smooth_min_cutoff`` Hz at rest, rising by
+  ``smooth_beta`` per m/s): the trackers' pixel noise is smoothed where a feature is slow, and
+  a fast one is followed with little lag. Causal, so it works live.
 
 The joints written out are a rigid skeleton: every bone of the standard skeleton keeps its
 length (the foot joint is at ``shank`` from the knee, toward the tracked foot centre), so that
@@ -70,6 +74,7 @@ from .flags import (FLAG_EMPTY_HULL, FLAG_FEATURE_MISSING, FLAG_FEET_FROM_HULL, 
                     FLAG_RHO_CARRIED)
 from .grid import VoxelGrid
 from .hull_feet import HullFeet
+from .smoothing import OneEuroFilter
 from .joints import FEATURE_INDEX, JOINT_INDEX as JI
 from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylinder_offsets,
                        elbow_circle, limb_lengths, limb_radii, limb_reference, limb_samples,
@@ -78,7 +83,7 @@ from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylind
 MODES = ("paper", "improved")
 FEET = [FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"]]
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
-                "wide_search", "feet_from_hull", "shoulder_reach")
+                "wide_search", "feet_from_hull", "shoulder_reach", "smooth_features")
 #: the improvements that improved mode switches on by default (all; docs/fitting.md measures
 #: each)
 IMPROVED_DEFAULTS = IMPROVEMENTS
@@ -105,6 +110,8 @@ class FitConfig:
     #                                  straight limb's rho hardly moves the samples
     low_score: float = 0.5           # share of samples inside below which a limb is flagged
     shoulder_shift: float = 0.06     # shoulder_reach: a shoulder moves at most this far (m) toward a hand out of reach
+    smooth_min_cutoff: float = 8.0   # smooth_features: One Euro cutoff at rest (Hz) ...
+    smooth_beta: float = 20.0        # ... plus this much per m/s of the feature's speed
     floor_height: float = 0.07       # ankle_model: foot centre below this (m) counts as flat on the floor
     neck_on_axis: bool | None = None
     pelvis_follows_torso: bool | None = None
@@ -113,6 +120,7 @@ class FitConfig:
     wide_search: bool | None = None
     feet_from_hull: bool | None = None
     shoulder_reach: bool | None = None
+    smooth_features: bool | None = None
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -125,7 +133,8 @@ class FitConfig:
                              ("torso_margin", 0.5, 3.0), ("sample_radius", 0.0, 1.0),
                              ("wide_below", 0.0, 1.0), ("low_score", 0.0, 1.0),
                              ("floor_height", 0.0, 1.0), ("wide_min_radius", 0.0, 1.0),
-                             ("wide_margin", 0.0, 1.0), ("shoulder_shift", 0.0, 0.5)):
+                             ("wide_margin", 0.0, 1.0), ("shoulder_shift", 0.0, 0.5),
+                             ("smooth_min_cutoff", 0.01, 1000.0), ("smooth_beta", 0.0, 1e4)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
                 raise ValueError(f"fit {name}: expected a number in [{lo}, {hi}], got {v!r}")
@@ -258,12 +267,12 @@ class SkeletonFitter:
     """Fits the two-layer skeleton frame by frame (module docstring).
 
     ``start(features, occupancy)`` on the initialization frame, then ``fit(features,
-    occupancy)`` on each following frame. ``features``: (5, 3) metres in FEATURE_NAMES order
+    occupancy)`` on each following frame; ``rate``: frames per second (for ``smooth_features``). ``features``: (5, 3) metres in FEATURE_NAMES order
     (NaN rows for a feature that could not be triangulated: its previous position is used and
     the frame flagged); ``occupancy``: (X, Y, Z) bool on ``grid``.
     """
 
-    def __init__(self, dims: BodyDims, grid: VoxelGrid, config: FitConfig = FitConfig()):
+    def __init__(self, dims: BodyDims, grid: VoxelGrid, config: FitConfig = FitConfig(), rate: float = 30.0):
         self.dims, self.grid, self.config = dims, grid, config
         self.lengths = limb_lengths(dims)
         self.radii = limb_radii(dims) * config.sample_radius
@@ -273,6 +282,8 @@ class SkeletonFitter:
         self.state: FitState | None = None
         self._last_features: np.ndarray | None = None
         self._feet = HullFeet(grid, dims.height) if config.uses("feet_from_hull") else None
+        self._smooth = (OneEuroFilter(rate, config.smooth_min_cutoff, config.smooth_beta)
+                        if config.uses("smooth_features") else None)
 
     # -- public ---------------------------------------------------------------------------
     def start(self, features: np.ndarray, occupancy: np.ndarray) -> FrameFit:
@@ -312,6 +323,8 @@ class SkeletonFitter:
             feats[FEET], replaced = self._feet.correct(feats[FEET], occ.occ, st.pelvis[:, 0])
             if replaced.any():
                 flags |= FLAG_FEET_FROM_HULL
+        if self._smooth is not None:
+            feats = self._smooth.filter(feats)
         # 1. torso
         n_torso = 0
         if torso is not None:

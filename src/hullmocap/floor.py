@@ -2,12 +2,15 @@
 
 The fitter (:mod:`hullmocap.fit`) is given perfect inputs: the true head, hands and feet, the
 true torso frame and spine axis (what the torso PCA estimates), and for each limb the rho that
-puts the elbow or knee nearest its true position (what the rho search estimates). The MPJPE
+puts the elbow or knee nearest its true position (what the rho search estimates); the feature
+smoothing is off (it would only add its lag to perfect inputs). The MPJPE
 left is the model floor: no estimate of the inputs can do better with that model, so an
 end-to-end error close to it means the estimation is good and the model is the limit.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -35,7 +38,8 @@ def floor_fit(joints: np.ndarray, dims: BodyDims, config: FitConfig = FitConfig(
         raise ValueError(f"joints: expected shape (F, 15, 3), got {joints.shape}")
     grid = VoxelGrid.from_bounds([-1.0, -1.0, 0.0], [1.0, 1.0, 1.0], 2)
     empty = np.zeros(grid.shape, bool)
-    fitter = SkeletonFitter(dims, grid, config)
+    # perfect inputs are not filtered: the floor is the model's, not the smoother's lag
+    fitter = SkeletonFitter(dims, grid, replace(config, smooth_features=False))
     middles = [m for _, m, _ in LIMB_JOINT_INDEX]
     out = [fitter.start(joints[start, list(FEATURE_JOINTS)], empty)]
     for f in range(start + 1, len(joints)):

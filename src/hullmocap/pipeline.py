@@ -45,13 +45,14 @@ def process_frames(rig: Rig, backgrounds: Sequence, frames: Iterable[Sequence[np
                    grid: VoxelGrid, front: tuple[str, str], dims: BodyDims | None = None,
                    fit: FitConfig = FitConfig(), tracking: TrackingConfig | None = None,
                    silhouette: SilhouetteConfig | None = None, body_frames: int = 5,
-                   keep=None) -> PipelineResult:
+                   keep=None, fps: float = 30.0) -> PipelineResult:
     """Run every stage over ``frames`` (an iterable of one (H, W, 3) uint8 BGR image per
     camera of ``rig``), the first being the initialization pose (:class:`FramePipeline`).
 
     ``keep``: optional callable ``keep(index, masks, hull)`` called per frame (to save
     volumes) before they are dropped."""
-    pipe = FramePipeline(rig, backgrounds, grid, front, dims, fit, tracking, silhouette, body_frames)
+    pipe = FramePipeline(rig, backgrounds, grid, front, dims, fit, tracking, silhouette, body_frames,
+                         fps=fps)
     for images in frames:
         pipe.push(images, keep)
     return pipe.finish()
@@ -76,11 +77,12 @@ class FramePipeline:
     def __init__(self, rig: Rig, backgrounds: Sequence, grid: VoxelGrid, front: tuple[str, str],
                  dims: BodyDims | None = None, fit: FitConfig = FitConfig(),
                  tracking: TrackingConfig | None = None, silhouette: SilhouetteConfig | None = None,
-                 body_frames: int = 5, hull_groups="all"):
+                 body_frames: int = 5, hull_groups="all", fps: float = 30.0):
         if isinstance(body_frames, bool) or not isinstance(body_frames, int) or body_frames < 1:
             raise ValueError(f"body_frames: expected an integer >= 1, got {body_frames!r}")
         self.rig, self.grid, self.front, self.dims = rig, grid, tuple(front), dims
         self.fit_config, self.tracking, self.body_frames = fit, tracking, body_frames
+        self.fps = float(fps)
         self.models = fit_rig(rig, backgrounds, silhouette)
         lo, hi = grid.bounds
         self.centre = (lo + hi) / 2
@@ -170,7 +172,7 @@ class FramePipeline:
     def _start_fitter(self) -> None:
         if self.dims is None:
             self.dims = _body_from(self.held, self.grid)
-        self.fitter = SkeletonFitter(self.dims, self.grid, self.fit_config)
+        self.fitter = SkeletonFitter(self.dims, self.grid, self.fit_config, rate=self.fps)
 
     def _fit(self, ff: FrameFeatures, hull: np.ndarray) -> None:
         t = time.perf_counter()

@@ -206,7 +206,8 @@ def _start(capture: Capture, config: RunConfig):
                          f"(frame {init}) and are not fitted")
     pipe = FramePipeline(capture.rig, backgrounds, grid, capture.front_cameras, dims=dims,
                          fit=config.fit, tracking=config.tracking, silhouette=config.silhouette,
-                         body_frames=config.body_frames, hull_groups=config.hull_groups)
+                         body_frames=config.body_frames, hull_groups=config.hull_groups,
+                         fps=capture.fps)
     return effective, pipe, warnings_
 
 
@@ -300,7 +301,7 @@ def refit(out: str | os.PathLike, fit=None) -> RunConfig:
         reinit, predicted = f["reinitialized"], f["predicted"]
     with np.load(out / "joints.npz") as j:
         fps = float(j["fps"])
-    fitter = SkeletonFitter(dims, grid, config.fit)
+    fitter = SkeletonFitter(dims, grid, config.fit, rate=fps)
     fits = []
     for i, k in enumerate(frames):
         path = out / "volumes" / "hull" / f"{int(k):06d}.rle"
