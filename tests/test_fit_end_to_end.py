@@ -54,8 +54,8 @@ def test_end_to_end_with_estimated_body(rendered):
 
 #: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm; see
 #: docs/fitting.md); the issue's target, asserted: <= 45 mm on each
-BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 34.8, "bvhtoolbox_walk01.bvh": 32.1,
-              "cmu_12_01_walk.bvh": 35.6, "cmu_131_01.bvh": 42.3}
+BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 34.8, "bvhtoolbox_walk01.bvh": 32.3,
+              "cmu_12_01_walk.bvh": 35.6, "cmu_131_01.bvh": 42.1}
 BVH_TARGET = 45.0
 
 

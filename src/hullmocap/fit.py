@@ -82,6 +82,11 @@ from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylind
 
 MODES = ("paper", "improved")
 FEET = [FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"]]
+#: a foot the hull moved farther than this (m, about a foot's length) from its tracked position
+#: is passed back to the trackers (``SkeletonFitter.hull_feet``): a tracker on the other foot,
+#: not one a few centimetres off on a merged blob (passing those back too made the trackers
+#: re-detect often and cost 0.5-2.7 mm end to end)
+RELOCATE_M = 0.20
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
                 "wide_search", "feet_from_hull", "shoulder_reach", "smooth_features")
 #: the improvements that improved mode switches on by default (all; docs/fitting.md measures
@@ -282,6 +287,9 @@ class SkeletonFitter:
         self.state: FitState | None = None
         self._last_features: np.ndarray | None = None
         self._feet = HullFeet(grid, dims.height) if config.uses("feet_from_hull") else None
+        #: after each fit: the feet (2, 3) the hull put more than RELOCATE_M away from the
+        #: tracked ones (NaN rows elsewhere), for the pipeline to pass back to the trackers
+        self.hull_feet = np.full((2, 3), np.nan)
         self._smooth = (OneEuroFilter(rate, config.smooth_min_cutoff, config.smooth_beta)
                         if config.uses("smooth_features") else None)
 
@@ -319,10 +327,14 @@ class SkeletonFitter:
         feats = self._features(features)
         flags = FLAG_FEATURE_MISSING if self._missing else 0
         occ = Occupancy(self.grid, self.grid.check(occupancy))
+        self.hull_feet = np.full((2, 3), np.nan)
         if self._feet is not None and not _keep_torso:
-            feats[FEET], replaced = self._feet.correct(feats[FEET], occ.occ, st.pelvis[:, 0])
+            tracked = feats[FEET].copy()
+            feats[FEET], replaced = self._feet.correct(tracked, occ.occ, st.pelvis[:, 0])
             if replaced.any():
                 flags |= FLAG_FEET_FROM_HULL
+                far = replaced & (np.linalg.norm(feats[FEET] - tracked, axis=1) > RELOCATE_M)
+                self.hull_feet[far] = feats[FEET][far]
         if self._smooth is not None:
             feats = self._smooth.filter(feats)
         # 1. torso

@@ -22,12 +22,16 @@ Per frame (:meth:`HullFeet.correct`):
    size of one foot in the initialization frame) holds both: its sole is split in two
    (2-means on the floor plane from the predictions); a smaller one holds the foot predicted
    nearer, the other foot is raised above the slab.
-3. **What is output**: a tracked foot that lies on its component (within ``near`` metres of
-   its foot point, or next to one of its sole voxels) is kept (the colour tracker is finer than
-   the voxels); otherwise the foot point replaces it. On a merged component, a tracked foot is
-   kept when it lies on the component and nearer its own half than the other's (else its
-   half's centroid replaces it). A raised foot keeps its tracked position, unless the trackers
-   are exchanged (the raised foot's tracker on the component, the other's off it).
+3. **What is output**: a tracked foot within ``near`` metres of its component's foot point is
+   kept (the colour tracker is finer than the voxels). Otherwise, on a flat foot's component
+   (down on the floor, and the foot tracked at a flat foot's height) the foot point replaces it: a tracked centre farther from the sole's
+   centroid is a tracker lagging or on a merged blob. On a component raised off the floor (a
+   tilted foot's centre is not above its sole's centroid) a tracked foot next to one of its
+   voxels is kept. On a merged component, a tracked foot is kept when it lies next to it and
+   nearer its own half than the other's (else its half's centroid replaces it). A raised foot
+   keeps its tracked position, unless the trackers are exchanged (the raised foot's tracker
+   on the component, the other's off it). Given the true feet (fitting alone, the three
+   shared walks, 3 x 90 frames), it moves a true foot in 3 frames, by 4 cm each.
 
 The state (positions, velocities) moves on from the foot points of frames in which a foot had a
 component of its own: during a merge the prediction runs from the last such frame, so the
@@ -174,7 +178,7 @@ class HullFeet:
         elif len(comps) == 1 and not own:                       # both feet on one component
             halves = _split(comps[0], pred, s, self.centre_height)
             for k in range(2):
-                if not (_on(feet[k], comps[0], s, self.grid.voxel_size)
+                if not (_on(feet[k], comps[0], s, self.grid.voxel_size, own=False)
                         and _plane_dist(feet[k], halves[k]) < _plane_dist(feet[k], halves[1 - k])):
                     out[k], replaced[k] = halves[k], True
         elif len(comps) == 1:                                   # one foot down, one raised
@@ -205,13 +209,19 @@ def _plane_dist(a: np.ndarray, b: np.ndarray) -> float:
     return math.hypot(a[0] - b[0], a[1] - b[1])
 
 
-def _on(foot: np.ndarray, comp: FootComponent, s: HullFeetSettings, voxel: float) -> bool:
-    """Whether a tracked ``foot`` (3,) lies on ``comp``: near its foot point, or next to one of
-    its voxels (a raised, tilted foot's centre lies above its sole)."""
+def _on(foot: np.ndarray, comp: FootComponent, s: HullFeetSettings, voxel: float, own: bool = True) -> bool:
+    """Whether a tracked ``foot`` (3,) lies on ``comp``: near its foot point; or, on a
+    component that is not one flat foot (``own`` False: two feet merged; raised off the floor;
+    or tracked higher than a flat foot's centre: a tilted foot, heel up, whose centre is not
+    above its sole's centroid), next to one of its voxels.
+    A flat foot's tracked centre farther from its sole's centroid is a tracker on a merged blob
+    or lagging: the hull's point is the better one."""
     if not np.isfinite(foot).all():
         return False
     if _plane_dist(foot, comp.foot) <= s.near:
         return True
+    if own and comp.bottom <= voxel and foot[2] <= comp.foot[2] + s.near:
+        return False                                    # flat on the floor (z = 0), as tracked
     return bool(np.min(np.abs(comp.points - foot).max(axis=1)) <= voxel)
 
 

@@ -257,6 +257,21 @@ class FeatureTracker:
             xyz, err, _ = self._triangulate_and_check(uv, silhouettes=False)
         return self._finish(uv, xyz, err, reinit, predicted_xyz)
 
+    def relocate(self, i: int, point: np.ndarray) -> None:
+        """Feature ``i`` is at ``point`` (3,) metres by another measurement (the skeleton fit's
+        check of the feet against the hull): its 3D state moves there (at rest), and each
+        camera's tracker of it farther than ``reacquire_px`` / 2 from where ``point`` projects
+        is dropped, to be re-detected next to it in the next frame."""
+        point = np.asarray(point, float)
+        if point.shape != (3,) or not np.isfinite(point).all():
+            raise ValueError(f"relocate: expected a finite point (3,), got {point!r}")
+        self.xyz[i], self.xyz_velocity[i] = point, 0.0
+        for k, c in enumerate(self.cameras):
+            t = self.tracks[k][i]
+            uv = self._geo.project(c, point[None])[0]
+            if not t.lost and not (np.linalg.norm(t.centre - uv) <= self.config.reacquire_px / 2):
+                t.lost = True
+
     def _fix_reach(self, uv, xyz, err, misses, predicted_xyz):
         """Relabel the hands (in every camera) when, as labelled, one lies clearly beyond arm's
         reach of its own shoulder and, exchanged, both are within reach: the swap that leaves
