@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from hullmocap.evaluate import swap_and_recovery
-from hullmocap.features import stack, start_tracking, track_sequence
+from hullmocap.features import InitPoseRecovery, stack, start_tracking, track_sequence
 from hullmocap.joints import FEATURE_JOINTS
 from hullmocap.tracking import TrackingConfig
 
@@ -62,7 +62,8 @@ def score(out, truth, visible):
 def run(seed: int, cache: Path | None, config: TrackingConfig):
     rig, images, masks, centre, truth, visible = capture(seed, cache)
     tracker = start_tracking(rig, ("cam0", "cam1"), centre, images[0], masks[0], config)
-    out = stack(track_sequence(tracker, zip(images[1:], masks[1:])))
+    recovery = InitPoseRecovery(tracker, rig, ("cam0", "cam1"), centre, masks[0])   # as the pipeline
+    out = stack(track_sequence(tracker, zip(images[1:], masks[1:]), recovery))
     return score(out, truth[1:], visible[1:])
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hullmocap.evaluate import swap_and_recovery
-from hullmocap.features import stack, start_tracking, track_sequence
+from hullmocap.features import InitPoseRecovery, stack, start_tracking, track_sequence
 from hullmocap.gvd import NotInitPose, check_init_pose, decompose, front_facing, person_left_in_image
 from hullmocap.joints import FEATURE_JOINTS, FEATURE_NAMES
 from hullmocap.silhouette import fit_rig, segment_frame
@@ -82,7 +82,8 @@ def run(rec, mode="paper"):
     masks = silhouettes(rec)
     tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
                              TrackingConfig(mode=mode))
-    out = stack(track_sequence(tracker, zip(rec.images[1:], masks[1:])))
+    recovery = InitPoseRecovery(tracker, rec.rig, ("cam0", "cam1"), centre_of(rec), masks[0])
+    out = stack(track_sequence(tracker, zip(rec.images[1:], masks[1:]), recovery))
     truth = rec.scene.joints[rec.frame_indices[1:]][:, list(FEATURE_JOINTS)]
     e3 = np.linalg.norm(out["xyz"] - truth, axis=2)
     tracked = [0, 1] if mode == "paper" else list(range(len(rec.rig)))
@@ -101,6 +102,38 @@ def test_tracking_accuracy(rendered, motion, mode):
           f"{np.round(np.median(e3, axis=0) * 1000, 1)} mm; re-initializations {int(out['reinitialized'].sum())}")
     assert med2 <= 3.0 and med3 <= 20.0
     assert np.isfinite(out["xyz"]).all()
+
+
+def test_trackers_restart_when_the_init_pose_recurs(rendered):
+    """reach ends in the init pose. Trackers permuted there on purpose (the head's on the left
+    hand and back, in both cameras: what a hand held to the face can leave behind) are put
+    right by InitPoseRecovery within a few frames, and flagged; without it they stay wrong."""
+    rec = rendered("reach", frames=130, sample=130, **SIZE)
+    masks = silhouettes(rec)
+    truth = rec.scene.joints[rec.frame_indices][:, list(FEATURE_JOINTS)]
+    errors = {}
+    for recover in (False, True):
+        tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0])
+        recovery = InitPoseRecovery(tracker, rec.rig, ("cam0", "cam1"), centre_of(rec), masks[0])
+        flagged, err = [], []
+        for f in range(1, 130):
+            if f == 110:            # the head's trackers onto the left hand's blobs and back
+                for tracks in tracker.tracks:
+                    a, b = tracks[0], tracks[1]
+                    (a.window, a.centre), (b.window, b.centre) = (b.window, b.centre), (a.window, a.centre)
+                tracker.xyz[[0, 1]] = tracker.xyz[[1, 0]]
+            ff = tracker.update(rec.images[f], masks[f])
+            if recover:
+                ff = recovery.check(rec.images[f], masks[f], ff)
+            flagged.append(ff.reinitialized[:2].all())
+            err.append(np.linalg.norm(ff.xyz - truth[f], axis=1).max())
+        errors[recover] = np.array(err)
+        if recover:
+            assert any(flagged[109:115])
+    assert errors[False][120:].min() > 0.3                    # head and hand stay exchanged
+    # put right within 6 frames: as good as the unpermuted run there (per-frame worst feature
+    # median 23 mm, at most 48)
+    assert np.median(errors[True][116:]) < 0.03 and errors[True][116:].max() < 0.06
 
 
 def test_reach_keeps_identities_and_recovers_after_occlusions(rendered):

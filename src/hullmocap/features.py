@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Rig
-from .gvd import decompose, front_facing, person_left_in_image
+from .gvd import NotInitPose, decompose, front_facing, person_left_in_image
+from .joints import FEATURE_NAMES
 from .tracking import FeatureTracker, FrameFeatures, TrackingConfig
 
 
@@ -28,9 +29,106 @@ def start_tracking(rig: Rig, front: tuple[str, str], volume_centre, images, mask
     return FeatureTracker.start(rig, front_idx, images, masks, decs, config)
 
 
-def track_sequence(tracker: FeatureTracker, frames) -> list[FrameFeatures]:
-    """Run ``tracker`` over ``frames``, an iterable of (images, masks) per frame."""
-    return [tracker.update(images, masks) for images, masks in frames]
+class InitPoseRecovery:
+    """Restart the trackers when the person stands in the initialization pose again.
+
+    Colour trackers that have ended up on each other's skin (a hand held to the face, hands
+    crossed at the head) stay there: nothing in one frame says which blob is whose. The init
+    pose does: every frame whose front silhouettes are as wide, at the init frame's hand height
+    and for their height, as the init frame's (``reset_aspect``; both arms out sideways) and
+    whose tracked features are not laid out as in
+    the init frame (some feature more than 15 cm off its place relative to the head) is
+    decomposed again (GVD, ~25 ms per camera, the second only if the first is the pose; after a
+    restart, or five regions laid out otherwise, not again for ``reset_every`` frames; after a
+    frame that was not quite the pose, 5 frames), and the trackers restart from
+    those regions, if they are laid out as in the init frame (a walking stance with the arms
+    out decomposes too, but its feet are fore and aft, and left and right cannot be told in the
+    front views), when one of them is more than ``reset_m`` off. A user
+    can so reset a confused capture by taking the pose for a moment, live or offline; the
+    restarted features are flagged ``reinitialized``.
+    """
+
+    LAYOUT_M = 0.15
+    RETRY = 5                 # frames to the next look when the frame was not quite the pose
+
+    def __init__(self, tracker: FeatureTracker, rig: Rig, front: tuple[str, str], volume_centre, masks):
+        self.tracker, self.rig = tracker, rig
+        self.front = [rig.index(n) for n in front]
+        self.pair = rig.subset(list(front))
+        facing = front_facing(rig, front, volume_centre)
+        self.left = [person_left_in_image(rig[c], volume_centre, facing) for c in self.front]
+        hands = [tracker.tracks[k] for k, c in enumerate(tracker.cameras) if c in self.front]
+        self.arms0 = [_arm_line(masks[c], [t.centre for t in tracks[1:3]]) for c, tracks in zip(self.front, hands)]
+        self.layout0 = tracker.xyz - tracker.xyz[0]
+        self.wait = 0
+
+    def check(self, images, masks, ff: FrameFeatures) -> FrameFeatures:
+        """``ff``, this frame's tracked features, or the restarted ones (flagged)."""
+        cfg = self.tracker.config
+        self.wait -= 1
+        if not cfg.reset_on_init_pose or self.wait > 0:
+            return ff
+        if any(_span(masks[c], frac) < cfg.reset_aspect * span0 for c, (frac, span0) in zip(self.front, self.arms0)):
+            return ff                                     # the arms are not out at the init height
+        layout = ff.xyz - ff.xyz[0]
+        if np.nanmax(np.linalg.norm(layout - self.layout0, axis=1)) <= self.LAYOUT_M:
+            return ff                                     # laid out as in the init pose: fine
+        try:
+            # in order: the second camera is decomposed only if the first is the pose
+            decs = [decompose(masks[c], left) for c, left in zip(self.front, self.left)]
+        except NotInitPose:
+            self.wait = self.RETRY                        # arriving in the pose: look again soon
+            return ff
+        uv = np.array([[dec.regions[n].centroid for n in FEATURE_NAMES] for dec in decs])
+        regions = self.pair.triangulate(uv)
+        if not np.isfinite(regions).all() or \
+                np.max(np.linalg.norm(regions - regions[0] - self.layout0, axis=1)) > self.LAYOUT_M:
+            self.wait = cfg.reset_every                   # five regions, but not laid out as the
+            return ff                                     # pose (a walking stance, feet fore and aft)
+        self.wait = cfg.reset_every
+        moved = self.tracker.reset(images, masks, decs)
+        if not moved.any():
+            return ff
+        tracked = self.tracker._uv()                      # (C_tracked, 5, 2)
+        err = self.tracker.sub.reprojection_error(self.tracker.xyz, tracked)
+        uv = np.full_like(ff.uv, np.nan)
+        uv[self.tracker.cameras] = tracked
+        confidence = np.sqrt(np.nanmean(err ** 2, axis=0))
+        return FrameFeatures(self.tracker.xyz.copy(), uv, confidence, ff.reinitialized | moved,
+                             np.zeros(len(ff.xyz), bool))
+
+
+def _arm_line(mask: np.ndarray, hands) -> tuple[float, float]:
+    """The init frame's arms in one view: the hands' mean row as a share of the silhouette's
+    height from its top, and the silhouette's width along that row over its height."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    top, height = rows[0], rows[-1] - rows[0] + 1
+    frac = (float(np.mean([h[1] for h in hands])) - top) / height
+    return frac, _span(mask, frac)
+
+
+def _span(mask: np.ndarray, frac: float) -> float:
+    """The silhouette's width, over its height, in a band of rows at ``frac`` of its height from
+    its top (scale-free: the person may stand nearer or farther than in the init frame); 0 for
+    an empty silhouette."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if len(rows) == 0:
+        return 0.0
+    top, height = rows[0], rows[-1] - rows[0] + 1
+    r = int(round(top + frac * height))
+    half = max(2, int(0.02 * height))
+    cols = np.flatnonzero(mask[max(0, r - half):r + half + 1].any(axis=0))
+    return (cols[-1] - cols[0] + 1) / height if len(cols) else 0.0
+
+
+def track_sequence(tracker: FeatureTracker, frames, recovery: InitPoseRecovery | None = None) -> list[FrameFeatures]:
+    """Run ``tracker`` over ``frames``, an iterable of (images, masks) per frame (with
+    ``recovery``, the trackers restart where the init pose recurs)."""
+    out = []
+    for images, masks in frames:
+        ff = tracker.update(images, masks)
+        out.append(recovery.check(images, masks, ff) if recovery is not None else ff)
+    return out
 
 
 def stack(results: list[FrameFeatures]) -> dict[str, np.ndarray]:

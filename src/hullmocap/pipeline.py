@@ -17,7 +17,7 @@ import numpy as np
 from .body import BodyDims
 from .body_estimate import estimate_body
 from .camera import Rig
-from .features import start_tracking
+from .features import InitPoseRecovery, start_tracking
 from .fit import FEET, FitConfig, FrameFit, SkeletonFitter
 from .flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
 from .grid import VoxelGrid
@@ -87,7 +87,7 @@ class FramePipeline:
         lo, hi = grid.bounds
         self.centre = (lo + hi) / 2
         self.seconds = dict.fromkeys(STAGES, 0.0)
-        self.tracker = self.fitter = None
+        self.tracker = self.fitter = self.recovery = None
         self.fits: list[FrameFit] = []
         self.features: list[FrameFeatures] = []
         self.hull_voxels: list[int] = []
@@ -135,10 +135,11 @@ class FramePipeline:
         t2 = time.perf_counter()
         if self.tracker is None:
             self.tracker = start_tracking(self.rig, self.front, self.centre, images, masks, self.tracking)
+            self.recovery = InitPoseRecovery(self.tracker, self.rig, self.front, self.centre, masks)
             ff = FrameFeatures(self.tracker.xyz.copy(), np.full((len(self.rig), 5, 2), np.nan),
                                np.zeros(5), np.zeros(5, bool), np.zeros(5, bool))
         else:
-            ff = self.tracker.update(images, masks)
+            ff = self.recovery.check(images, masks, self.tracker.update(images, masks))
         t3 = time.perf_counter()
         for k, dt in zip(STAGES, (t1 - t0, t2 - t1, t3 - t2)):
             self.seconds[k] += dt

@@ -82,6 +82,10 @@ class TrackingConfig:
     hands_close_m: float = 0.15      # hands closer than this: their labelling is decided ...
     hands_apart_m: float = 0.20      # ... once they are this far apart again for 3 frames ...
     hands_window_gain: float = 1.5   # ... by the smoother joining trajectories (this much smoother)
+    reset_on_init_pose: bool = True  # the person in the init pose again: trackers restarted there ...
+    reset_every: int = 30            # ... looked at most once per this many frames ...
+    reset_aspect: float = 0.85       # ... when both front silhouettes are this wide (of the init's) ...
+    reset_m: float = 0.10            # ... and a feature's tracker is this far off its region
 
     def __post_init__(self):
         if self.mode not in ("paper", "all"):
@@ -140,8 +144,9 @@ class FeatureTracker:
     :meth:`update` once per frame with that frame's images and silhouettes (all cameras)."""
 
     def __init__(self, rig: Rig, cameras: list[int], tracks: list[list[_Track]], xyz: np.ndarray,
-                 config: TrackingConfig):
+                 config: TrackingConfig, front: list[int] | None = None):
         self.rig, self.cameras, self.tracks, self.config = rig, cameras, tracks, config
+        self._front = list(front) if front is not None else list(cameras[:2])
         self.sub = rig.subset(cameras)
         self._geo = RigGeometry(rig, cameras)
         self.xyz = xyz.copy()
@@ -178,7 +183,7 @@ class FeatureTracker:
                 per_cam[c] = cls._tracks_from_projection(rig[c], hsv, masks[c], xyz, per_cam[front[0]],
                                                          rig[front[0]], config)
             cameras = list(range(len(rig)))
-        return cls(rig, cameras, [per_cam[c] for c in cameras], xyz, config)
+        return cls(rig, cameras, [per_cam[c] for c in cameras], xyz, config, front=list(front))
 
     @staticmethod
     def _track_from_region(hsv, region, config) -> _Track:
@@ -256,6 +261,41 @@ class FeatureTracker:
             uv = self._uv()
             xyz, err, _ = self._triangulate_and_check(uv, silhouettes=False)
         return self._finish(uv, xyz, err, reinit, predicted_xyz)
+
+    def reset(self, images, masks, decompositions) -> np.ndarray:
+        """Start every tracker again from GVD ``decompositions`` of the front pair's silhouettes
+        in this frame (the person in the initialization pose again), keeping each feature's
+        colour histogram; ``images``/``masks``: this frame, every camera. Returns which
+        features (5,) bool moved by more than ``reset_m``; the 3D state is the triangulated
+        regions' centroids, at rest. ValueError when they do not triangulate."""
+        cfg = self.config
+        uv = np.full((len(self.cameras), len(FEATURE_NAMES), 2), np.nan)
+        front = {c: dec for c, dec in zip(self._front, decompositions)}
+        for k, c in enumerate(self.cameras):
+            if c not in front:
+                continue
+            for i, n in enumerate(FEATURE_NAMES):
+                ys, xs = np.nonzero(front[c].regions[n].mask)
+                t = self.tracks[k][i]
+                t.window = (int(xs.min()), int(ys.min()), int(np.ptp(xs) + 1), int(np.ptp(ys) + 1))
+                t.centre, t.velocity, t.lost, t.lost_frames = np.array([xs.mean(), ys.mean()]), np.zeros(2), False, 0
+                uv[k, i] = t.centre
+        xyz = self.sub.triangulate(uv)
+        if np.isnan(xyz).any():
+            raise ValueError("reset: the front pair's regions do not triangulate")
+        moved = np.linalg.norm(xyz - self.xyz, axis=1) > cfg.reset_m
+        for k, c in enumerate(self.cameras):            # all mode: the others from the projection
+            if c not in front:
+                hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
+                ref = self.cameras.index(self._front[0])
+                fresh = self._tracks_from_projection(self.rig[c], hsv, masks[c], xyz, self.tracks[ref],
+                                                     self.rig[self._front[0]], cfg)
+                for t, f in zip(self.tracks[k], fresh):
+                    t.window, t.centre, t.velocity, t.lost, t.lost_frames = f.window, f.centre, f.velocity, f.lost, 0
+        self.xyz, self.xyz_velocity = xyz, np.zeros_like(xyz)
+        self._hand_hist, self._hands_entry, self._hands_apart = [], None, 0
+        self._pred_uv = {}
+        return moved
 
     def relocate(self, i: int, point: np.ndarray) -> None:
         """Feature ``i`` is at ``point`` (3,) metres by another measurement (the skeleton fit's
