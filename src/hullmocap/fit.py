@@ -74,11 +74,11 @@ from .flags import (FLAG_EMPTY_HULL, FLAG_FEATURE_MISSING, FLAG_FEET_FROM_HULL, 
                     FLAG_RHO_CARRIED)
 from .grid import VoxelGrid
 from .hull_feet import HullFeet
-from .smoothing import OneEuroFilter
 from .joints import FEATURE_INDEX, JOINT_INDEX as JI
 from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylinder_offsets,
                        elbow_circle, limb_lengths, limb_radii, limb_reference, limb_samples,
                        normalize, place_limb, rho_of_middle)
+from .smoothing import OneEuroFilter
 
 MODES = ("paper", "improved")
 FEET = [FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"]]
@@ -114,7 +114,8 @@ class FitConfig:
     wide_min_radius: float = 0.06    # ... only where the elbow circle is this wide (m): a nearly
     #                                  straight limb's rho hardly moves the samples
     low_score: float = 0.5           # share of samples inside below which a limb is flagged
-    shoulder_shift: float = 0.06     # shoulder_reach: a shoulder moves at most this far (m) toward a hand out of reach
+    shoulder_shift: float = 0.06     # shoulder_reach: a shoulder moves at most this far (m)
+    #                                  toward a hand out of reach
     smooth_min_cutoff: float = 8.0   # smooth_features: One Euro cutoff at rest (Hz) ...
     smooth_beta: float = 20.0        # ... plus this much per m/s of the feature's speed
     floor_height: float = 0.07       # ankle_model: foot centre below this (m) counts as flat on the floor
@@ -272,9 +273,10 @@ class SkeletonFitter:
     """Fits the two-layer skeleton frame by frame (module docstring).
 
     ``start(features, occupancy)`` on the initialization frame, then ``fit(features,
-    occupancy)`` on each following frame; ``rate``: frames per second (for ``smooth_features``). ``features``: (5, 3) metres in FEATURE_NAMES order
+    occupancy)`` on each following frame. ``features``: (5, 3) metres in FEATURE_NAMES order
     (NaN rows for a feature that could not be triangulated: its previous position is used and
-    the frame flagged); ``occupancy``: (X, Y, Z) bool on ``grid``.
+    the frame flagged); ``occupancy``: (X, Y, Z) bool on ``grid``; ``rate``: the capture's
+    frames per second (``smooth_features`` filters in time).
     """
 
     def __init__(self, dims: BodyDims, grid: VoxelGrid, config: FitConfig = FitConfig(), rate: float = 30.0):

@@ -142,14 +142,12 @@ class HullFeet:
         self.since = 0                  # frames since the state was measured, per foot
         self.one_foot = None            # voxels of one foot's component in the init frame
         self.centre_height = 0.03       # the foot centre above a component's bottom (measured at start)
-        self._hist: list = []
 
     def start(self, feet: np.ndarray, occupancy: np.ndarray) -> None:
         feet = np.asarray(feet, float)
         comps = foot_components(occupancy, self.grid, self.slab_m, self.settings, self.centre_height)
         self.pos, self.vel = feet.copy(), np.zeros((2, 3))
         self.since = np.zeros(2, int)
-        self._hist = [feet.copy()]
         if len(comps) >= 2:
             pair = _assign(feet, comps, np.zeros(2), None, self.settings)
             if pair is not None:
