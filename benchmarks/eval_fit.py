@@ -1,4 +1,5 @@
-"""Skeleton-fit accuracy, paper mode against improved mode and each improvement switched off.
+"""Skeleton-fit accuracy, paper mode against improved mode and each improvement switched off
+(or, for those off by default, on).
 
     python benchmarks/eval_fit.py [--frames 90] [--motions wave squat ...]
 
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hullmocap.fit import IMPROVED_DEFAULTS, FitConfig, fit_sequence, stack_fits
+from hullmocap.fit import IMPROVED_DEFAULTS, IMPROVEMENTS, FitConfig, fit_sequence, stack_fits
 from hullmocap.floor import model_floor
 from hullmocap.joints import JOINT_NAMES
 from hullmocap.synth.config import SynthConfig
@@ -41,6 +42,8 @@ def main():
     configs = {"paper": FitConfig(mode="paper"), "improved": FitConfig()}
     for name in IMPROVED_DEFAULTS:
         configs[f"-{name}"] = replace(FitConfig(), **{name: False})
+    for name in (k for k in IMPROVEMENTS if k not in IMPROVED_DEFAULTS):     # the ones off
+        configs[f"+{name}"] = replace(FitConfig(), **{name: True})
     print("fitting alone, MPJPE mm | model floor paper / improved")
     print(f"{'motion':30s}" + "".join(f"{k:>21s}" for k in configs) + f"{'floor p/i':>14s}")
     per_joint = {"paper": [], "improved": []}

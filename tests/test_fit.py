@@ -269,3 +269,24 @@ def test_body_dimensions_estimated_from_the_init_frame(inputs):
 def test_body_frame_is_a_rotation():
     f = body_frame(np.array([1.0, 0.2, 0.1]), np.array([0.1, 0.0, 1.0]))
     assert np.allclose(f.T @ f, np.eye(3)) and np.linalg.det(f) == pytest.approx(1.0)
+
+
+def test_pelvis_from_hull_puts_the_pelvis_over_the_hip_cross_section(inputs):
+    """pelvis_from_hull (off by default): the spine turns about the neck so that the pelvis
+    lies over the hull's cross-section at hip height; the skeleton stays rigid, and on step
+    (fitting alone) the pelvis is not much worse than along the PCA axis (measured 12.4 vs
+    11.3 mm: why it is off by default; end to end on walk01 it gains 1.8 mm)."""
+    d = inputs("step")
+    i = d.init_frame
+    out = {}
+    for on in (False, True):
+        fits = fit_sequence(d.scene.dims, d.grid, d.features[i:], d.hulls[i:], FitConfig(pelvis_from_hull=on))
+        out[on] = stack_fits(fits)["positions"]
+    pelvis, neck = JOINT_NAMES.index("pelvis"), JOINT_NAMES.index("neck")
+    err = {on: np.linalg.norm(p[:, pelvis] - d.joints[i:, pelvis], axis=1).mean() for on, p in out.items()}
+    moved = np.linalg.norm(out[True][:, pelvis] - out[False][:, pelvis], axis=1)
+    print(f"\nstep: pelvis error along the PCA axis {err[False] * 1000:.1f} mm, from the hull {err[True] * 1000:.1f} mm")
+    assert moved.max() > 0.005                                        # it acts
+    assert err[True] <= err[False] + 0.003
+    assert np.allclose(np.linalg.norm(out[True][:, pelvis] - out[True][:, neck], axis=1),
+                       d.scene.dims.segments.neck_pelvis, atol=1e-9)

@@ -16,8 +16,8 @@ Per frame, in this order:
    spaced values in [rho(t-1) - s, rho(t-1) + s], result the match-weighted mean; a limb whose
    layer-1 length is above ``straight`` of its full length passes rho(t-1) on.
 
-``mode="paper"`` does exactly that. ``mode="improved"`` (the default) switches on all of
-these (IMPROVED_DEFAULTS), each separately switchable in :class:`FitConfig` and measured
+``mode="paper"`` does exactly that. ``mode="improved"`` (the default) switches on these
+(IMPROVED_DEFAULTS), each separately switchable in :class:`FitConfig` and measured
 against paper mode (docs/fitting.md):
 
 - ``neck_on_axis``: the head is a ball joint on the neck: the neck is the point of the torso's
@@ -54,6 +54,12 @@ against paper mode (docs/fitting.md):
   ``smooth_beta`` per m/s): the trackers' pixel noise is smoothed where a feature is slow, and
   a fast one is followed with little lag. Causal, so it works live.
 
+Not on by default (measured, no better on average; docs/fitting.md):
+
+- ``pelvis_from_hull``: the spine turns about the neck so that the pelvis lies over the
+  centroid of the hull's cross-section at hip height (within ``radii.torso``, ``pelvis_slab``
+  up and down), instead of following the torso's PCA axis rigidly.
+
 The joints written out are a rigid skeleton: every bone of the standard skeleton keeps its
 length (the foot joint is at ``shank`` from the knee, toward the tracked foot centre), so that
 ``joints.npz`` and ``motion.bvh`` agree exactly.
@@ -88,10 +94,10 @@ FEET = [FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"]]
 #: re-detect often and cost 0.5-2.7 mm end to end)
 RELOCATE_M = 0.20
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
-                "wide_search", "feet_from_hull", "shoulder_reach", "smooth_features")
-#: the improvements that improved mode switches on by default (all; docs/fitting.md measures
-#: each)
-IMPROVED_DEFAULTS = IMPROVEMENTS
+                "wide_search", "feet_from_hull", "shoulder_reach", "smooth_features", "pelvis_from_hull")
+#: the improvements that improved mode switches on by default (docs/fitting.md measures each;
+#: pelvis_from_hull is off: -1.8 to +0.3 mm, no better on average)
+IMPROVED_DEFAULTS = tuple(k for k in IMPROVEMENTS if k != "pelvis_from_hull")
 
 
 @dataclass(frozen=True)
@@ -118,6 +124,7 @@ class FitConfig:
     #                                  toward a hand out of reach
     smooth_min_cutoff: float = 8.0   # smooth_features: One Euro cutoff at rest (Hz) ...
     smooth_beta: float = 20.0        # ... plus this much per m/s of the feature's speed
+    pelvis_slab: float = 0.05        # pelvis_from_hull: half-height (m) of the hip cross-section
     floor_height: float = 0.07       # ankle_model: foot centre below this (m) counts as flat on the floor
     neck_on_axis: bool | None = None
     pelvis_follows_torso: bool | None = None
@@ -127,6 +134,7 @@ class FitConfig:
     feet_from_hull: bool | None = None
     shoulder_reach: bool | None = None
     smooth_features: bool | None = None
+    pelvis_from_hull: bool | None = None
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -140,7 +148,8 @@ class FitConfig:
                              ("wide_below", 0.0, 1.0), ("low_score", 0.0, 1.0),
                              ("floor_height", 0.0, 1.0), ("wide_min_radius", 0.0, 1.0),
                              ("wide_margin", 0.0, 1.0), ("shoulder_shift", 0.0, 0.5),
-                             ("smooth_min_cutoff", 0.01, 1000.0), ("smooth_beta", 0.0, 1e4)):
+                             ("smooth_min_cutoff", 0.01, 1000.0), ("smooth_beta", 0.0, 1e4),
+                             ("pelvis_slab", 0.01, 0.5)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
                 raise ValueError(f"fit {name}: expected a number in [{lo}, {hi}], got {v!r}")
@@ -358,6 +367,8 @@ class SkeletonFitter:
         else:
             neck = head - seg.head_neck * UP
         pelvis_pos = neck - seg.neck_pelvis * up
+        if cfg.uses("pelvis_from_hull") and torso is None and not _keep_torso:
+            up, pelvis_pos = self._pelvis_from_hull(occ, neck, pelvis_pos, up)
         pelvis = body_frame(right, up) if cfg.uses("pelvis_follows_torso") else st.pelvis
         p = np.zeros((15, 3))
         p[JI["head"]], p[JI["neck"]], p[JI["pelvis"]] = head, neck, pelvis_pos
@@ -485,6 +496,21 @@ class SkeletonFitter:
         """Oracle of the rho search's counts (len(xi),): the limb placed anew at each angle."""
         return np.array([occ.inside(limb_samples(place_limb(root, target, float(a), upper, lower, ref, fb),
                                                  self.radii[limb], self.pattern)).sum() for a in xi])
+
+    def _pelvis_from_hull(self, occ: Occupancy, neck, pelvis_pos, up):
+        """(up, pelvis position): the spine turned about the neck so that the pelvis lies over
+        the centroid of the hull's cross-section at its height (voxels within ``radii.torso``
+        of it, ``pelvis_slab`` metres up or down); unchanged with fewer than 10 voxels there."""
+        r, half = self.dims.radii.torso, self.config.pelvis_slab
+        pts = occ.points_in_box(pelvis_pos - np.array([r, r, half]), pelvis_pos + np.array([r, r, half]))
+        if len(pts):
+            d = pts[:, :2] - pelvis_pos[:2]
+            pts = pts[np.einsum("ij,ij->i", d, d) <= r * r]
+        if len(pts) < 10:
+            return up, pelvis_pos
+        centre = np.array([*pts[:, :2].mean(axis=0), pelvis_pos[2]])
+        up = normalize(neck - centre)
+        return up, neck - self.dims.segments.neck_pelvis * up
 
     def _flat_foot_ankle(self, foot: np.ndarray, pelvis: np.ndarray) -> np.ndarray:
         """The ankle (3,) of a foot flat on the floor, toes along the pelvis's forward:
