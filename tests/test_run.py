@@ -192,10 +192,13 @@ def test_resume_after_an_interruption_gives_the_same_results(results, capture, t
         run_capture(capture, out, config, progress=interrupt)
     partial = tmp_path / ".resumed.partial"
     assert (partial / "checkpoint.pkl").is_file() and not out.exists()
+    # the results so far in one chunk per checkpoint; checkpoint.pkl holds the rest
+    assert sorted(p.name for p in partial.glob("checkpoint-results-*.pkl")) == [
+        "checkpoint-results-00000.pkl", "checkpoint-results-00001.pkl"]
     seen = []
     run_capture(capture, out, config, resume=True, progress=lambda d, t: seen.append(d))
     assert seen[0] == 21                      # continued after the checkpoint at 20 frames
-    assert not partial.exists()
+    assert not partial.exists() and not list(out.glob("checkpoint*"))
     a, b = np.load(results[0] / "joints.npz"), np.load(out / "joints.npz")
     assert all(np.array_equal(a[k], b[k]) for k in a.files)
     fa, fb = np.load(results[0] / "features.npz"), np.load(out / "features.npz")

@@ -9,6 +9,7 @@ previous complete results as they were; with checkpoints there, ``--resume`` con
 
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import os
@@ -125,6 +126,7 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
             with open(checkpoint, "rb") as fh:
                 state = pickle.load(fh)
             effective, pipe, warnings_ = state["config"], state["pipeline"], state["warnings"]
+            chunks = _load_result_chunks(partial, pipe, state.get("chunks", []))
             if config.frames is not None and config.frames != effective.frames or \
                     config.init_frame is not None and config.init_frame != effective.init_frame:
                 raise ValueError(f"{partial}: the checkpoint is of frames {effective.frames} from "
@@ -134,6 +136,7 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
             if resume:
                 log.warning("%s: no checkpoint to resume from; starting from the beginning", partial)
             effective, pipe, warnings_ = _start(capture, config)
+            chunks = []
             if partial.exists():
                 shutil.rmtree(partial)
             partial.mkdir(parents=True)
@@ -154,7 +157,7 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
                 pipe.push(images, keep)
                 every = effective.checkpoint_every
                 if every and pipe.frames_done % every == 0 and k + 1 < stop:
-                    _save_checkpoint(checkpoint, effective, pipe, warnings_)
+                    chunks = _save_checkpoint(checkpoint, effective, pipe, warnings_, chunks)
             result = pipe.finish()
             frame_ids = np.arange(init, init + len(result.fits))
             write_results(partial, result.fits, result.dims, capture.fps, extra={"frames": frame_ids})
@@ -171,6 +174,8 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
             if effective.report:
                 _report(partial, capture, effective, warnings_)
             checkpoint.unlink(missing_ok=True)
+            for name, _ in chunks:
+                (partial / name).unlink(missing_ok=True)
         except BaseException:
             if not checkpoint.is_file():
                 shutil.rmtree(partial, ignore_errors=True)
@@ -221,10 +226,49 @@ def _report(folder: Path, capture: Capture, config: RunConfig, warnings_: list[s
         warnings_.append(f"report.html not written: {exc}")
 
 
-def _save_checkpoint(path: Path, config: RunConfig, pipe, warnings_) -> None:
-    data = pickle.dumps({"config": config, "pipeline": pipe, "warnings": list(warnings_)},
+#: the pipeline's per-frame results, saved in chunks beside the checkpoint
+_RESULTS = ("fits", "features", "hull_voxels")
+
+
+def _save_checkpoint(path: Path, config: RunConfig, pipe, warnings_, chunks: list) -> list:
+    """Save the run's state at ``path`` (checkpoint.pkl). The per-frame results of the frames
+    since the previous checkpoint go to a chunk file of their own
+    (``checkpoint-results-NNNNN.pkl``) and checkpoint.pkl holds the pipeline without them and
+    the list of chunks, so that a checkpoint costs the frames since the last one, not the whole
+    run so far (whole, it grew by ~1.7 KB per frame: ~180 MB per checkpoint after an hour at 30
+    fps, every 100 frames). ``chunks``: [(file name, {list: count})] so far; returns it with
+    the new chunk. Each file is written atomically, the chunk first."""
+    done = {k: sum(n[k] for _, n in chunks) for k in _RESULTS}
+    new = {k: getattr(pipe, k)[done[k]:] for k in _RESULTS}
+    name = f"checkpoint-results-{len(chunks):05d}.pkl"
+    atomic_write_bytes(path.parent / name, pickle.dumps(new, protocol=pickle.HIGHEST_PROTOCOL))
+    chunks = chunks + [(name, {k: len(v) for k, v in new.items()})]
+    light = copy.copy(pipe)
+    for k in _RESULTS:
+        setattr(light, k, [])
+    data = pickle.dumps({"config": config, "pipeline": light, "warnings": list(warnings_), "chunks": chunks},
                         protocol=pickle.HIGHEST_PROTOCOL)
     atomic_write_bytes(path, data)
+    return chunks
+
+
+def _load_result_chunks(partial: Path, pipe, chunks: list) -> list:
+    """Put the per-frame results of a checkpoint's ``chunks`` back into ``pipe`` (in order);
+    returns ``chunks``. FileNotFoundError naming a missing chunk, ValueError for one whose
+    length is not what the checkpoint recorded."""
+    for name, counts in chunks:
+        path = partial / name
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: missing (part of the checkpoint); run without --resume "
+                                    "to start over")
+        with open(path, "rb") as fh:
+            part = pickle.load(fh)
+        for k in _RESULTS:
+            if len(part[k]) != counts[k]:
+                raise ValueError(f"{path}: {len(part[k])} {k}, the checkpoint says {counts[k]}; run "
+                                 "without --resume to start over")
+            getattr(pipe, k).extend(part[k])
+    return chunks
 
 
 class _VolumeSaver:
