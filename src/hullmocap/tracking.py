@@ -253,9 +253,15 @@ class FeatureTracker:
         dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
         hsvs = {}
 
-        def hsv_of(k):                                  # the whole image, once, when needed
-            if k not in hsvs:
-                hsvs[k] = cv2.cvtColor(images[self.cameras[k]], cv2.COLOR_BGR2HSV)
+        def hsv_of(k):                   # once, when needed, in the silhouette's box only
+            if k not in hsvs:                # (what re-detection looks at; zeros elsewhere)
+                image = images[self.cameras[k]]
+                hsvs[k] = np.zeros_like(image)
+                box = _mask_box(masks[self.cameras[k]])
+                if box is not None:
+                    x0, y0, x1, y1 = box
+                    hsvs[k][y0:y1, x0:x1] = cv2.cvtColor(np.ascontiguousarray(image[y0:y1, x0:x1]),
+                                                         cv2.COLOR_BGR2HSV)
             return hsvs[k]
         lost_any = self._redetect(hsv_of, masks, predicted_xyz, reinit)
         if lost_any or dropped:
@@ -705,16 +711,22 @@ class FeatureTracker:
         in the front pair only, the blob the other foot holds (in walks one foot often hides
         the other in one front view; with more views the foot is seen elsewhere)."""
         t = self.tracks[k][i]
-        bp = cv2.calcBackProject([hsv], [0, 1], t.hist, _RANGES, 1)
-        blobs = ((bp > 32) & mask).astype(np.uint8)
         taken = [o.window for o in self.tracks[k] if o is not t and not o.lost]
-        for x, y, w, h in taken:
-            blobs[y:y + h, x:x + w] = 0
-        n, _, stats, cents = cv2.connectedComponentsWithStats(blobs, connectivity=8)
-        keep = [b for b in range(1, n) if stats[b, cv2.CC_STAT_AREA] >= 3
-                and not any(_overlap(tuple(int(v) for v in stats[b, :4]), o) >= self.config.merge_overlap
-                            for o in taken)]
-        boxes, centres = [tuple(int(v) for v in stats[b, :4]) for b in keep], [cents[b] for b in keep]
+        boxes, centres = [], []
+        box = _mask_box(mask)          # blobs lie in the silhouette: look at its box only (the
+        if box is not None:            # back-projection and labelling of a 320x240 image, 8x less)
+            x0, y0, x1, y1 = box
+            bp = cv2.calcBackProject([np.ascontiguousarray(hsv[y0:y1, x0:x1])], [0, 1], t.hist, _RANGES, 1)
+            blobs = ((bp > 32) & mask[y0:y1, x0:x1]).astype(np.uint8)
+            for x, y, w, h in taken:
+                blobs[max(0, y - y0):max(0, y + h - y0), max(0, x - x0):max(0, x + w - x0)] = 0
+            n, _, stats, cents = cv2.connectedComponentsWithStats(blobs, connectivity=8)
+            for b in range(1, n):
+                bb = (int(stats[b, 0]) + x0, int(stats[b, 1]) + y0, int(stats[b, 2]), int(stats[b, 3]))
+                if stats[b, cv2.CC_STAT_AREA] >= 3 and not any(_overlap(bb, o) >= self.config.merge_overlap
+                                                                for o in taken):
+                    boxes.append(bb)
+                    centres.append(cents[b] + (x0, y0))
         partner = _PARTNER.get(i)
         if partner is not None and len(self.cameras) == 2 and not self.tracks[k][partner].lost:
             boxes.append(tuple(self.tracks[k][partner].window))
@@ -835,6 +847,14 @@ def _body_axes(xyz, top):
     lateral = lateral / max(float(np.linalg.norm(lateral)), 1e-9)
     feet = float(xyz[3:, 2].mean())
     return lateral, feet + top * (float(xyz[0, 2]) - feet)
+
+
+def _mask_box(mask: np.ndarray):
+    """(x0, y0, x1, y1) bounding box of a silhouette (exclusive ends), None when empty."""
+    cols, rows = np.flatnonzero(mask.any(axis=0)), np.flatnonzero(mask.any(axis=1))
+    if len(cols) == 0:
+        return None
+    return int(cols[0]), int(rows[0]), int(cols[-1]) + 1, int(rows[-1]) + 1
 
 
 def _overlap(a, b) -> float:
