@@ -24,6 +24,10 @@ Failures colour trackers are known for, and what is done about them:
   are within.
 Re-initialized features are reported per frame.
 
+The failure handling lives in two parts, mixins of :class:`FeatureTracker`:
+:mod:`hullmocap.tracking_identity` (the identity checks) and :mod:`hullmocap.tracking_redetect`
+(re-detection); constants shared by all in :mod:`hullmocap.tracking_common`.
+
 Speed: the per-frame work is a few small windows per camera, so per-call overhead is what
 counts; the hot parts are numba kernels (:mod:`hullmocap.tracking_camshift`: HSV,
 back-projection, CAMShift, moments in one call per tracker; :mod:`hullmocap.tracking_geometry`:
@@ -34,7 +38,6 @@ per-frame code as the tests' oracle and the benchmark's baseline.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import cv2
@@ -43,12 +46,12 @@ import numpy as np
 from .camera import Rig
 from .joints import FEATURE_NAMES
 from .tracking_camshift import backprojection_table, track_step
+from .tracking_common import PAIRS, _RANGES, _TERM, _mask_box, _overlap
 from .tracking_geometry import RigGeometry
+from .tracking_identity import IdentityChecks
+from .tracking_redetect import Redetection
 
-PAIRS = ((1, 2), (3, 4))           # (l_hand, r_hand), (l_foot, r_foot) in FEATURE_NAMES order
-_PARTNER = {3: 4, 4: 3}            # a foot may hide the other foot in a front view
-_TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)   # CamShift's criteria
-_RANGES = [0, 180, 0, 256]
+__all__ = ["PAIRS", "TrackingConfig", "FrameFeatures", "FeatureTracker", "skin_histogram"]
 
 
 @dataclass(frozen=True)
@@ -140,7 +143,7 @@ def skin_histogram(hsv: np.ndarray, region: np.ndarray, config: TrackingConfig):
     return hist, inside
 
 
-class FeatureTracker:
+class FeatureTracker(IdentityChecks, Redetection):
     """Tracks the five features through a capture; build with :meth:`start`, then call
     :meth:`update` once per frame with that frame's images and silhouettes (all cameras)."""
 
@@ -319,113 +322,6 @@ class FeatureTracker:
             if not t.lost and not (np.linalg.norm(t.centre - uv) <= self.config.reacquire_px / 2):
                 t.lost = True
 
-    def _fix_reach(self, uv, xyz, err, misses, predicted_xyz):
-        """Relabel the hands (in every camera) when, as labelled, one lies clearly beyond arm's
-        reach of its own shoulder and, exchanged, both are within reach: the swap that leaves
-        every camera consistent (after hands crossed), which the geometry cannot see.
-        Shoulders follow the head at their init-pose offsets. Returns uv, xyz, err, misses
-        (exchanged where relabelled); ``predicted_xyz`` (5, 3) is exchanged in place.
-        Shared with the reference tracker."""
-        i, j = PAIRS[0]
-        head, hand_i, hand_j = xyz[[0, i, j]].tolist()            # scalar: three points
-        if not all(map(math.isfinite, head + hand_i + hand_j)):
-            return uv, xyz, err, misses
-        (si, sj), (ri, rj) = self._shoulders.tolist(), self._reach.tolist()
-        beyond = max(math.dist(hand_i, [h + o for h, o in zip(head, si)]) - ri,
-                     math.dist(hand_j, [h + o for h, o in zip(head, sj)]) - rj)
-        if beyond < self.config.reach_swap_m:
-            return uv, xyz, err, misses
-        if max(math.dist(hand_j, [h + o for h, o in zip(head, si)]) - ri,
-               math.dist(hand_i, [h + o for h, o in zip(head, sj)]) - rj) > 0:
-            return uv, xyz, err, misses
-        return self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
-
-    def _fix_feet(self, uv, xyz, err, misses, predicted_xyz):
-        """The feet's checks the geometry of one frame cannot make. A foot triangulated above
-        knee height, or a hand far beyond arm's reach (after ``_fix_reach``), is on a wrong blob
-        (counted as a silhouette miss, so that the camera that strays from the prediction is
-        re-detected). Feet labelled the wrong way round along the
-        body's lateral axis (the init pose's hand-to-hand direction; the person keeps roughly
-        facing the front pair) by more than ``feet_order_m`` are relabelled in every camera.
-        Returns uv, xyz, err, misses; shared with the reference tracker."""
-        i, j = PAIRS[1]
-        for f in (i, j):
-            if xyz[f, 2] > self._foot_top:               # (NaN compares False)
-                misses[f] += 1
-        for f in PAIRS[0]:                               # a hand far beyond arm's reach
-            if (np.isfinite(xyz[f]).all() and np.isfinite(xyz[0]).all()
-                    and self._beyond_reach(f, xyz[f], xyz[0]) > self.config.reach_swap_m):
-                misses[f] += 1
-        if (np.isfinite(xyz[[i, j]]).all()
-                and math.dist(xyz[i].tolist(), xyz[j].tolist()) < self.config.feet_apart_m):
-            near = [math.dist(xyz[f].tolist(), predicted_xyz[f].tolist()) for f in (i, j)]
-            misses[(i, j)[int(near[1] > near[0])]] += 1     # one foot's trackers on the other
-        lx, ly = self._lateral
-        side = (xyz[j, 0] - xyz[i, 0]) * lx + (xyz[j, 1] - xyz[i, 1]) * ly
-        if not side < -self.config.feet_order_m or misses[i] or misses[j]:
-            return uv, xyz, err, misses
-        return self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
-
-    def _fix_hands_window(self, uv, xyz, err, predicted_xyz):
-        """Decide the hands' labelling over the frames they were close: when they came closer
-        than ``hands_close_m``, their positions and velocities were kept; once they have been
-        ``hands_apart_m`` apart for 3 triangulated frames, the two ways of joining those states
-        to the present ones (as labelled, or exchanged) are compared by the integrated squared
-        acceleration of the cubic joining each hand's two states; the exchange is made (every
-        camera) when it is ``hands_window_gain`` times smoother. Shared with the reference
-        tracker."""
-        cfg = self.config
-        i, j = PAIRS[0]
-        hands = xyz[[i, j]]
-        self._frame_no += 1
-        if not np.isfinite(hands).all():
-            return uv, xyz, err
-        now, hist = self._frame_no, self._hand_hist
-        hist.append((now, hands.copy()))
-        if len(hist) > 4:
-            del hist[0]
-        d = float(np.linalg.norm(hands[0] - hands[1]))
-        if self._hands_entry is None:
-            if d < cfg.hands_close_m and len(hist) >= 3 and now - hist[-3][0] <= 6:
-                (f0, p0), (fb, pb) = hist[-2], hist[-3]
-                self._hands_entry = (f0, p0, (p0 - pb) / (f0 - fb))
-                self._hands_apart = 0
-            return uv, xyz, err
-        if d < cfg.hands_apart_m:
-            self._hands_apart = 0
-            return uv, xyz, err
-        self._hands_apart += 1
-        if self._hands_apart < 3:
-            return uv, xyz, err
-        f0, p0, v0 = self._hands_entry
-        self._hands_entry = None
-        (f1, p1), (fb, pb) = hist[-1], hist[-3]
-        v1, T = (p1 - pb) / (f1 - fb), float(f1 - f0)
-
-        def cost(a, b):                       # cubic from (p0[a], v0[a]) to (p1[b], v1[b]) over T
-            dp = p1[b] - p0[a]
-            return (4.0 / T * (v0[a] @ v0[a] + v0[a] @ v1[b] + v1[b] @ v1[b])
-                    - 12.0 / T ** 2 * dp @ (v0[a] + v1[b]) + 12.0 / T ** 3 * dp @ dp)
-        same, crossed = cost(0, 0) + cost(1, 1), cost(0, 1) + cost(1, 0)
-        if crossed * cfg.hands_window_gain < same:
-            hist.clear()
-            misses = np.zeros(len(FEATURE_NAMES), int)
-            uv, xyz, err, _ = self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
-        return uv, xyz, err
-
-    def _relabel(self, uv, xyz, err, misses, predicted_xyz, i, j):
-        """Exchange features ``i`` and ``j`` in every camera (their colours stay), and in the
-        predictions (in place); returns uv, xyz, err, misses exchanged."""
-        for tr in self.tracks:
-            tr[i], tr[j] = tr[j], tr[i]
-            tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist      # keep each feature's colours
-        order = np.arange(len(FEATURE_NAMES))
-        order[[i, j]] = j, i
-        for a in (self.xyz, self.xyz_velocity, predicted_xyz):    # the predictions follow
-            a[[i, j]] = a[[j, i]]
-        self._pred_uv = {}
-        return uv[:, order], xyz[order], err[:, order], misses[order]
-
     def _finish(self, uv, xyz, err, reinit, predicted_xyz) -> FrameFeatures:
         """The frame's result from the final tracked centres ``uv`` (C_tracked, 5, 2), their
         triangulation ``xyz`` (5, 3) and reprojection errors ``err`` (C_tracked, 5): positions
@@ -528,52 +424,6 @@ class FeatureTracker:
         t.centre = centre
         t.window = (x0 + wx, y0 + wy, wwid, whei)
 
-    def _one_blob(self, k: int, image, mask8, predicted_xyz) -> None:
-        """A hand's window that CAMShift grew over two separate skin blobs (the hands held
-        close: the window takes both and the other hand's tracker finds no blob of its own) is
-        shrunk to one: the blob nearer this hand's predicted position than the other hand's.
-        Looked at only while both hands move less than ``split_speed_m`` per frame (hands
-        crossing at speed are the window decision's, :meth:`_fix_hands_window`), where the
-        window is ``split_growth`` times its initial area and the other hand's prediction
-        projects within a window's size of it (else the blobs are parts of one hand). Shared
-        with the reference tracker."""
-        cfg = self.config
-        tracks = self.tracks[k]
-        speed = np.linalg.norm(self.xyz_velocity[list(PAIRS[0])], axis=1)
-        if not (speed < cfg.split_speed_m).all():
-            return
-        for a, i in enumerate(PAIRS[0]):
-            t = tracks[i]
-            x, y, w, h = t.window
-            if t.lost or w * h < cfg.split_growth * t.size0[0] * t.size0[1]:
-                continue
-            proj = self._predicted_uv(k, predicted_xyz)
-            own, other = proj[i], proj[PAIRS[0][1 - a]]
-            if not (np.isfinite(own).all() and np.isfinite(other).all()
-                    and abs(other[0] - x - w / 2) <= w and abs(other[1] - y - h / 2) <= h):
-                continue                          # the other hand is not near: one hand's blobs
-            hsv = cv2.cvtColor(np.ascontiguousarray(image[y:y + h, x:x + w]), cv2.COLOR_BGR2HSV)
-            bp = cv2.calcBackProject([hsv], [0, 1], t.hist, _RANGES, 1)
-            bp[mask8[y:y + h, x:x + w] == 0] = 0
-            n, labels, stats, _ = cv2.connectedComponentsWithStats((bp > 32).astype(np.uint8), connectivity=8)
-            if n < 3:
-                continue
-            mass = np.bincount(labels.ravel(), weights=bp.ravel().astype(float), minlength=n)[1:]
-            big = [c + 1 for c in np.flatnonzero(mass >= 0.25 * mass.sum())]
-            if len(big) < 2:
-                continue
-            ys, xs = np.indices(labels.shape)
-
-            def centre(c):
-                wgt = np.where(labels == c, bp, 0).astype(float)
-                return np.array([x + (xs * wgt).sum() / wgt.sum(), y + (ys * wgt).sum() / wgt.sum()])
-            cents = [centre(c) for c in big]
-            rel = [np.linalg.norm(c - own) - np.linalg.norm(c - other) for c in cents]
-            b = int(np.argmin(rel))
-            bx, by, bw, bh = (int(v) for v in stats[big[b], :4])
-            t.window = (x + bx, y + by, bw, bh)
-            t.centre = cents[b]
-
     def _resolve_merges(self, k: int, predicted_xyz) -> None:
         tracks = self.tracks[k]
         limit = self.config.merge_overlap
@@ -586,244 +436,6 @@ class FeatureTracker:
                 da = np.linalg.norm(proj[i] - a.centre)
                 db = np.linalg.norm(proj[j] - b.centre)
                 (a if da > db else b).lost = True
-
-    def _fix_swaps(self, uv, xyz, err, misses, predicted_xyz) -> bool:
-        """Exchange a left/right pair's trackers in one camera when that makes the pair
-        consistent again: as found, the pair reprojects badly, leaves a silhouette or jumps
-        away from its 3D prediction, and exchanged it fits much better. (Reprojection alone
-        cannot tell: with cameras at one height, both hands lie on nearly the same epipolar
-        line.) Returns whether anything was exchanged."""
-        if len(self.cameras) < 2:
-            return False
-        cfg = self.config
-        changed = False
-        jumps = np.linalg.norm(xyz - predicted_xyz, axis=1)      # NaN where not triangulated
-        worst_err = np.where(np.isnan(err), -np.inf, err).max(axis=0)   # over the views
-        views = np.isfinite(uv[..., 0]).sum(axis=0)
-        for i, j in PAIRS:
-            if np.isnan(jumps[i]) != np.isnan(jumps[j]) and min(views[i], views[j]) == 1:
-                changed |= self._fix_mixed_swap(uv, i, j, predicted_xyz)
-                continue
-            if np.isnan(jumps[i]) or np.isnan(jumps[j]):
-                continue
-            base = (float(max(worst_err[i], worst_err[j])) + 25.0 * int(misses[i] + misses[j])
-                    + cfg.jump_px_per_m * float(max(jumps[i], jumps[j])))
-            if base < cfg.swap_threshold:
-                continue
-            changed |= self._exchange_if_better(uv, i, j, predicted_xyz, base, self._pair_score)
-        return changed
-
-    def _exchange_if_better(self, uv, i, j, predicted_xyz, base: float, score) -> bool:
-        """Exchange features i and j in the one camera where that makes ``score`` (a pair
-        score, lower is better) ``swap_gain`` times better than ``base``; whether it did."""
-        best, best_k = base, None
-        for k in range(len(self.cameras)):
-            alt = uv.copy()
-            alt[k, [i, j]] = alt[k, [j, i]]
-            e = score(alt, i, j, predicted_xyz)
-            if e < best:
-                best, best_k = e, k
-        if best_k is None or best * self.config.swap_gain >= base:
-            return False
-        tr = self.tracks[best_k]
-        tr[i], tr[j] = tr[j], tr[i]
-        tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist   # keep each feature's colours
-        return True
-
-    def _fix_mixed_swap(self, uv, i, j, predicted_xyz) -> bool:
-        """The swap check where one of the pair triangulates and the other is seen by one
-        camera only (its tracker there lost, often because its blob is held by the swapped
-        one): exchange in the camera where that makes the pair fit much better."""
-        base = self._mixed_score(uv, i, j, predicted_xyz)
-        if base < self.config.swap_threshold:
-            return False
-        return self._exchange_if_better(uv, i, j, predicted_xyz, base, self._mixed_score)
-
-    def _mixed_score(self, uv, i, j, predicted_xyz) -> float:
-        """How badly a pair fits, each feature on its own: triangulated, its reprojection
-        error, 25 px per silhouette missing it, its jump from the prediction and how far it lies
-        beyond arm's reach (hands; both in pixels at jump_px_per_m); seen once, the distance of
-        its prediction from the ray; unseen, 1000."""
-        cfg = self.config
-        pts, err, misses = self._geo.check(np.ascontiguousarray(uv[:, [i, j]]), self._masks)
-        total = 0.0
-        for a, f in enumerate((i, j)):
-            seen = np.flatnonzero(np.isfinite(uv[:, f, 0]))
-            if np.isfinite(pts[a]).all():
-                total += (float(np.nanmax(err[:, a])) + 25.0 * int(misses[a])
-                          + cfg.jump_px_per_m * (float(np.linalg.norm(pts[a] - predicted_xyz[f]))
-                                                 + self._beyond_reach(f, pts[a], predicted_xyz[0])))
-            elif len(seen) == 1:
-                cam = self.sub[int(seen[0])]
-                ray = cam.rays(uv[seen[0], f][None])[0]
-                off = predicted_xyz[f] - cam.center
-                total += cfg.jump_px_per_m * float(np.linalg.norm(off - (off @ ray) * ray))
-            else:
-                total += 1000.0
-        return total
-
-    def _beyond_reach(self, f, point, head) -> float:
-        """How far (m) hand ``f`` at ``point`` lies beyond arm's reach of its shoulder (the
-        head at ``head``); 0 for the other features."""
-        if f not in PAIRS[0]:
-            return 0.0
-        a = PAIRS[0].index(f)
-        return max(0.0, float(np.linalg.norm(point - head - self._shoulders[a])) - self._reach[a])
-
-    def _pair_score(self, uv, i, j, predicted_xyz) -> float:
-        """How badly a left/right pair fits: worst reprojection error (pixels), 25 pixels per
-        camera whose silhouette misses a point, and its worst 3D distance from the prediction,
-        in pixels at ``jump_px_per_m``."""
-        pts, err, misses = self._geo.check(np.ascontiguousarray(uv[:, [i, j]]), self._masks)
-        if not np.all(np.isfinite(pts)):
-            return np.inf
-        jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))
-        return float(np.nanmax(err)) + 25.0 * int(misses.sum()) + self.config.jump_px_per_m * jump
-
-    # -- re-detection (not a hot path; shared with the reference tracker) -------------------
-    def _redetect(self, hsv_of, masks, predicted_xyz, reinit) -> bool:
-        """Re-detect every lost tracker (``hsv_of(k)``: tracked camera k's image in HSV): where
-        some camera still tracks the feature, in each lost camera against those observations
-        (:meth:`_reacquire`); where none does, in two cameras at once (:meth:`_reacquire_joint`),
-        so that no camera's guess from the prediction alone decides. Flags ``reinit`` (5,) in
-        place; returns whether any tracker was lost. (Joint re-detection is for the feet only:
-        for the hands, crossing near the head in ``reach``, it made identity swaps longer.)"""
-        lost_any = False
-        n = len(self.cameras)
-        for i in range(len(FEATURE_NAMES)):
-            lost = [k for k in range(n) if self.tracks[k][i].lost]
-            if not lost:
-                continue
-            lost_any = True
-            if len(lost) == n and n >= 2 and i in PAIRS[1]:
-                if self._reacquire_joint(lost[:2], i, hsv_of, masks, predicted_xyz):
-                    reinit[i] = True
-                lost = lost[2:]
-            for k in lost:
-                if self._reacquire(k, i, hsv_of(k), masks[self.cameras[k]], predicted_xyz):
-                    reinit[i] = True
-        return lost_any
-
-    def _candidates(self, k, i, hsv, mask):
-        """Candidate blobs for feature ``i`` in tracked camera ``k``: boxes (N, 4) int, centres
-        (N, 2). The silhouette's skin blobs (the feature's back-projection), minus what other
-        trackers hold (so a hand touching the head is a blob of its own); and, a foot tracked
-        in the front pair only, the blob the other foot holds (in walks one foot often hides
-        the other in one front view; with more views the foot is seen elsewhere)."""
-        t = self.tracks[k][i]
-        taken = [o.window for o in self.tracks[k] if o is not t and not o.lost]
-        boxes, centres = [], []
-        box = _mask_box(mask)          # blobs lie in the silhouette: look at its box only (the
-        if box is not None:            # back-projection and labelling of a 320x240 image, 8x less)
-            x0, y0, x1, y1 = box
-            bp = cv2.calcBackProject([np.ascontiguousarray(hsv[y0:y1, x0:x1])], [0, 1], t.hist, _RANGES, 1)
-            blobs = ((bp > 32) & mask[y0:y1, x0:x1]).astype(np.uint8)
-            for x, y, w, h in taken:
-                blobs[max(0, y - y0):max(0, y + h - y0), max(0, x - x0):max(0, x + w - x0)] = 0
-            n, _, stats, cents = cv2.connectedComponentsWithStats(blobs, connectivity=8)
-            for b in range(1, n):
-                bb = (int(stats[b, 0]) + x0, int(stats[b, 1]) + y0, int(stats[b, 2]), int(stats[b, 3]))
-                if stats[b, cv2.CC_STAT_AREA] >= 3 and not any(_overlap(bb, o) >= self.config.merge_overlap
-                                                                for o in taken):
-                    boxes.append(bb)
-                    centres.append(cents[b] + (x0, y0))
-        partner = _PARTNER.get(i)
-        if partner is not None and len(self.cameras) == 2 and not self.tracks[k][partner].lost:
-            boxes.append(tuple(self.tracks[k][partner].window))
-            centres.append(self.tracks[k][partner].centre)
-        return boxes, np.array(centres, float).reshape(-1, 2)
-
-    def _check_candidates(self, uv):
-        """Candidate observations ``uv`` (C_tracked, N, 2): triangulated (N, 3), the worst
-        reprojection error over the views (N,), silhouette misses (N,)."""
-        X, err, miss = self._geo.check(uv, self._masks)
-        return X, np.where(np.isnan(err), -np.inf, err).max(axis=0), miss
-
-    def _implausible(self, i, X, head) -> np.ndarray:
-        """A penalty (pixels) per candidate position ``X`` (N, 3) of feature ``i``: a foot above
-        knee height counts as a silhouette missed (25 px); a hand beyond arm's reach of its
-        shoulder (the head at ``head``), its distance beyond at ``jump_px_per_m``."""
-        if i in PAIRS[1]:
-            return np.where(X[:, 2] > self._foot_top, 25.0, 0.0)
-        if i in PAIRS[0] and np.isfinite(head).all():
-            a = PAIRS[0].index(i)
-            d = np.linalg.norm(X - head - self._shoulders[a], axis=1) - self._reach[a]
-            return self.config.jump_px_per_m * np.maximum(0.0, d)
-        return np.zeros(len(X))
-
-    def _score(self, i, X, err, miss, predicted_xyz, trust):
-        """Candidates' scores (N,) (lower is better; inf where not triangulated)."""
-        with np.errstate(invalid="ignore"):
-            score = (err + 25.0 * miss + self._implausible(i, X, predicted_xyz[0])
-                     + trust * self.config.jump_px_per_m * np.linalg.norm(X - predicted_xyz[i], axis=1))
-        return np.where(np.isfinite(score), score, np.inf)
-
-    def _take(self, t: _Track, box, centre) -> None:
-        t.window = tuple(int(v) for v in box)
-        t.centre = np.array(centre, float)
-        t.velocity = np.zeros(2)
-        t.lost = False
-        t.lost_frames = 0
-
-    def _reacquire(self, k, i, hsv, mask, predicted_xyz) -> bool:
-        """Re-detect feature ``i`` in tracked camera ``k``: the candidate blob that, with the
-        other cameras' observations of the feature, triangulates inside every silhouette, where
-        the feature can be, and nearest its prediction; or, seen nowhere else, the blob nearest
-        where the prediction projects. ``hsv``: the whole image in HSV."""
-        t = self.tracks[k][i]
-        cfg = self.config
-        boxes, cents = self._candidates(k, i, hsv, mask)
-        others = [kk for kk in range(len(self.cameras)) if kk != k and not self.tracks[kk][i].lost]
-        trust = 1.0 / (1.0 + t.lost_frames / 5.0)        # an old prediction counts less
-        limit = cfg.reacquire_px * (1 + 0.1 * min(t.lost_frames, 20))
-        best = None
-        if len(cents) and others:     # every candidate triangulated with the other views at once
-            uv = np.full((len(self.cameras), len(cents), 2), np.nan)
-            uv[k] = cents
-            for kk in others:
-                uv[kk] = self.tracks[kk][i].centre
-            score = self._score(i, *self._check_candidates(uv), predicted_xyz, trust)
-            b = int(np.argmin(score))
-            if score[b] < limit:
-                best = b
-        elif len(cents):
-            target = self.sub[k].project(predicted_xyz[i][None])[0]
-            if np.all(np.isfinite(target)):
-                d = np.linalg.norm(cents - target, axis=1)
-                b = int(np.argmin(d))
-                if d[b] < limit:
-                    best = b
-        if best is None:
-            t.lost_frames += 1
-            return False
-        self._take(t, boxes[best], cents[best])
-        return True
-
-    def _reacquire_joint(self, ks, i, hsv_of, masks, predicted_xyz) -> bool:
-        """Re-detect feature ``i``, lost in every camera, in tracked cameras ``ks`` (two) at
-        once: the pair of candidate blobs whose triangulation scores best (as in
-        :meth:`_reacquire`)."""
-        k0, k1 = ks
-        t0, t1 = self.tracks[k0][i], self.tracks[k1][i]
-        b0, c0 = self._candidates(k0, i, hsv_of(k0), masks[self.cameras[k0]])
-        b1, c1 = self._candidates(k1, i, hsv_of(k1), masks[self.cameras[k1]])
-        lost_frames = min(t0.lost_frames, t1.lost_frames)
-        if len(c0) and len(c1):
-            uv = np.full((len(self.cameras), len(c0) * len(c1), 2), np.nan)
-            uv[k0] = np.repeat(c0, len(c1), axis=0)
-            uv[k1] = np.tile(c1, (len(c0), 1))
-            score = self._score(i, *self._check_candidates(uv), predicted_xyz,
-                                1.0 / (1.0 + lost_frames / 5.0))
-            if i in _PARTNER and not (self.tracks[k0][_PARTNER[i]].lost or self.tracks[k1][_PARTNER[i]].lost):
-                score[-1] = np.inf           # the partner's blob in both: the partner itself
-            b = int(np.argmin(score))
-            if score[b] < self.config.reacquire_px * (1 + 0.1 * min(lost_frames, 20)):
-                self._take(t0, b0[b // len(c1)], c0[b // len(c1)])
-                self._take(t1, b1[b % len(c1)], c1[b % len(c1)])
-                return True
-        t0.lost_frames += 1
-        t1.lost_frames += 1
-        return False
 
 
 def _arm_reach(xyz, margin):
@@ -847,19 +459,3 @@ def _body_axes(xyz, top):
     lateral = lateral / max(float(np.linalg.norm(lateral)), 1e-9)
     feet = float(xyz[3:, 2].mean())
     return lateral, feet + top * (float(xyz[0, 2]) - feet)
-
-
-def _mask_box(mask: np.ndarray):
-    """(x0, y0, x1, y1) bounding box of a silhouette (exclusive ends), None when empty."""
-    cols, rows = np.flatnonzero(mask.any(axis=0)), np.flatnonzero(mask.any(axis=1))
-    if len(cols) == 0:
-        return None
-    return int(cols[0]), int(rows[0]), int(cols[-1]) + 1, int(rows[-1]) + 1
-
-
-def _overlap(a, b) -> float:
-    """Intersection area over the smaller window's area."""
-    ix = max(0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
-    iy = max(0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
-    small = max(1, min(a[2] * a[3], b[2] * b[3]))
-    return ix * iy / small

@@ -17,9 +17,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .camera import Rig
 from .joints import FEATURE_NAMES
-from .tracking import PAIRS, FeatureTracker, FrameFeatures, TrackingConfig, _Track
+from .tracking import FeatureTracker, FrameFeatures, _Track
 
 _DILATE = np.ones((5, 5), np.uint8)
 _TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)
