@@ -57,8 +57,12 @@ def test_config_toml_repeats_the_run_exactly(results, capture, tmp_path):
     cfg = RunConfig.load(out / "config.toml")
     assert cfg.init_frame == 0 and cfg.frames == (0, 36)
     again = tmp_path / "again"
-    res = CliRunner().invoke(main, ["run", str(capture), str(again), "--config", str(out / "config.toml")])
+    res = CliRunner().invoke(main, ["run", str(capture), str(again), "--config", str(out / "config.toml"),
+                                    "--quiet"])
     assert res.exit_code == 0, res.output
+    def bar(text):                              # the progress bar's label (CliRunner: no tty)
+        return any(line.strip() == "frames" for line in text.splitlines())
+    assert bar(results[1]) and not bar(res.output) and "results in" in res.output   # --quiet
     a, b = np.load(out / "joints.npz"), np.load(again / "joints.npz")
     assert all(np.array_equal(a[k], b[k]) for k in a.files)
 

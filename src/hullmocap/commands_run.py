@@ -39,8 +39,10 @@ def _frames(text: str | None):
 @click.option("--overwrite", is_flag=True, help="Replace OUT if it exists (only once the run completes).")
 @click.option("--resume", is_flag=True,
               help="Continue an interrupted run from its last checkpoint (.OUT.partial/).")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar (warnings and errors still print).")
 def run(capture: Path, out: Path, config_file: Path | None, frames, init_frame, voxels, fit_mode,
-        no_volumes: bool, no_report: bool, no_video: bool, overwrite: bool, resume: bool) -> None:
+        no_volumes: bool, no_report: bool, no_video: bool, overwrite: bool, resume: bool,
+        quiet: bool) -> None:
     """Motion capture of CAPTURE (a capture folder, docs/formats.md) into the results folder OUT:
     silhouettes, visual hulls, initialization, tracking, skeleton fit, exports."""
     from .runner import run_capture
@@ -64,7 +66,8 @@ def run(capture: Path, out: Path, config_file: Path | None, frames, init_frame, 
         bar["bar"].update(1, current_item=f"{fps:.1f} frames/s")
 
     try:
-        summary = run_capture(capture, out, config, overwrite=overwrite, progress=progress, resume=resume)
+        summary = run_capture(capture, out, config, overwrite=overwrite,
+                              progress=None if quiet else progress, resume=resume)
     except (FileNotFoundError, FileExistsError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
     finally:
