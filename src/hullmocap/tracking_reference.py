@@ -63,15 +63,6 @@ class ReferenceTracker(FeatureTracker):
             err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
         return self._finish(uv, xyz, err, reinit, predicted_xyz)   # shared with the fast one
 
-    def _uv(self) -> np.ndarray:
-        """Tracked centres (C_tracked, 5, 2), NaN where lost."""
-        uv = np.full((len(self.tracks), len(FEATURE_NAMES), 2), np.nan)
-        for k, tracks in enumerate(self.tracks):
-            for i, t in enumerate(tracks):
-                if not t.lost:
-                    uv[k, i] = t.centre
-        return uv
-
     def _misses(self, points: np.ndarray) -> np.ndarray:
         """For each point (N, 3): how many of the rig's cameras see it outside their
         (slightly dilated) silhouette; a point of the body lies inside every one."""
