@@ -34,18 +34,22 @@ class InitPoseRecovery:
 
     Colour trackers that have ended up on each other's skin (a hand held to the face, hands
     crossed at the head) stay there: nothing in one frame says which blob is whose. The init
-    pose does: every frame whose front silhouettes are as wide, at the init frame's hand height
-    and for their height, as the init frame's (``reset_aspect``; both arms out sideways) and
-    whose tracked features are not laid out as in
-    the init frame (some feature more than 15 cm off its place relative to the head) is
-    decomposed again (GVD, ~25 ms per camera, the second only if the first is the pose; after a
-    restart, or five regions laid out otherwise, not again for ``reset_every`` frames; after a
-    frame that was not quite the pose, 5 frames), and the trackers restart from
-    those regions, if they are laid out as in the init frame (a walking stance with the arms
-    out decomposes too, but its feet are fore and aft, and left and right cannot be told in the
-    front views), when one of them is more than ``reset_m`` off. A user
-    can so reset a confused capture by taking the pose for a moment, live or offline; the
-    restarted features are flagged ``reinitialized``.
+    pose does. Per frame, cheapest test first:
+
+    1. both front silhouettes are as wide, at the init frame's hand height and for their
+       height, as there (``reset_aspect``: both arms out sideways);
+    2. the tracked features are not laid out as in the init frame (some feature more than 15 cm
+       off its place relative to the head: else nothing needs restarting);
+    3. both front silhouettes decompose (GVD, ~25 ms per camera; the second only if the first
+       does), and their regions are laid out as in the init frame (a walking stance with the
+       arms out decomposes too, but its feet are fore and aft: left and right cannot be told in
+       the front views);
+    4. some feature's tracker is more than ``reset_m`` from its region.
+
+    Then every tracker restarts from the regions, colours kept, the moved features flagged
+    ``reinitialized``. After a look at step 3, the next is ``reset_every`` frames later (5 when
+    the frame was not quite the pose: the person arriving in it). A user can so put a confused
+    capture right by standing in the pose for a moment, live or offline.
     """
 
     LAYOUT_M = 0.15
@@ -86,16 +90,11 @@ class InitPoseRecovery:
             self.wait = cfg.reset_every                   # five regions, but not laid out as the
             return ff                                     # pose (a walking stance, feet fore and aft)
         self.wait = cfg.reset_every
-        moved = self.tracker.reset(images, masks, decs)
-        if not moved.any():
+        if not (np.linalg.norm(regions - ff.xyz, axis=1) > cfg.reset_m).any():
             return ff
-        tracked = self.tracker._uv()                      # (C_tracked, 5, 2)
-        err = self.tracker.sub.reprojection_error(self.tracker.xyz, tracked)
-        uv = np.full_like(ff.uv, np.nan)
-        uv[self.tracker.cameras] = tracked
-        confidence = np.sqrt(np.nanmean(err ** 2, axis=0))
-        return FrameFeatures(self.tracker.xyz.copy(), uv, confidence, ff.reinitialized | moved,
-                             np.zeros(len(ff.xyz), bool))
+        restarted = self.tracker.reset(images, masks, decs)
+        restarted.reinitialized |= ff.reinitialized
+        return restarted
 
 
 def _arm_line(mask: np.ndarray, hands) -> tuple[float, float]:

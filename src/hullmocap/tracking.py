@@ -272,12 +272,13 @@ class FeatureTracker(IdentityChecks, Redetection):
             xyz, err, _ = self._triangulate_and_check(uv, silhouettes=False)
         return self._finish(uv, xyz, err, reinit, predicted_xyz)
 
-    def reset(self, images, masks, decompositions) -> np.ndarray:
+    def reset(self, images, masks, decompositions) -> FrameFeatures:
         """Start every tracker again from GVD ``decompositions`` of the front pair's silhouettes
         in this frame (the person in the initialization pose again), keeping each feature's
-        colour histogram; ``images``/``masks``: this frame, every camera. Returns which
-        features (5,) bool moved by more than ``reset_m``; the 3D state is the triangulated
-        regions' centroids, at rest. ValueError when they do not triangulate."""
+        colour histogram; ``images``/``masks``: this frame, every camera. The 3D state is the
+        triangulated regions' centroids, at rest. Returns this frame's features from there,
+        ``reinitialized`` where a feature moved by more than ``reset_m``. ValueError when the
+        regions do not triangulate."""
         cfg = self.config
         uv = np.full((len(self.cameras), len(FEATURE_NAMES), 2), np.nan)
         front = {c: dec for c, dec in zip(self._front, decompositions)}
@@ -305,7 +306,12 @@ class FeatureTracker(IdentityChecks, Redetection):
         self.xyz, self.xyz_velocity = xyz, np.zeros_like(xyz)
         self._hand_hist, self._hands_entry, self._hands_apart = [], None, 0
         self._pred_uv = {}
-        return moved
+        tracked = self._uv()
+        err = self.sub.reprojection_error(xyz, tracked)               # (C_tracked, 5) pixels
+        full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
+        full_uv[self.cameras] = tracked
+        return FrameFeatures(xyz.copy(), full_uv, np.sqrt(np.nanmean(err ** 2, axis=0)), moved,
+                             np.zeros(len(FEATURE_NAMES), bool))
 
     def relocate(self, i: int, point: np.ndarray) -> None:
         """Feature ``i`` is at ``point`` (3,) metres by another measurement (the skeleton fit's
