@@ -67,11 +67,17 @@ class FramePipeline:
     median of the tracked features over frames 1 .. ``body_frames`` (the person still in the
     initialization pose: the trackers have settled on the skin regions by then, while frame
     0's features are the GVD regions' centroids) and the highest hull of those frames; those
-    frames are held back until the body is known.
+    frames are held back until the body is known. ``fps``: the capture's frame rate (the fit's
+    feature filter works in time).
+
+    Between the stages: the trackers restart where the init pose recurs
+    (:class:`hullmocap.features.InitPoseRecovery`), and feet the fit took from the hull are
+    passed back to the trackers (``FeatureTracker.relocate``).
 
     The object pickles (without its lookup tables, rebuilt on first use), which is how the
     runner checkpoints a run for ``--resume``: everything that carries from frame to frame
-    (background models, trackers, fitter, results so far) is in it.
+    (background models, trackers, fitter) is in it; the runner saves the per-frame results
+    (``fits``, ``features``, ``hull_voxels``) beside it, in chunks.
     """
 
     def __init__(self, rig: Rig, backgrounds: Sequence, grid: VoxelGrid, front: tuple[str, str],
