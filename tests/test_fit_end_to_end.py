@@ -15,11 +15,13 @@ from hullmocap.synth.fitdata import capture_grid
 SIZE = dict(size=(320, 240), cameras=4)          # the default camera_layout, "axes"
 
 
-def end_to_end(rec, mode, dims=None):
+def end_to_end(rec, mode, dims=None, **fit):
+    """(result, stacked fits, per-frame per-joint errors (F, 15) m) of the whole pipeline;
+    ``fit``: further FitConfig settings."""
     grid = capture_grid(rec.config)
     frames = (rec.images[i] for i in range(len(rec.images)))
     res = process_frames(rec.rig, rec.backgrounds, frames, grid, ("cam0", "cam1"),
-                         dims=dims, fit=FitConfig(mode=mode))
+                         dims=dims, fit=FitConfig(mode=mode, **fit))
     truth = rec.scene.joints[rec.frame_indices, :15]
     arrays = stack_fits(res.fits)
     err = np.linalg.norm(arrays["positions"] - truth, axis=-1)
@@ -80,10 +82,9 @@ def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendere
     truth = rec.scene.joints[rec.frame_indices, :15]
     out = {}
     for smooth in (False, True):
-        res = process_frames(rec.rig, rec.backgrounds, (rec.images[i] for i in range(len(rec.images))),
-                             capture_grid(rec.config), ("cam0", "cam1"), fit=FitConfig(smooth_features=smooth))
-        pos = stack_fits(res.fits)["positions"]
-        out[smooth] = (np.linalg.norm(pos - truth, axis=-1).mean(), jitter(pos[6:], truth[6:], rec.frame_indices[6:]))
+        _, arrays, err = end_to_end(rec, "improved", smooth_features=smooth)
+        pos = arrays["positions"]
+        out[smooth] = (err.mean(), jitter(pos[6:], truth[6:], rec.frame_indices[6:]))
         print(f"\nwave improved, smooth_features={smooth}: MPJPE {out[smooth][0] * 1000:.1f} mm, "
               f"jitter {out[smooth][1]:.2f} mm/frame^2")
     assert out[True][1] < 0.85 * out[False][1]

@@ -40,15 +40,13 @@ def test_feet_passed_back_by_the_fit_keep_the_trackers_on_their_feet(rendered, b
     is passed back to the trackers (FeatureTracker.relocate): the trackers' own feet (what
     features.npz holds) then stay on the right foot. Measured mean errors: walk01 45/50 mm
     (146/119 without), cmu_12_01 38/48 (48/56), cmu_131 40/52 (56/69)."""
-    from hullmocap.fit import FitConfig
+    from test_fit_end_to_end import end_to_end
+
     from hullmocap.joints import FEATURE_JOINTS
-    from hullmocap.pipeline import process_frames
-    from hullmocap.synth.fitdata import capture_grid
 
     path = next(f for f in bvh_files if f.name == name)
     rec = rendered(str(path), frames=90, sample=90, camera_layout="axes", **SIZE)
-    res = process_frames(rec.rig, rec.backgrounds, (rec.images[i] for i in range(len(rec.images))),
-                         capture_grid(rec.config), ("cam0", "cam1"), fit=FitConfig())
+    res, _, _ = end_to_end(rec, "improved")
     xyz = np.stack([f.xyz for f in res.features])[1:]
     truth = rec.scene.joints[rec.frame_indices[1:]][:, list(FEATURE_JOINTS)]
     mean = np.linalg.norm(xyz - truth, axis=-1).mean(axis=0) * 1000

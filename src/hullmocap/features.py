@@ -21,12 +21,16 @@ def start_tracking(rig: Rig, front: tuple[str, str], volume_centre, images, mask
     Raises :class:`hullmocap.gvd.NotInitPose` naming the camera when the frame is not the pose.
     """
     front_idx = [rig.index(n) for n in front]
-    facing = front_facing(rig, front, volume_centre)
-    decs = []
-    for c in front_idx:
-        left = person_left_in_image(rig[c], volume_centre, facing)
-        decs.append(decompose(masks[c], left, name=f"the silhouette of {rig[c].name}"))
+    decs = [decompose(masks[c], left, name=f"the silhouette of {rig[c].name}")
+            for c, left in zip(front_idx, front_left_dirs(rig, front, volume_centre))]
     return FeatureTracker.start(rig, front_idx, images, masks, decs, config)
+
+
+def front_left_dirs(rig: Rig, front: tuple[str, str], volume_centre) -> list[np.ndarray]:
+    """Per front camera, the image direction of the person's left (the person at
+    ``volume_centre`` facing the front pair): what the GVD labelling needs."""
+    facing = front_facing(rig, front, volume_centre)
+    return [person_left_in_image(rig[rig.index(n)], volume_centre, facing) for n in front]
 
 
 class InitPoseRecovery:
@@ -59,8 +63,7 @@ class InitPoseRecovery:
         self.tracker, self.rig = tracker, rig
         self.front = [rig.index(n) for n in front]
         self.pair = rig.subset(list(front))
-        facing = front_facing(rig, front, volume_centre)
-        self.left = [person_left_in_image(rig[c], volume_centre, facing) for c in self.front]
+        self.left = front_left_dirs(rig, front, volume_centre)
         hands = [tracker.tracks[k] for k, c in enumerate(tracker.cameras) if c in self.front]
         self.arms0 = [_arm_line(masks[c], [t.centre for t in tracks[1:3]]) for c, tracks in zip(self.front, hands)]
         self.layout0 = tracker.xyz - tracker.xyz[0]

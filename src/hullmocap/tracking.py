@@ -192,13 +192,10 @@ class FeatureTracker(IdentityChecks, Redetection):
     @staticmethod
     def _track_from_region(hsv, region, config) -> _Track:
         hist, inside = skin_histogram(hsv, region, config)
-        ys, xs = np.nonzero(region)
-        x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
+        window, centre = _region_window(region)
         bp = cv2.calcBackProject([hsv], [0, 1], hist, [0, 180, 0, 256], 1)
         mass = float(bp[region].sum())
-        return _Track(hist, (int(x0), int(y0), int(x1 - x0), int(y1 - y0)),
-                      np.array([xs.mean(), ys.mean()]), np.zeros(2), max(mass, 1.0),
-                      size0=(int(x1 - x0), int(y1 - y0)))
+        return _Track(hist, window, centre, np.zeros(2), max(mass, 1.0), size0=window[2:])
 
     @classmethod
     def _tracks_from_projection(cls, cam, hsv, mask, xyz, ref_tracks, ref_cam, config):
@@ -260,7 +257,7 @@ class FeatureTracker(IdentityChecks, Redetection):
             if k not in hsvs:                # (what re-detection looks at; zeros elsewhere)
                 image = images[self.cameras[k]]
                 hsvs[k] = np.zeros_like(image)
-                box = _mask_box(masks[self.cameras[k]])
+                box = self._silhouette_box(masks[self.cameras[k]])
                 if box is not None:
                     x0, y0, x1, y1 = box
                     hsvs[k][y0:y1, x0:x1] = cv2.cvtColor(np.ascontiguousarray(image[y0:y1, x0:x1]),
@@ -286,10 +283,9 @@ class FeatureTracker(IdentityChecks, Redetection):
             if c not in front:
                 continue
             for i, n in enumerate(FEATURE_NAMES):
-                ys, xs = np.nonzero(front[c].regions[n].mask)
                 t = self.tracks[k][i]
-                t.window = (int(xs.min()), int(ys.min()), int(np.ptp(xs) + 1), int(np.ptp(ys) + 1))
-                t.centre, t.velocity, t.lost, t.lost_frames = np.array([xs.mean(), ys.mean()]), np.zeros(2), False, 0
+                t.window, t.centre = _region_window(front[c].regions[n].mask)
+                t.velocity, t.lost, t.lost_frames = np.zeros(2), False, 0
                 uv[k, i] = t.centre
         xyz = self.sub.triangulate(uv)
         if np.isnan(xyz).any():
@@ -312,6 +308,16 @@ class FeatureTracker(IdentityChecks, Redetection):
         full_uv[self.cameras] = tracked
         return FrameFeatures(xyz.copy(), full_uv, np.sqrt(np.nanmean(err ** 2, axis=0)), moved,
                              np.zeros(len(FEATURE_NAMES), bool))
+
+    def _silhouette_box(self, mask: np.ndarray):
+        """:func:`_mask_box` of one of this frame's silhouettes, computed once per frame (the
+        re-detection asks for it per lost feature)."""
+        if getattr(self, "_boxes_of", None) is not self._masks:
+            self._boxes, self._boxes_of = {}, self._masks
+        key = id(mask)
+        if key not in self._boxes:
+            self._boxes[key] = _mask_box(mask)
+        return self._boxes[key]
 
     def relocate(self, i: int, point: np.ndarray) -> None:
         """Feature ``i`` is at ``point`` (3,) metres by another measurement (the skeleton fit's
@@ -442,6 +448,13 @@ class FeatureTracker(IdentityChecks, Redetection):
                 da = np.linalg.norm(proj[i] - a.centre)
                 db = np.linalg.norm(proj[j] - b.centre)
                 (a if da > db else b).lost = True
+
+
+def _region_window(region: np.ndarray) -> tuple[tuple, np.ndarray]:
+    """A feature region's (H, W) bool tracker window (x, y, w, h) and centroid (u, v)."""
+    ys, xs = np.nonzero(region)
+    x0, y0 = int(xs.min()), int(ys.min())
+    return (x0, y0, int(xs.max()) + 1 - x0, int(ys.max()) + 1 - y0), np.array([xs.mean(), ys.mean()])
 
 
 def _arm_reach(xyz, margin):

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from .joints import FEATURE_NAMES
-from .tracking_common import PAIRS, _PARTNER, _RANGES, _mask_box, _overlap
+from .tracking_common import PAIRS, _PARTNER, _RANGES, _overlap
 
 if TYPE_CHECKING:
     from .tracking import _Track
@@ -55,7 +55,7 @@ class Redetection:
         t = self.tracks[k][i]
         taken = [o.window for o in self.tracks[k] if o is not t and not o.lost]
         boxes, centres = [], []
-        box = _mask_box(mask)          # blobs lie in the silhouette: look at its box only (the
+        box = self._silhouette_box(mask)   # blobs lie in the silhouette: its box only (the
         if box is not None:            # back-projection and labelling of a 320x240 image, 8x less)
             x0, y0, x1, y1 = box
             bp = cv2.calcBackProject([np.ascontiguousarray(hsv[y0:y1, x0:x1])], [0, 1], t.hist, _RANGES, 1)
