@@ -20,7 +20,7 @@ from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.generate import build_scene, generate_capture
 from hullmocap.synth.motions import MOTIONS
 from hullmocap.synth.render import SHADOW_TRUTH_DARKENING, Renderer, cast_body
-from hullmocap.synth.shapes import Capsule, Ellipsoid
+from hullmocap.synth.shapes import Capsule, CutEllipsoid, Ellipsoid
 from hullmocap.synth.skeleton import J, init_pose_dirs
 
 SMALL = dict(size=(160, 120), cameras=4)
@@ -105,7 +105,67 @@ def test_ellipsoid_hits_lie_on_the_surface_and_misses_stay_outside():
     assert samples.min() > 1.0 - 1e-3
 
 
+def test_cut_ellipsoid_hits_the_first_inside_point_and_two_halves_make_the_whole():
+    rng = np.random.default_rng(2)
+    axes, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    ell = Ellipsoid(np.array([0.0, 0.1, 1.0]), axes, np.array([0.08, 0.12, 0.25]))
+    normal = np.array([0.3, -0.2, 0.93]) / np.linalg.norm([0.3, -0.2, 0.93])
+    lower = CutEllipsoid(ell, ell.centre + [0.0, 0.0, 0.03], normal)
+    upper = CutEllipsoid(ell, ell.centre + [0.0, 0.0, 0.03], -normal)
+    for origin in (np.array([0.5, -3.0, 1.6]), np.array([0.0, -0.5, 3.0])):
+        target = ell.centre + rng.normal(0, 0.15, (2000, 3))
+        dirs = (target - origin) / np.linalg.norm(target - origin, axis=1, keepdims=True)
+        t = lower.intersect(origin, dirs)
+        ts = np.linspace(0, 5, 20001)                      # 0.25 mm steps
+        pts = origin + ts[None, :, None] * dirs[:, None, :]
+        inside = lower.inside(pts.reshape(-1, 3)).reshape(pts.shape[:2])
+        hit = inside.any(axis=1)
+        clear = np.isfinite(t) == hit
+        assert clear.mean() > 0.99 and 100 < hit.sum() < 1900
+        first = ts[np.argmax(inside[hit & clear], axis=1)]
+        assert np.all(np.abs(first - t[hit & clear]) < 1e-3)
+        # the two halves of one ellipsoid: their nearer hit is the whole ellipsoid's
+        both = np.minimum(lower.intersect(origin, dirs), upper.intersect(origin, dirs))
+        assert np.allclose(both, ell.intersect(origin, dirs), rtol=0, atol=1e-12)
+        # rays from many origins at once (the shadow pass) give the same hits
+        many = lower.intersect(np.broadcast_to(origin, dirs.shape), dirs)
+        assert np.array_equal(many, t)
+
+
 # -- body and motions ----------------------------------------------------------------------
+
+def test_the_spine_is_two_bones_straight_unless_asked_to_bend(scenes, bvh_files):
+    """Every built-in motion and (spine="rigid") BVH clip has a straight spine: the chest at
+    the middle of pelvis and neck. spine="bent" bends it at the chest as the file's spine
+    bends from its first frame: halves of constant length, the first clip frame straight,
+    the pelvis-to-neck direction the rigid one's."""
+    for name, sc in scenes.items():
+        mid = (sc.joints[:, J["pelvis"]] + sc.joints[:, J["neck"]]) / 2
+        assert np.allclose(sc.joints[:, J["chest"]], mid, atol=1e-12), name
+    f = next(f for f in bvh_files if f.name == "cmu_131_01.bvh")
+    cfg = SynthConfig(motion=str(f), frames=200, **SMALL)
+    rigid, bent = build_scene(cfg), build_scene(replace(cfg, spine="bent"))
+    p, half = bent.joints, bent.dims.segments.neck_pelvis / 2
+    lo, up = p[:, J["chest"]] - p[:, J["pelvis"]], p[:, J["neck"]] - p[:, J["chest"]]
+    assert np.allclose(np.linalg.norm(lo, axis=1), half) and np.allclose(np.linalg.norm(up, axis=1), half)
+    bend = np.degrees(np.arccos(np.clip(np.sum(lo * up, 1) / half ** 2, -1, 1)))
+    assert bend[:10 + 15 + 1].max() < 1e-4                   # init, blend, the clip's first frame
+    assert bend.max() > 20                                   # cmu_131 bows: up to ~33 degrees
+    chord = lambda q: (q[:, J["neck"]] - q[:, J["pelvis"]]) / np.linalg.norm(q[:, J["neck"]] - q[:, J["pelvis"]], axis=1, keepdims=True)
+    assert np.allclose(chord(bent.joints), chord(rigid.joints), atol=1e-9)
+    # the torso is rendered bent: its two halves lie along the two spine bones
+    from hullmocap.synth.bodyshape import PRIMITIVE_NAMES
+    k = int(np.argmax(bend))
+    prims = bent.primitives(k)
+    lower_half = prims[PRIMITIVE_NAMES.index("torso")][0]
+    upper_half = prims[PRIMITIVE_NAMES.index("chest")][0]
+    assert np.allclose(lower_half.ellipsoid.axes[:, 2], lo[k] / half)
+    assert np.allclose(upper_half.ellipsoid.axes[:, 2], up[k] / half)
+    along = np.linspace(0.05, 0.95, 10)[:, None]
+    assert lower_half.inside(p[k, J["pelvis"]] + along * lo[k]).all()
+    assert upper_half.inside(p[k, J["chest"]] + along * up[k]).all()
+
+
 
 def test_every_motion_keeps_bone_lengths_and_starts_in_the_init_pose(scenes):
     for name, sc in scenes.items():

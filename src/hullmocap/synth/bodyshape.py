@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..body import BodyDims
-from .shapes import Capsule, Ellipsoid
+from .shapes import Capsule, CutEllipsoid, Ellipsoid
 from .skeleton import J, foot_down, normalize, orthogonal_part
 
 SKIN, SHIRT, TROUSERS = 1, 2, 3
@@ -25,6 +25,7 @@ PRIMITIVE_NAMES: tuple[str, ...] = (
     "head", "neck", "torso", "shoulders", "hips",
     "l_upper_arm", "l_forearm", "l_hand", "r_upper_arm", "r_forearm", "r_hand",
     "l_thigh", "l_shank", "l_foot", "r_thigh", "r_shank", "r_foot",
+    "chest",    # the torso's upper half ("torso" is its lower half; docs/synth.md)
 )
 #: primitive index of each tracked feature, in FEATURE_NAMES order
 FEATURE_PRIMITIVES: tuple[int, ...] = tuple(
@@ -93,12 +94,16 @@ def body_primitives(p: np.ndarray, toe_dirs: np.ndarray, dims: BodyDims, shape: 
     # the feature's joint (the neck's cap reaches just under the chin)
     neck_top = p[J["head"]] - (hs[2] + 0.2 * shape.neck_radius) * up
     neck = Capsule(p[J["neck"]] - 0.02 * up, neck_top, shape.neck_radius)
-    spine = p[J["neck"]] - p[J["pelvis"]]
-    torso_axes = _frame(spine, p[J["l_hip"]] - p[J["r_hip"]] + lateral)
-    torso_len = np.linalg.norm(spine)
-    torso = Ellipsoid((p[J["neck"]] + p[J["pelvis"]]) / 2, torso_axes,
-                      np.array([shape.torso_width_factor * r.torso, shape.torso_depth,
-                                0.58 * torso_len]))
+    # the torso: an ellipsoid about the chest along each half of the spine, cut where the two
+    # meet (the plane across the mean spine direction); one ellipsoid where the spine is straight
+    chest = p[J["chest"]]
+    lower, upper = normalize(chest - p[J["pelvis"]]), normalize(p[J["neck"]] - chest)
+    cut = normalize(lower + upper)
+    torso_len = np.linalg.norm(chest - p[J["pelvis"]]) + np.linalg.norm(p[J["neck"]] - chest)
+    semi = np.array([shape.torso_width_factor * r.torso, shape.torso_depth, 0.58 * torso_len])
+    hint = p[J["l_hip"]] - p[J["r_hip"]] + lateral
+    torso = CutEllipsoid(Ellipsoid(chest, _frame(lower, hint), semi), chest, cut)
+    chest_piece = CutEllipsoid(Ellipsoid(chest, _frame(upper, hint), semi), chest, -cut)
     shoulders = Capsule(p[J["l_shoulder"]], p[J["r_shoulder"]], shape.shoulder_radius)
     hips = Capsule(p[J["l_hip"]], p[J["r_hip"]], shape.hip_radius)
     prims = [(head, SKIN), (neck, SHIRT), (torso, SHIRT), (shoulders, SHIRT), (hips, TROUSERS)]
@@ -120,6 +125,7 @@ def body_primitives(p: np.ndarray, toe_dirs: np.ndarray, dims: BodyDims, shape: 
         hem = an - (r.shank - OVERLAP) * normalize(an - kn)   # the trousers end at the ankle
         prims += [(Capsule(hip, kn, r.thigh), TROUSERS), (Capsule(kn, hem, r.shank), TROUSERS),
                   (foot, SKIN)]
+    prims.append((chest_piece, SHIRT))
     return prims
 
 

@@ -29,6 +29,8 @@ class SynthConfig:
     keep_translation: bool = False     # BVH: keep the root's horizontal path (else treadmill)
     joint_map: dict = field(default_factory=dict)  # BVH: keypoint -> joint name overrides
     bvh_up_axis: str = "y"             # BVH: the file's up axis, "y" (the convention) or "z"
+    spine: str = "rigid"               # BVH: "rigid" (one straight bone, pelvis to neck) or
+    #                                    "bent" (bends at the chest as the file's spine does)
     body_height: float = 1.74          # metres, floor to the top of the head
     body: dict = field(default_factory=dict)  # body.toml tables giving the proportions (then
     #                                           body_height is ignored: the geometry decides)
@@ -79,6 +81,7 @@ class SynthConfig:
         need(self.camera_distance > 0, "camera_distance", "a positive number of metres")
         need(0 <= self.shadow_strength < 1, "shadow_strength", "a number in [0, 1)")
         need(self.bvh_up_axis in ("y", "z"), "bvh_up_axis", "'y' or 'z'")
+        need(self.spine in ("rigid", "bent"), "spine", "'rigid' or 'bent'")
         need(self.drift_period_s > 0, "drift_period_s", "a positive number of seconds")
         need(len(self.light) == 3 and self.light[2] > 0, "light",
              "a direction toward a light above the floor (3 numbers, z > 0)")

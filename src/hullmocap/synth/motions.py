@@ -102,6 +102,7 @@ def _squat(t, amp, dims, splay):
     m.pelvis[:, 1] = -0.10 * scale * depth
     spine = bend(np.broadcast_to(UP, (len(t), 3)).copy(), FORWARD, np.radians(30) * depth)
     m.dirs[:, B["spine"]] = spine
+    m.dirs[:, B["upper_spine"]] = spine
     m.dirs[:, B["neck_head"]] = bend(spine, -FORWARD, np.radians(20) * depth)
     leg = s.thigh + a.knee_ankle
     for side, lat in (("l", LEFT), ("r", -LEFT)):

@@ -20,7 +20,7 @@ from scipy.signal import savgol_filter
 
 from ..body import BodyDims
 from ..bvh import BvhMotion, read_bvh
-from .skeleton import BONES, B, MotionFrames, normalize
+from .skeleton import BONES, B, MotionFrames, normalize, orthogonal_part
 
 log = logging.getLogger(__name__)
 
@@ -117,11 +117,31 @@ def load_clip(path: str | os.PathLike, joint_map: dict[str, str] | None = None,
     elif up_axis != "z":
         raise ValueError(f"up_axis: expected 'y' or 'z', got {up_axis!r}")
     points = {k: pos[:, i] for k, i in idx.items()}
+    points["chest"] = _chain_middle(motion, pos, idx)
     head_end = next((i for i, j in enumerate(motion.joints)
                      if j.parent == idx["head"] and j.is_end), None)
     if head_end is not None:   # the head centre: between the Head joint and the top of the head
         points["head"] = (pos[:, idx["head"]] + pos[:, head_end]) / 2
     return _drop_leading_jumps(BvhClip(points, motion.fps, str(path)))
+
+
+def _chain_middle(motion: BvhMotion, pos: np.ndarray, idx: dict[str, int]) -> np.ndarray:
+    """(F, 3) the point halfway along the file's spine: the polyline from the hips' midpoint
+    through the neck's ancestors (root first, e.g. Hips, LowerBack, Spine, Spine1) to the neck,
+    at half its length in each frame."""
+    chain, j = [], motion.joints[idx["neck"]].parent
+    while j >= 0:
+        chain.append(j)
+        j = motion.joints[j].parent
+    pts = np.stack([(pos[:, idx["l_hip"]] + pos[:, idx["r_hip"]]) / 2]
+                   + [pos[:, c] for c in reversed(chain)] + [pos[:, idx["neck"]]], axis=1)
+    seg = np.linalg.norm(np.diff(pts, axis=1), axis=-1)              # (F, n - 1)
+    arc = np.concatenate([np.zeros((len(pts), 1)), np.cumsum(seg, axis=1)], axis=1)
+    half = arc[:, -1:] / 2
+    k = np.clip((arc[:, 1:] < half).sum(axis=1), 0, seg.shape[1] - 1)   # the segment holding it
+    rows = np.arange(len(pts))
+    w = (half[:, 0] - arc[rows, k]) / np.where(seg[rows, k] > 0, seg[rows, k], 1.0)
+    return pts[rows, k] + w[:, None] * (pts[rows, k + 1] - pts[rows, k])
 
 
 #: a keypoint moving faster than this many leg lengths per second is a jump in the data
@@ -160,8 +180,12 @@ def resample(clip: BvhClip, fps: float) -> BvhClip:
 
 
 def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
-                drift_window_s: float = 1.0) -> MotionFrames:
+                drift_window_s: float = 1.0, spine: str = "rigid") -> MotionFrames:
     """Retarget ``clip`` onto ``dims`` (see module docstring), turned to face +Y at its start.
+
+    ``spine="rigid"``: the spine is one straight bone along the file's pelvis-to-neck
+    direction. ``"bent"``: it bends at the chest as the file's spine bends relative to the
+    clip's first frame (:func:`spine_bend`); the pelvis-to-neck direction stays the file's.
 
     The pelvis starts above the origin. By default the horizontal drift of the pelvis (a moving
     average over ``drift_window_s``) is removed, as on a treadmill, keeping sway, height and
@@ -188,7 +212,15 @@ def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
     leg_file = np.median(np.linalg.norm(p["l_knee"] - p["l_hip"], axis=1)
                          + np.linalg.norm(p["l_ankle"] - p["l_knee"], axis=1))
     dirs = np.zeros((F, len(BONES), 3))
-    dirs[:, B["spine"]] = normalize(world(p["neck"] - pelvis))
+    chord = normalize(world(p["neck"] - pelvis))
+    dirs[:, B["spine"]] = dirs[:, B["upper_spine"]] = chord
+    if spine == "bent":
+        lower, upper = spine_bend(chord, normalize(world(p["chest"] - pelvis)),
+                                  normalize(world(p["neck"] - p["chest"])),
+                                  normalize(world(p["l_hip"] - p["r_hip"])))
+        dirs[:, B["spine"]], dirs[:, B["upper_spine"]] = lower, upper
+    elif spine != "rigid":
+        raise ValueError(f"spine: expected 'rigid' or 'bent', got {spine!r}")
     dirs[:, B["hip_axis"]] = direction("r_hip", "l_hip")
     dirs[:, B["neck_head"]] = direction("neck", "head")
     for side in "lr":
@@ -214,6 +246,37 @@ def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
             path[:, :2] = 0.0
         path[:, :2] -= path[0, :2]
     return MotionFrames(path, dirs)
+
+
+def spine_bend(chord: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+               hips: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The synthetic spine's lower and upper directions (F, 3) from a file's spine.
+
+    ``chord``: the file's pelvis-to-neck directions (F, 3); ``lower``, ``upper``: pelvis to
+    the spine's middle and the middle to the neck; ``hips``: right-to-left hip directions.
+    A file's spine is bent even at rest (its hips lie ahead of the lumbar spine), and the
+    synthetic body's rest spine is straight, so only the change of bend is kept: the bend,
+    as a rotation vector from ``lower`` to ``upper`` in the body's frame (hips, chord), less
+    the first frame's, is split evenly about ``chord`` (the lower half turned back by half,
+    the upper on by half), so that the chest-to-chord geometry is symmetric and the synthetic
+    pelvis-to-neck direction is the file's."""
+    frame = np.stack([orthogonal_part(hips, chord), np.cross(chord, orthogonal_part(hips, chord)),
+                      chord], axis=-1)                                   # (F, 3, 3) columns
+    axis = np.cross(lower, upper)
+    angle = np.arctan2(np.linalg.norm(axis, axis=-1), np.sum(lower * upper, axis=-1))
+    vec = normalize(axis) * angle[:, None]                               # world rotation vectors
+    local = np.einsum("fji,fj->fi", frame, vec)
+    local = local - local[:1]
+    half = 0.5 * np.einsum("fij,fj->fi", frame, local)
+    return _rotate(chord, -half), _rotate(chord, half)
+
+
+def _rotate(v: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
+    """``v`` (F, 3) turned by the rotation vectors ``rotvec`` (F, 3) (Rodrigues)."""
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    k = rotvec / np.where(angle > 0, angle, 1.0)
+    c, s = np.cos(angle), np.sin(angle)
+    return normalize(v * c + np.cross(k, v) * s + k * np.sum(k * v, axis=-1, keepdims=True) * (1 - c))
 
 
 #: a foot is planted where its ankle and toe are both within this fraction of the leg length

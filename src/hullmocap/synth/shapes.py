@@ -1,4 +1,5 @@
-"""Analytic ray casting of capsules and ellipsoids: the exact silhouettes of the synthetic body.
+"""Analytic ray casting of capsules and ellipsoids (whole, or cut by a plane): the exact
+silhouettes of the synthetic body.
 
 Hand-written because no dependency-light library ray-casts a few analytic primitives per pixel;
 the formulas are the standard closed-form ray/capsule and ray/ellipsoid intersections.
@@ -89,7 +90,9 @@ class Ellipsoid:
     def _to_unit(self, v: np.ndarray) -> np.ndarray:
         return (v @ self.axes) / self.semi
 
-    def intersect(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    def span(self, origin: np.ndarray, dirs: np.ndarray):
+        """(entry, exit, hit): the ray distances (N,) where each ray enters and leaves the
+        ellipsoid, and whether it meets it at all (N,) bool."""
         o = self._to_unit(origin - self.centre)
         d = self._to_unit(dirs)
         qa = np.sum(d * d, axis=-1)
@@ -97,8 +100,12 @@ class Ellipsoid:
         qc = np.sum(o * o, axis=-1) - 1.0
         h = qb * qb - qa * qc
         ok = h >= 0
+        root = np.sqrt(np.where(ok, h, 0.0))
         with np.errstate(invalid="ignore"):
-            t = (-qb - np.sqrt(np.where(ok, h, 0.0))) / qa
+            return (-qb - root) / qa, (-qb + root) / qa, ok
+
+    def intersect(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        t, _, ok = self.span(origin, dirs)
         return np.where(ok & (t > 0), t, np.inf)
 
     def inside(self, points: np.ndarray) -> np.ndarray:
@@ -109,6 +116,48 @@ class Ellipsoid:
         local = self._to_unit(points - self.centre) / self.semi
         n = local @ self.axes.T
         return n / np.linalg.norm(n, axis=1, keepdims=True).clip(1e-12)
+
+
+@dataclass(frozen=True)
+class CutEllipsoid:
+    """The part of ``ellipsoid`` on the side of the plane through ``point`` (3,) that the unit
+    ``normal`` (3,) points away from: points x with (x - point) . normal <= 0 (metres).
+
+    Two of them joined on one plane make a bent torso: the lower half of an ellipsoid along
+    the lower spine and the upper half of one along the upper spine, both centred on the
+    chest, cut where they meet (a mitre joint); with a straight spine they make the whole
+    ellipsoid again."""
+
+    ellipsoid: Ellipsoid
+    point: np.ndarray
+    normal: np.ndarray
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, float]:
+        return self.ellipsoid.bounds
+
+    def intersect(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        t0, t1, ok = self.ellipsoid.span(origin, dirs)
+        # the ray's side of the plane: s(t) = s0 + t * sd <= 0
+        s0 = np.broadcast_to((origin - self.point) @ self.normal, t0.shape)
+        sd = dirs @ self.normal
+        cross = -s0 / np.where(sd != 0, sd, 1.0)
+        enter = np.where(sd < 0, np.maximum(t0, cross), t0)
+        leave = np.where(sd > 0, np.minimum(t1, cross), t1)
+        ok &= (enter <= leave) & ~((sd == 0) & (s0 > 0))
+        return np.where(ok & (enter > 0), enter, np.inf)
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """Whether each point (N, 3) lies in the cut ellipsoid (N,) bool."""
+        return self.ellipsoid.inside(points) & ((points - self.point) @ self.normal <= 0)
+
+    def normals(self, points: np.ndarray) -> np.ndarray:
+        """Outward normals (N, 3): the plane's where a point lies on the cut, else the
+        ellipsoid's."""
+        n = self.ellipsoid.normals(points)
+        on_cut = np.abs((points - self.point) @ self.normal) < 1e-9
+        n[on_cut] = self.normal
+        return n
 
 
 def sphere_hit(origin: np.ndarray, dirs: np.ndarray, centre: np.ndarray, r2: float) -> np.ndarray:

@@ -4,8 +4,11 @@ A motion frame is the pelvis position plus one unit direction per bone (:data:`B
 constant lengths (:class:`hullmocap.body.BodyDims`) turn it into positions, so every motion,
 procedural or retargeted from BVH, keeps the body's bone lengths exactly.
 
-Joints: the 15 standard joints (``hullmocap.joints.JOINT_NAMES``) followed by the wrists and
-ankles (:data:`SYNTH_JOINTS`). The hand centre lies on the forearm line at ``forearm`` from the
+Joints: the 15 standard joints (``hullmocap.joints.JOINT_NAMES``) followed by the wrists,
+ankles and the chest (:data:`SYNTH_JOINTS`). The spine is two bones of half ``neck_pelvis``
+each, pelvis -> chest -> neck: a motion whose two spine directions are equal (every built-in
+one) has the one rigid spine bone of the paper's model; a BVH clip retargeted with
+``spine = "bent"`` bends it at the chest as the file's spine bends. The hand centre lies on the forearm line at ``forearm`` from the
 elbow; the wrist a hand half-length before it. The foot centre follows the ``[ankle]`` model of
 ``body.toml``.
 """
@@ -19,18 +22,19 @@ import numpy as np
 from ..body import BodyDims
 from ..joints import JOINT_NAMES
 
-SYNTH_JOINTS: tuple[str, ...] = JOINT_NAMES + ("l_wrist", "r_wrist", "l_ankle", "r_ankle")
+SYNTH_JOINTS: tuple[str, ...] = JOINT_NAMES + ("l_wrist", "r_wrist", "l_ankle", "r_ankle", "chest")
 J = {name: i for i, name in enumerate(SYNTH_JOINTS)}
 
 #: bone directions of a motion frame, in this order
 BONES: tuple[str, ...] = (
-    "spine",        # pelvis -> neck
+    "spine",        # pelvis -> chest (the lower half of the spine)
     "hip_axis",     # r_hip -> l_hip (the pelvis is their midpoint)
     "neck_head",    # neck -> head centre
     "l_clavicle", "r_clavicle",    # neck -> shoulder
     "l_upper_arm", "l_forearm", "r_upper_arm", "r_forearm",
     "l_thigh", "l_shank", "r_thigh", "r_shank",   # shank: knee -> ankle
     "l_toe", "r_toe",               # heel-to-toe direction of the foot
+    "upper_spine",  # chest -> neck (equal to "spine" where the spine is straight)
 )
 B = {name: i for i, name in enumerate(BONES)}
 
@@ -99,6 +103,7 @@ def init_pose_dirs(leg_splay: float = np.radians(6.0)) -> np.ndarray:
     """
     d = np.zeros((len(BONES), 3))
     d[B["spine"]] = UP
+    d[B["upper_spine"]] = UP
     d[B["hip_axis"]] = LEFT
     d[B["neck_head"]] = UP
     for side, lat in (("l", LEFT), ("r", -LEFT)):
@@ -121,7 +126,8 @@ def positions(dims: BodyDims, motion: MotionFrames) -> np.ndarray:
     p[:, J["pelvis"]] = motion.pelvis
     p[:, J["l_hip"]] = motion.pelvis + s.pelvis_hip * d[:, B["hip_axis"]]
     p[:, J["r_hip"]] = motion.pelvis - s.pelvis_hip * d[:, B["hip_axis"]]
-    p[:, J["neck"]] = motion.pelvis + s.neck_pelvis * d[:, B["spine"]]
+    p[:, J["chest"]] = motion.pelvis + 0.5 * s.neck_pelvis * d[:, B["spine"]]
+    p[:, J["neck"]] = p[:, J["chest"]] + 0.5 * s.neck_pelvis * d[:, B["upper_spine"]]
     p[:, J["head"]] = p[:, J["neck"]] + s.head_neck * d[:, B["neck_head"]]
     hand_half = HAND_HALF_FRACTION * s.forearm
     for side in "lr":

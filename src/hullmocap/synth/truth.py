@@ -10,7 +10,9 @@ import numpy as np
 
 from ..body import BodyDims
 from ..grid import VoxelGrid
+from ..joints import JOINT_INDEX
 from .bodyshape import BodyShape, body_primitives
+from .skeleton import J
 
 
 class SynthTruth:
@@ -27,6 +29,9 @@ class SynthTruth:
                 raise ValueError(f"{joints}: missing arrays {sorted(missing)}")
             self.positions = z["positions"]
             self.synth_positions = z["synth_positions"]
+            if self.synth_positions.shape[1] == J["chest"]:    # written before the chest joint
+                mid = self.positions[:, [JOINT_INDEX["pelvis"], JOINT_INDEX["neck"]]].mean(axis=1)
+                self.synth_positions = np.concatenate([self.synth_positions, mid[:, None]], axis=1)
             self.toe_dirs = z["toe_dirs"]
             self.init_frames = z["init_frames"] if "init_frames" in z.files else np.arange(0)
         self.dims = BodyDims.load(self.path / "body.toml")
