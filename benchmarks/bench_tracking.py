@@ -36,6 +36,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=90)
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--profile", action="store_true", help="cProfile the optimized tracker")
+    ap.add_argument("--no-head-fix", action="store_true", help="without the head check (head_fix)")
     args = ap.parse_args()
     rec = RenderedCapture(SynthConfig(motion=args.motion, frames=args.frames, cameras=4,
                                       size=(320, 240)), sample=args.frames)
@@ -45,7 +46,7 @@ def main() -> None:
 
     def start():
         return start_tracking(rec.rig, ("cam0", "cam1"), centre, rec.images[0], masks[0],
-                              TrackingConfig(mode=args.mode))
+                              TrackingConfig(mode=args.mode, head_fix=not args.no_head_fix))
 
     names = ("optimized", "baseline")
     classes = (FeatureTracker, ReferenceTracker)

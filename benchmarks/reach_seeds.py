@@ -4,9 +4,10 @@ noise) and scores each as tests/test_tracking.py does: the longest identity swap
 frames) and the frames until each feature is back within 30 mm after an occlusion (limit 10);
 also the head's and hands' mean 3D error per phase of the motion (where it goes wrong).
 
-    python benchmarks/reach_seeds.py [--seeds 0-9] [--cache DIR] [--mode paper|all]
+    python benchmarks/reach_seeds.py [--seeds 0-9] [--cache DIR] [--mode paper|all] [--set KEY=VALUE ...]
 
-``--cache`` keeps rendered captures and silhouettes (pickles) between runs.
+``--cache`` keeps rendered captures and silhouettes (pickles) between runs; ``--set`` changes a
+``TrackingConfig`` field (e.g. ``--set split_hands=false``: an ablation in one command).
 """
 
 from __future__ import annotations
@@ -72,7 +73,14 @@ def main() -> None:
     ap.add_argument("--seeds", default="0-9", help="a range a-b or a comma list")
     ap.add_argument("--cache", type=Path, default=None)
     ap.add_argument("--mode", default="paper")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a TrackingConfig field (repeatable)")
     args = ap.parse_args()
+    overrides = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        kind = type(getattr(TrackingConfig(), key))
+        overrides[key] = value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
     if "-" in args.seeds:
         lo, hi = (int(v) for v in args.seeds.split("-"))
         seeds = list(range(lo, hi + 1))
@@ -80,7 +88,7 @@ def main() -> None:
         seeds = [int(v) for v in args.seeds.split(",")]
     passed, totals = 0, dict.fromkeys(PHASES, 0.0)
     for seed in seeds:
-        longest, recovery, med, phases = run(seed, args.cache, TrackingConfig(mode=args.mode))
+        longest, recovery, med, phases = run(seed, args.cache, TrackingConfig(mode=args.mode, **overrides))
         ok = longest <= 5 and bool(recovery) and max(recovery) <= 10
         passed += ok
         for name, e in phases.items():

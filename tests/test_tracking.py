@@ -107,13 +107,16 @@ def test_tracking_accuracy(rendered, motion, mode):
 def test_trackers_restart_when_the_init_pose_recurs(rendered):
     """reach ends in the init pose. Trackers permuted there on purpose (the head's on the left
     hand and back, in both cameras: what a hand held to the face can leave behind) are put
-    right by InitPoseRecovery within a few frames, and flagged; without it they stay wrong."""
+    right by InitPoseRecovery within a few frames, and flagged; without it they stay wrong.
+    (The head check, ``head_fix``, puts this permutation right too: it is off here, standing
+    for the permutations no single-frame check sees.)"""
     rec = rendered("reach", frames=130, sample=130, **SIZE)
     masks = silhouettes(rec)
     truth = rec.scene.joints[rec.frame_indices][:, list(FEATURE_JOINTS)]
     errors = {}
     for recover in (False, True):
-        tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0])
+        tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
+                                 TrackingConfig(head_fix=False))
         recovery = InitPoseRecovery(tracker, rec.rig, ("cam0", "cam1"), centre_of(rec), masks[0])
         flagged, err = [], []
         for f in range(1, 130):
@@ -134,6 +137,33 @@ def test_trackers_restart_when_the_init_pose_recurs(rendered):
     # put right within 6 frames: as good as the unpermuted run there (per-frame worst feature
     # median 23 mm, at most 48)
     assert np.median(errors[True][116:]) < 0.03 and errors[True][116:].max() < 0.06
+
+
+def test_a_hand_tracker_on_the_face_is_given_back_to_the_head(rendered):
+    """The head's trackers and the left hand's exchanged in both front cameras (what a hand
+    passing the face can leave behind: consistent in 3D, the hand within reach on the face):
+    the head check (``head_fix``: the head stands over the feet as in the init pose) exchanges
+    them back within two frames (measured: right from the second, 7-19 mm after); without it
+    they stay exchanged."""
+    rec = rendered("reach", frames=130, sample=130, **SIZE)
+    masks = silhouettes(rec)
+    truth = rec.scene.joints[rec.frame_indices][:, list(FEATURE_JOINTS)]
+    errors = {}
+    for fix in (False, True):
+        tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
+                                 TrackingConfig(head_fix=fix))
+        err = []
+        for f in range(1, 36):
+            if f == 20:
+                for tracks in tracker.tracks:
+                    a, b = tracks[0], tracks[1]
+                    (a.window, a.centre), (b.window, b.centre) = (b.window, b.centre), (a.window, a.centre)
+                tracker.xyz[[0, 1]] = tracker.xyz[[1, 0]]
+            ff = tracker.update(rec.images[f], masks[f])
+            err.append(np.linalg.norm(ff.xyz[:2] - truth[f, :2], axis=1).max())
+        errors[fix] = np.array(err)
+    assert errors[False][20:].min() > 0.3
+    assert errors[True][21:].max() < 0.04                      # frames 22-35
 
 
 def test_reach_keeps_identities_and_recovers_after_occlusions(rendered):

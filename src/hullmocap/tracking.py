@@ -22,6 +22,8 @@ Failures colour trackers are known for, and what is done about them:
 - **swapped in every camera** (consistent in 3D, after the hands crossed): the hands are
   relabelled when one lies clearly beyond arm's reach of its own shoulder and, exchanged, both
   are within.
+- **a hand's tracker on the face** (the head's drawn onto a hand, or lost): in that camera the
+  two are exchanged; the face is where the head stands over the feet as in the init pose.
 Re-initialized features are reported per frame.
 
 The failure handling lives in two parts, mixins of :class:`FeatureTracker`:
@@ -73,6 +75,9 @@ class TrackingConfig:
     jump_px_per_m: float = 100.0     # 3D jumps count as this many pixels per metre in that score
     reacquire_px: float = 40.0       # a re-detected blob must lie this close to the prediction
     max_growth: float = 2.5          # a window never grows beyond this times its initial size
+    head_fix: bool = True            # a hand's tracker on the face, the head's elsewhere: exchanged
+    head_fix_near: float = 0.5       # ... a hand's tracker this close (of the head's size) to where
+    head_fix_far: float = 1.0        # ... the head stands over the feet, the head's this far
     split_growth: float = 1.5        # a hand's window this many times its initial area: if it
     #                                  holds two skin blobs, it is shrunk to one (_one_blob) ...
     split_speed_m: float = 0.01      # ... while both hands move less than this per frame (held
@@ -85,6 +90,8 @@ class TrackingConfig:
     hands_close_m: float = 0.15      # hands closer than this: their labelling is decided ...
     hands_apart_m: float = 0.20      # ... once they are this far apart again for 3 frames ...
     hands_window_gain: float = 1.5   # ... by the smoother joining trajectories (this much smoother)
+    split_hands: bool = False        # the hands' search windows overlapping: each steps on its
+    #                                  side of the bisector of their predicted centres
     reset_on_init_pose: bool = True  # the person in the init pose again: trackers restarted there ...
     reset_every: int = 30            # ... looked at most once per this many frames ...
     reset_aspect: float = 0.85       # ... when both front silhouettes are this wide at the init
@@ -157,6 +164,7 @@ class FeatureTracker(IdentityChecks, Redetection):
         self.xyz_velocity = np.zeros_like(xyz)
         self._shoulders, self._reach = _arm_reach(xyz, config.reach_margin)
         self._lateral, self._foot_top = _body_axes(xyz, config.foot_max_height)
+        self._head_offset, self._head_z = xyz[0, :2] - xyz[3:5, :2].mean(axis=0), float(xyz[0, 2])
         self._hand_hist = []          # (frame, hands (2, 3)) of the last triangulated frames
         self._hands_entry = None      # (frame, positions (2, 3), velocities (2, 3)) when they came close
         self._hands_apart = 0         # triangulated frames apart since
@@ -238,9 +246,10 @@ class FeatureTracker(IdentityChecks, Redetection):
         self._pred_uv = {}                  # the prediction projected, per tracked camera, on demand
         for k, c in enumerate(self.cameras):
             image, mask8 = images[c], masks[c].view(np.uint8)
-            for t in self.tracks[k]:
+            split = self._split_masks(k, mask8)
+            for i, t in enumerate(self.tracks[k]):
                 if not t.lost:
-                    self._step(t, image, mask8)
+                    self._step(t, image, split.get(i, mask8))
             self._one_blob(k, image, mask8, predicted_xyz)
             self._resolve_merges(k, predicted_xyz)
         uv = self._uv()
@@ -250,6 +259,9 @@ class FeatureTracker(IdentityChecks, Redetection):
             xyz, err, misses = self._triangulate_and_check(uv)
         uv, xyz, err, misses = self._fix_reach(uv, xyz, err, misses, predicted_xyz)
         uv, xyz, err, misses = self._fix_feet(uv, xyz, err, misses, predicted_xyz)
+        if self._fix_head(predicted_xyz):
+            uv = self._uv()
+            xyz, err, misses = self._triangulate_and_check(uv)
         dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
         hsvs = {}
 

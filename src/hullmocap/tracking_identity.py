@@ -3,7 +3,8 @@ the failures colour trackers are known for that one camera's step cannot see, an
 done about them (docs/tracking.md, the failure table): a pair exchanged in one camera
 (``_fix_swaps``), hands exchanged in every camera beyond arm's reach (``_fix_reach``) or
 after they were close (``_fix_hands_window``), the feet's checks (``_fix_feet``), a hand's
-window grown over both hands held close (``_one_blob``). A mixin: the methods work on the
+tracker on the face (``_fix_head``), a hand's window grown over both hands held close
+(``_one_blob``), the hands' steps split by a bisector (``_split_masks``, off by default). A mixin: the methods work on the
 tracker's state; shared with the reference tracker (:mod:`hullmocap.tracking_reference`).
 """
 
@@ -128,6 +129,77 @@ class IdentityChecks:
         self._pred_uv = {}
         return uv[:, order], xyz[order], err[:, order], misses[order]
 
+
+    def _fix_head(self, predicted_xyz) -> bool:
+        """A hand's tracker on the face, the head's elsewhere (drawn onto a hand, or lost),
+        in one camera: the two are exchanged there (colours kept). Where the face is: the head
+        stands over the feet as in the init pose (its horizontal offset from the feet's midpoint
+        and its height then), projected into each camera; a hand's tracker within
+        ``head_fix_near`` of the head's initial size from there while the head's tracker is
+        farther than ``head_fix_far`` of it (or lost) is on the face. Returns whether anything
+        was exchanged. Shared with the reference tracker."""
+        cfg = self.config
+        if not cfg.head_fix:
+            return False
+        feet = self.xyz[3:5]
+        if not np.isfinite(feet).all():
+            return False
+        anchor = np.array([*(feet[:, :2].mean(axis=0) + self._head_offset), self._head_z])
+        changed = False
+        for k, c in enumerate(self.cameras):
+            tr = self.tracks[k]
+            a = self._geo.project(c, anchor[None])[0]
+            size = float(max(tr[0].size0))
+            if not np.isfinite(a).all() or size <= 0:
+                continue
+            dh = np.inf if tr[0].lost else float(np.linalg.norm(tr[0].centre - a))
+            if dh <= cfg.head_fix_far * size:
+                continue
+            near = [(float(np.linalg.norm(tr[i].centre - a)), i) for i in PAIRS[0] if not tr[i].lost]
+            if not near:
+                continue
+            d, i = min(near)
+            if d >= cfg.head_fix_near * size:
+                continue
+            tr[0], tr[i] = tr[i], tr[0]
+            tr[0].hist, tr[i].hist = tr[i].hist, tr[0].hist
+            tr[0].size0, tr[i].size0 = tr[i].size0, tr[0].size0
+            tr[0].mass0, tr[i].mass0 = tr[i].mass0, tr[0].mass0
+            changed = True
+        return changed
+
+    def _split_masks(self, k: int, mask8) -> dict:
+        """The hands' silhouettes for this frame's steps in tracked camera ``k`` while their
+        search windows overlap (hands passing each other, held close): each hand's ``mask8``
+        (H, W) uint8 cut to its side of the bisector of the two hands' predicted centres, so
+        that neither CAMShift window grows over both hands. {feature: mask}; empty otherwise.
+        Shared with the reference tracker."""
+        if not self.config.split_hands:
+            return {}
+        i, j = PAIRS[0]
+        a, b = self.tracks[k][i], self.tracks[k][j]
+        if a.lost or b.lost:
+            return {}
+        boxes = [_search_box(t, self.config, mask8.shape) for t in (a, b)]
+        (ax0, ay0, ax1, ay1), (bx0, by0, bx1, by1) = boxes
+        x0, y0, x1, y1 = max(ax0, bx0), max(ay0, by0), min(ax1, bx1), min(ay1, by1)
+        if x1 <= x0 or y1 <= y0:
+            return {}
+        pa, pb = a.centre + a.velocity, b.centre + b.velocity
+        n = pa - pb
+        if not np.isfinite(n).all() or n @ n < 1e-6:
+            return {}
+        mid = 0.5 * (pa + pb)
+        ux0, uy0 = min(ax0, bx0), min(ay0, by0)          # the two search windows' union
+        ux1, uy1 = max(ax1, bx1), max(ay1, by1)
+        vs, us = np.mgrid[uy0:uy1, ux0:ux1]
+        side = (us - mid[0]) * n[0] + (vs - mid[1]) * n[1]
+        out = {}
+        for f, keep in ((i, side >= 0), (j, side < 0)):
+            m = mask8.copy()
+            m[uy0:uy1, ux0:ux1] *= keep
+            out[f] = m
+        return out
 
     def _one_blob(self, k: int, image, mask8, predicted_xyz) -> None:
         """A hand's window that CAMShift grew over two separate skin blobs (the hands held
@@ -268,3 +340,15 @@ class IdentityChecks:
             return np.inf
         jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))
         return float(np.nanmax(err)) + 25.0 * int(misses.sum()) + self.config.jump_px_per_m * jump
+
+
+def _search_box(t, config, shape):
+    """Track ``t``'s search window this frame (x0, y0, x1, y1), exclusive ends: its window
+    moved by its 2D velocity, grown by ``search_margin`` per side (as its CAMShift step)."""
+    h, w = shape
+    _, _, ww, hh = t.window
+    cx, cy = t.centre[0] + t.velocity[0], t.centre[1] + t.velocity[1]
+    mx = max(config.search_min_px, config.search_margin * ww)
+    my = max(config.search_min_px, config.search_margin * hh)
+    return (int(max(0, cx - ww / 2 - mx)), int(max(0, cy - hh / 2 - my)),
+            int(min(w, cx + ww / 2 + mx + 1)), int(min(h, cy + hh / 2 + my + 1)))

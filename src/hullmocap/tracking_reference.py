@@ -39,9 +39,10 @@ class ReferenceTracker(FeatureTracker):
             hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
             hsvs.append(hsv)
             mask8 = masks[c].view(np.uint8)
-            for t in self.tracks[k]:
+            split = self._split_masks(k, mask8)                      # shared
+            for i, t in enumerate(self.tracks[k]):
                 if not t.lost:
-                    self._step(t, hsv, mask8)
+                    self._step(t, hsv, split.get(i, mask8))
             self._one_blob(k, images[c], mask8, predicted_xyz)      # shared
             self._resolve_merges(k, predicted_xyz)
         uv = self._uv()
@@ -55,6 +56,11 @@ class ReferenceTracker(FeatureTracker):
             err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
         uv, xyz, err, misses = self._fix_reach(uv, xyz, err, misses, predicted_xyz)   # shared
         uv, xyz, err, misses = self._fix_feet(uv, xyz, err, misses, predicted_xyz)    # shared
+        if self._fix_head(predicted_xyz):                                              # shared
+            uv = self._uv()
+            xyz = self.sub.triangulate(uv, refine=False)
+            misses = self._misses_where_finite(xyz)
+            err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
         dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
         lost_any = self._redetect(lambda k: hsvs[k], masks, predicted_xyz, reinit)   # shared
         if lost_any or dropped:
