@@ -290,3 +290,38 @@ def test_pelvis_from_hull_puts_the_pelvis_over_the_hip_cross_section(inputs):
     assert err[True] <= err[False] + 0.003
     assert np.allclose(np.linalg.norm(out[True][:, pelvis] - out[True][:, neck], axis=1),
                        d.scene.dims.segments.neck_pelvis, atol=1e-9)
+
+
+def test_a_hand_out_of_reach_is_carried_with_its_shoulder_and_passed_back(inputs):
+    """hands_in_reach: a hand tracker that went onto a foot (frames 30-37 of wave, the left
+    hand's feature at the right foot) is not followed: the hand is held where it was relative
+    to the shoulder (measured 1139 mm followed, 103 mm held, growing from 22 to 200 mm as the
+    waving arm moves on: holding is all the fit can do without the hand),
+    the frames are flagged hand_out_of_reach, and the point is offered back to the trackers
+    (``relocated``)."""
+    from hullmocap.flags import FLAG_HAND_OUT_OF_REACH
+    d = inputs("wave")
+    i = d.init_frame
+    feats = d.features[i:].copy()
+    bad = np.arange(30, 38)
+    feats[bad, 1] = feats[bad, 4]
+    lh = JOINT_NAMES.index("l_hand")
+    out = {}
+    for on in (False, True):
+        fitter = SkeletonFitter(d.scene.dims, d.grid, FitConfig(hands_in_reach=on))
+        fits, relocated = [fitter.start(feats[0], d.hulls[i])], []
+        for f in range(1, len(feats)):
+            fits.append(fitter.fit(feats[f], d.hulls[i + f]))
+            relocated.append(fitter.relocated.copy())
+        out[on] = (stack_fits(fits), np.array(relocated))
+    err = {on: np.linalg.norm(a["positions"][bad, lh] - d.joints[i + bad, lh], axis=1) for on, (a, _) in out.items()}
+    print(f"\nwave, left hand tracked on the right foot: hand error {err[False].mean() * 1000:.0f} mm "
+          f"followed, {err[True].mean() * 1000:.0f} mm carried")
+    arrays, relocated = out[True]
+    assert err[False].min() > 0.5
+    assert err[True].max() < 0.25
+    assert all(arrays["flags"][bad] & FLAG_HAND_OUT_OF_REACH)
+    good = np.setdiff1d(np.arange(1, len(feats)), bad)
+    assert not any(arrays["flags"][good] & FLAG_HAND_OUT_OF_REACH)
+    assert np.isfinite(relocated[bad - 1, 1]).all() and np.isnan(relocated[good - 1, 1]).all()
+    assert np.isnan(relocated[:, [0, 2]]).all()

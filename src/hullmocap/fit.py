@@ -49,6 +49,12 @@ against paper mode (docs/fitting.md):
   ``neck_shoulder`` about the neck: the clavicle turns (protracts, elevates) when a person
   reaches; the paper's rigid shoulders leave the hand short of its target. The BVH's
   LeftShoulder/RightShoulder joints carry that turn, so the skeleton stays rigid;
+- ``hands_in_reach``: a tracked hand farther from its shoulder (as the previous frame had it,
+  moved with the head) than the arm's length plus ``shoulder_shift`` and ``reach_margin`` is
+  not the hand (its colour tracker has gone onto a foot or the other hand: in long captures a
+  tracker that took a foot blob stays there for good): the fit keeps the hand where it was
+  relative to the shoulder, flags the frame ``hand_out_of_reach`` and passes the point back to
+  the trackers (``relocated``), which re-detect the hand near it;
 - ``smooth_features``: the features the fit uses (after the feet's hull check) pass a One
   Euro filter (:mod:`hullmocap.smoothing`; cutoff ``smooth_min_cutoff`` Hz at rest, rising by
   ``smooth_beta`` per m/s): the trackers' pixel noise is smoothed where a feature is slow, and
@@ -76,8 +82,8 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from .body import BodyDims
-from .flags import (FLAG_EMPTY_HULL, FLAG_FEATURE_MISSING, FLAG_FEET_FROM_HULL, FLAG_LOW_SCORE,
-                    FLAG_RHO_CARRIED)
+from .flags import (FLAG_EMPTY_HULL, FLAG_FEATURE_MISSING, FLAG_FEET_FROM_HULL,
+                    FLAG_HAND_OUT_OF_REACH, FLAG_LOW_SCORE, FLAG_RHO_CARRIED)
 from .grid import VoxelGrid
 from .hull_feet import HullFeet
 from .joints import FEATURE_INDEX, JOINT_INDEX as JI
@@ -89,12 +95,13 @@ from .smoothing import OneEuroFilter
 MODES = ("paper", "improved")
 FEET = [FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"]]
 #: a foot the hull moved farther than this (m, about a foot's length) from its tracked position
-#: is passed back to the trackers (``SkeletonFitter.hull_feet``): a tracker on the other foot,
+#: is passed back to the trackers (``SkeletonFitter.relocated``): a tracker on the other foot,
 #: not one a few centimetres off on a merged blob (passing those back too made the trackers
 #: re-detect often and cost 0.5-2.7 mm end to end)
 RELOCATE_M = 0.20
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
-                "wide_search", "feet_from_hull", "shoulder_reach", "smooth_features", "pelvis_from_hull")
+                "wide_search", "feet_from_hull", "shoulder_reach", "hands_in_reach", "smooth_features",
+                "pelvis_from_hull")
 #: the improvements that improved mode switches on by default (docs/fitting.md measures each;
 #: pelvis_from_hull is off: -1.8 to +0.3 mm, no better on average)
 IMPROVED_DEFAULTS = tuple(k for k in IMPROVEMENTS if k != "pelvis_from_hull")
@@ -125,6 +132,8 @@ class FitConfig:
     smooth_min_cutoff: float = 8.0   # smooth_features: One Euro cutoff at rest (Hz) ...
     smooth_beta: float = 20.0        # ... plus this much per m/s of the feature's speed
     pelvis_slab: float = 0.05        # pelvis_from_hull: half-height (m) of the hip cross-section
+    reach_margin: float = 0.15       # hands_in_reach: a hand this far (m) beyond the arm's reach
+    #                                  of its shoulder is not the hand
     floor_height: float = 0.07       # ankle_model: foot centre below this (m) counts as flat on the floor
     neck_on_axis: bool | None = None
     pelvis_follows_torso: bool | None = None
@@ -133,6 +142,7 @@ class FitConfig:
     wide_search: bool | None = None
     feet_from_hull: bool | None = None
     shoulder_reach: bool | None = None
+    hands_in_reach: bool | None = None
     smooth_features: bool | None = None
     pelvis_from_hull: bool | None = None
 
@@ -149,7 +159,7 @@ class FitConfig:
                              ("floor_height", 0.0, 1.0), ("wide_min_radius", 0.0, 1.0),
                              ("wide_margin", 0.0, 1.0), ("shoulder_shift", 0.0, 0.5),
                              ("smooth_min_cutoff", 0.01, 1000.0), ("smooth_beta", 0.0, 1e4),
-                             ("pelvis_slab", 0.01, 0.5)):
+                             ("pelvis_slab", 0.01, 0.5), ("reach_margin", 0.0, 2.0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
                 raise ValueError(f"fit {name}: expected a number in [{lo}, {hi}], got {v!r}")
@@ -298,9 +308,11 @@ class SkeletonFitter:
         self.state: FitState | None = None
         self._last_features: np.ndarray | None = None
         self._feet = HullFeet(grid, dims.height) if config.uses("feet_from_hull") else None
-        #: after each fit: the feet (2, 3) the hull put more than RELOCATE_M away from the
-        #: tracked ones (NaN rows elsewhere), for the pipeline to pass back to the trackers
-        self.hull_feet = np.full((2, 3), np.nan)
+        #: after each fit: features (5, 3) the fit put elsewhere than tracked, for the pipeline
+        #: to pass back to the trackers (NaN rows elsewhere): feet the hull moved more than
+        #: RELOCATE_M, hands out of reach carried with their shoulders
+        self.relocated = np.full((5, 3), np.nan)
+        self._last_positions: np.ndarray | None = None    # the previous frame's joints (15, 3)
         self._smooth = (OneEuroFilter(rate, config.smooth_min_cutoff, config.smooth_beta)
                         if config.uses("smooth_features") else None)
 
@@ -338,14 +350,16 @@ class SkeletonFitter:
         feats = self._features(features)
         flags = FLAG_FEATURE_MISSING if self._missing else 0
         occ = Occupancy(self.grid, self.grid.check(occupancy))
-        self.hull_feet = np.full((2, 3), np.nan)
+        self.relocated = np.full((5, 3), np.nan)
         if self._feet is not None and not _keep_torso:
             tracked = feats[FEET].copy()
             feats[FEET], replaced = self._feet.correct(tracked, occ.occ, st.pelvis[:, 0])
             if replaced.any():
                 flags |= FLAG_FEET_FROM_HULL
                 far = replaced & (np.linalg.norm(feats[FEET] - tracked, axis=1) > RELOCATE_M)
-                self.hull_feet[far] = feats[FEET][far]
+                self.relocated[FEET] = np.where(far[:, None], feats[FEET], np.nan)
+        if cfg.uses("hands_in_reach") and self._last_positions is not None and not _keep_torso:
+            flags |= self._hands_in_reach(feats)
         if self._smooth is not None:
             feats = self._smooth.filter(feats)
         # 1. torso
@@ -406,6 +420,7 @@ class SkeletonFitter:
             p[e] = pose.middle + lower * normalize(target - pose.middle)
             hinges[limb], phi[limb], rhos[limb], score[limb] = pose.hinge, pose.phi, pose.rho, sc
         self.state = FitState(frame.copy(), pelvis.copy(), neck.copy(), rhos.copy())
+        self._last_positions = p.copy()
         spine = pelvis_pos.copy()
         return FrameFit(p, spine, frame.copy(), pelvis.copy(), hinges, phi, rhos, score, flags, n_torso)
 
@@ -424,6 +439,23 @@ class SkeletonFitter:
             f = np.where(bad[:, None], self._last_features, f)
         self._last_features = f.copy()
         return f
+
+    def _hands_in_reach(self, feats: np.ndarray) -> int:
+        """Replace, in ``feats`` (5, 3), each hand beyond its arm's reach (module docstring) by
+        its previous place relative to its shoulder; the flag bits to set."""
+        last, seg = self._last_positions, self.dims.segments
+        head = feats[FEATURE_INDEX["head"]]
+        flags = 0
+        for limb, name in enumerate(("l_hand", "r_hand")):
+            r, _, e = LIMB_JOINT_INDEX[limb]
+            shoulder = last[r] + (head - last[JI["head"]])       # moved with the head
+            reach = seg.upper_arm + seg.forearm + self.config.shoulder_shift + self.config.reach_margin
+            k = FEATURE_INDEX[name]
+            if np.linalg.norm(feats[k] - shoulder) > reach:
+                feats[k] = shoulder + (last[e] - last[r])
+                self.relocated[k] = feats[k]
+                flags |= FLAG_HAND_OUT_OF_REACH
+        return flags
 
     def _torso_pca(self, occ: Occupancy):
         """(frame, axis point, voxel count) of the torso voxels, or (None, None, n)."""

@@ -16,11 +16,16 @@ FLAG_LOW_SCORE = 16
 #: a tracked foot was not on its own component of the hull below the knees and the hull's foot
 #: point replaced it (fit improvement ``feet_from_hull``)
 FLAG_FEET_FROM_HULL = 32
+#: a tracked hand lay beyond its arm's reach of its shoulder (its tracker on another blob, a
+#: foot or the other hand): the fit carried the hand with the shoulder instead (fit
+#: improvement ``hands_in_reach``)
+FLAG_HAND_OUT_OF_REACH = 64
 #: bit -> name, in bit order
 FLAG_NAMES: dict[int, str] = {FLAG_REINITIALIZED: "reinitialized", FLAG_RHO_CARRIED: "rho_carried",
                               FLAG_EMPTY_HULL: "empty_hull",
                               FLAG_FEATURE_MISSING: "feature_missing",
-                              FLAG_LOW_SCORE: "low_score", FLAG_FEET_FROM_HULL: "feet_from_hull"}
+                              FLAG_LOW_SCORE: "low_score", FLAG_FEET_FROM_HULL: "feet_from_hull",
+                              FLAG_HAND_OUT_OF_REACH: "hand_out_of_reach"}
 _ALL_FLAGS = sum(FLAG_NAMES)
 
 

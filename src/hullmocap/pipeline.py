@@ -18,7 +18,7 @@ from .body import BodyDims
 from .body_estimate import estimate_body
 from .camera import Rig
 from .features import InitPoseRecovery, start_tracking
-from .fit import FEET, FitConfig, FrameFit, SkeletonFitter
+from .fit import FitConfig, FrameFit, SkeletonFitter
 from .flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
 from .grid import VoxelGrid
 from .hull import HullCarver, intersect_partial_hulls
@@ -164,12 +164,13 @@ class FramePipeline:
             pending = [(ff, hull)]
         for f_, h_ in pending:
             self._fit(f_, h_)
-        self._relocate_feet()
+        self._relocate()
 
-    def _relocate_feet(self) -> None:
-        """Feet the fit took from the hull (``feet_from_hull``) are passed back to the
-        trackers, so that they follow the right foot from the next frame on."""
-        for k, point in zip(FEET, self.fitter.hull_feet):
+    def _relocate(self) -> None:
+        """Features the fit put elsewhere (feet from the hull, ``feet_from_hull``; hands out of
+        reach carried with their shoulders, ``hands_in_reach``) are passed back to the
+        trackers, so that they follow the right blob from the next frame on."""
+        for k, point in enumerate(self.fitter.relocated):
             if np.isfinite(point).all():
                 self.tracker.relocate(k, point)
 

@@ -1,0 +1,73 @@
+"""End to end on whole clips: the captures made from each shared BVH file at its full length
+(the tests and eval_fit.py use their first 90 frames: 10 init, 15 blend, 65 of the clip).
+
+    python benchmarks/eval_long.py [--files NAME ...] [--cache DIR] [--set key=value ...]
+
+Renders each clip (4 cameras 320x240, ``axes`` layout, 64^3 voxels; about a minute per file
+here), runs the whole pipeline (silhouettes, hull, trackers, improved fit) and prints the
+MPJPE, the trackers' mean 3D error per feature, and the MPJPE per quarter of the clip (where
+it goes wrong). ``--set`` changes FitConfig fields (``--set hands_in_reach=false``);
+``--spine bent`` renders the file's spine bending (docs/synth.md). ``--cache`` keeps the
+rendered captures (pickles) between runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pickle
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hullmocap.fit import FitConfig, stack_fits
+from hullmocap.joints import FEATURE_JOINTS
+from hullmocap.pipeline import process_frames
+from hullmocap.synth.config import SynthConfig
+from hullmocap.synth.fitdata import capture_grid
+from hullmocap.synth.inmemory import RenderedCapture
+
+SHARED_BVH = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"
+MOST_FRAMES = 2000
+
+
+def capture(path: Path, spine: str, cache: Path | None):
+    key = cache / f"{path.stem}_{spine}.pkl" if cache else None
+    if key and key.exists():
+        return pickle.loads(key.read_bytes())
+    rec = RenderedCapture(SynthConfig(motion=str(path), frames=MOST_FRAMES, size=(320, 240), cameras=4,
+                                      camera_layout="axes", spine=spine), MOST_FRAMES)
+    if key:
+        key.write_bytes(pickle.dumps(rec, protocol=pickle.HIGHEST_PROTOCOL))
+    return rec
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--files", nargs="*", default=None, help="BVH file names in ../shared/data/bvh")
+    ap.add_argument("--cache", type=Path, default=None)
+    ap.add_argument("--spine", choices=("rigid", "bent"), default="rigid")
+    ap.add_argument("--set", nargs="*", default=[], help="FitConfig fields, key=value (JSON values)")
+    args = ap.parse_args()
+    fit = FitConfig(**{k: json.loads(v) for k, v in (s.split("=", 1) for s in args.set)})
+    if args.cache:
+        args.cache.mkdir(parents=True, exist_ok=True)
+    files = [SHARED_BVH / f for f in args.files] if args.files else sorted(SHARED_BVH.glob("*.bvh"))
+    print(f"{'capture':32s} {'frames':>6s} {'MPJPE':>6s}  quarters            features' mean error (mm)")
+    for path in files:
+        rec = capture(path, args.spine, args.cache)
+        t = time.perf_counter()
+        res = process_frames(rec.rig, rec.backgrounds, (rec.images[i] for i in range(len(rec.images))),
+                             capture_grid(rec.config), ("cam0", "cam1"), fit=fit)
+        truth = rec.scene.joints[rec.frame_indices]
+        err = np.linalg.norm(stack_fits(res.fits)["positions"] - truth[:, :15], axis=-1).mean(axis=1) * 1000
+        xyz = np.stack([f.xyz for f in res.features])
+        feat = np.nanmean(np.linalg.norm(xyz - truth[:, list(FEATURE_JOINTS)], axis=-1), axis=0) * 1000
+        quarters = " ".join(f"{q.mean():4.0f}" for q in np.array_split(err, 4))
+        print(f"{path.name[:32]:32s} {len(err):6d} {err.mean():6.1f}  {quarters}  "
+              f"{' '.join(f'{v:4.0f}' for v in feat)}  ({time.perf_counter() - t:.0f} s)", flush=True)
+
+
+if __name__ == "__main__":
+    main()
