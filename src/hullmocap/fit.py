@@ -358,7 +358,9 @@ class SkeletonFitter:
                 flags |= FLAG_FEET_FROM_HULL
                 far = replaced & (np.linalg.norm(feats[FEET] - tracked, axis=1) > RELOCATE_M)
                 self.relocated[FEET] = np.where(far[:, None], feats[FEET], np.nan)
-        if cfg.uses("hands_in_reach") and self._last_positions is not None and not _keep_torso:
+        # (getattr: a fitter pickled in a checkpoint before hands_in_reach has no _last_positions)
+        last = getattr(self, "_last_positions", None)
+        if cfg.uses("hands_in_reach") and last is not None and not _keep_torso:
             flags |= self._hands_in_reach(feats)
         if self._smooth is not None:
             feats = self._smooth.filter(feats)
