@@ -335,11 +335,13 @@ def test_npz_round_trip(tmp_path):
 
 def test_flag_bits():
     assert (npzmod.FLAG_REINITIALIZED, npzmod.FLAG_RHO_CARRIED, npzmod.FLAG_EMPTY_HULL,
-            npzmod.FLAG_FEATURE_MISSING, npzmod.FLAG_LOW_SCORE, npzmod.FLAG_FEET_FROM_HULL) == (1, 2, 4, 8, 16, 32)
-    assert npzmod.flag_names(2 | 16 | 32) == ["rho_carried", "low_score", "feet_from_hull"]
+            npzmod.FLAG_FEATURE_MISSING, npzmod.FLAG_LOW_SCORE, npzmod.FLAG_FEET_FROM_HULL,
+            npzmod.FLAG_HAND_OUT_OF_REACH) == (1, 2, 4, 8, 16, 32, 64)
+    assert npzmod.flag_names(2 | 16 | 32 | 64) == ["rho_carried", "low_score", "feet_from_hull",
+                                                   "hand_out_of_reach"]
     assert npzmod.flag_names(0) == []
     with pytest.raises(ValueError, match="unknown bits"):
-        npzmod.flag_names(64)
+        npzmod.flag_names(128)
 
 
 def test_npz_write_checks(tmp_path):
@@ -350,7 +352,7 @@ def test_npz_write_checks(tmp_path):
         (dict(rho=np.zeros((6, 3))), r"rho: expected shape \(6, 4\)"),
         (dict(score=np.full((6, 4), np.inf)), "score: expected finite numbers or NaN"),
         (dict(flags=np.zeros(6, float)), r"flags: expected \(6,\) integers"),
-        (dict(flags=np.array([0, 0, 64, 0, 0, 0])), "flags: frame 2 has unknown bits in 64"),
+        (dict(flags=np.array([0, 0, 128, 0, 0, 0])), "flags: frame 2 has unknown bits in 128"),
         (dict(flags=np.array([0, -1, 0, 0, 0, 0])), "flags: frame 1 has unknown bits"),
         (dict(fps=0), "fps: expected a positive number"),
         (dict(bvh_joints=ss.BVH_JOINTS), "bvh_joints: given without rotations"),

@@ -35,12 +35,14 @@ import numpy as np
 from ..checks import as_array, positive
 from ..fileio import atomic_write_bytes
 from ..flags import (_ALL_FLAGS, FLAG_EMPTY_HULL, FLAG_FEATURE_MISSING, FLAG_FEET_FROM_HULL,  # noqa: F401
-                     FLAG_LOW_SCORE, FLAG_NAMES, FLAG_REINITIALIZED, FLAG_RHO_CARRIED, flag_names)
+                     FLAG_HAND_OUT_OF_REACH, FLAG_LOW_SCORE, FLAG_NAMES, FLAG_REINITIALIZED,
+                     FLAG_RHO_CARRIED, flag_names)
 from ..joints import JOINT_NAMES, LIMB_NAMES
 from ..standard_skeleton import BVH_JOINTS
 
 __all__ = ["JOINTS_FORMAT_VERSION", "FLAG_REINITIALIZED", "FLAG_RHO_CARRIED", "FLAG_EMPTY_HULL",
-           "FLAG_FEATURE_MISSING", "FLAG_LOW_SCORE", "FLAG_FEET_FROM_HULL", "FLAG_NAMES", "flag_names", "JointsFile",
+           "FLAG_FEATURE_MISSING", "FLAG_LOW_SCORE", "FLAG_FEET_FROM_HULL", "FLAG_HAND_OUT_OF_REACH",
+           "FLAG_NAMES", "flag_names", "JointsFile",
            "write_joints", "read_joints"]
 
 JOINTS_FORMAT_VERSION = 1
