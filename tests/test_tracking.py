@@ -104,6 +104,15 @@ def test_tracking_accuracy(rendered, motion, mode):
     assert np.isfinite(out["xyz"]).all()
 
 
+def _exchange_head_and_left_hand(tracker) -> None:
+    """Put the head's trackers on the left hand's blobs and back, in every camera, and their
+    3D states with them (a permutation consistent in 3D)."""
+    for tracks in tracker.tracks:
+        a, b = tracks[0], tracks[1]
+        (a.window, a.centre), (b.window, b.centre) = (b.window, b.centre), (a.window, a.centre)
+    tracker.xyz[[0, 1]] = tracker.xyz[[1, 0]]
+
+
 def test_trackers_restart_when_the_init_pose_recurs(rendered):
     """reach ends in the init pose. Trackers permuted there on purpose (the head's on the left
     hand and back, in both cameras: what a hand held to the face can leave behind) are put
@@ -121,10 +130,7 @@ def test_trackers_restart_when_the_init_pose_recurs(rendered):
         flagged, err = [], []
         for f in range(1, 130):
             if f == 110:            # the head's trackers onto the left hand's blobs and back
-                for tracks in tracker.tracks:
-                    a, b = tracks[0], tracks[1]
-                    (a.window, a.centre), (b.window, b.centre) = (b.window, b.centre), (a.window, a.centre)
-                tracker.xyz[[0, 1]] = tracker.xyz[[1, 0]]
+                _exchange_head_and_left_hand(tracker)
             ff = tracker.update(rec.images[f], masks[f])
             if recover:
                 ff = recovery.check(rec.images[f], masks[f], ff)
@@ -155,10 +161,7 @@ def test_a_hand_tracker_on_the_face_is_given_back_to_the_head(rendered):
         err = []
         for f in range(1, 36):
             if f == 20:
-                for tracks in tracker.tracks:
-                    a, b = tracks[0], tracks[1]
-                    (a.window, a.centre), (b.window, b.centre) = (b.window, b.centre), (a.window, a.centre)
-                tracker.xyz[[0, 1]] = tracker.xyz[[1, 0]]
+                _exchange_head_and_left_hand(tracker)
             ff = tracker.update(rec.images[f], masks[f])
             err.append(np.linalg.norm(ff.xyz[:2] - truth[f, :2], axis=1).max())
         errors[fix] = np.array(err)
