@@ -361,7 +361,7 @@ class SkeletonFitter:
         # (getattr: a fitter pickled in a checkpoint before hands_in_reach has no _last_positions)
         last = getattr(self, "_last_positions", None)
         if cfg.uses("hands_in_reach") and last is not None and not _keep_torso:
-            flags |= self._hands_in_reach(feats)
+            flags |= self._hands_in_reach(feats, last)
         if self._smooth is not None:
             feats = self._smooth.filter(feats)
         # 1. torso
@@ -442,16 +442,17 @@ class SkeletonFitter:
         self._last_features = f.copy()
         return f
 
-    def _hands_in_reach(self, feats: np.ndarray) -> int:
+    def _hands_in_reach(self, feats: np.ndarray, last: np.ndarray) -> int:
         """Replace, in ``feats`` (5, 3), each hand beyond its arm's reach (module docstring) by
-        its previous place relative to its shoulder; the flag bits to set."""
-        last, seg = self._last_positions, self.dims.segments
-        head = feats[FEATURE_INDEX["head"]]
+        its previous place relative to its shoulder in ``last`` (15, 3), the previous frame's
+        joints; the flag bits to set."""
+        seg, cfg = self.dims.segments, self.config
+        reach = seg.upper_arm + seg.forearm + cfg.shoulder_shift + cfg.reach_margin
+        moved = feats[FEATURE_INDEX["head"]] - last[JI["head"]]     # the shoulders move with the head
         flags = 0
         for limb, name in enumerate(("l_hand", "r_hand")):
             r, _, e = LIMB_JOINT_INDEX[limb]
-            shoulder = last[r] + (head - last[JI["head"]])       # moved with the head
-            reach = seg.upper_arm + seg.forearm + self.config.shoulder_shift + self.config.reach_margin
+            shoulder = last[r] + moved
             k = FEATURE_INDEX[name]
             if np.linalg.norm(feats[k] - shoulder) > reach:
                 feats[k] = shoulder + (last[e] - last[r])

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.signal import savgol_filter
+from scipy.spatial.transform import Rotation
 
 from ..body import BodyDims
 from ..bvh import BvhMotion, read_bvh
@@ -268,15 +269,7 @@ def spine_bend(chord: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     local = np.einsum("fji,fj->fi", frame, vec)
     local = local - local[:1]
     half = 0.5 * np.einsum("fij,fj->fi", frame, local)
-    return _rotate(chord, -half), _rotate(chord, half)
-
-
-def _rotate(v: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
-    """``v`` (F, 3) turned by the rotation vectors ``rotvec`` (F, 3) (Rodrigues)."""
-    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
-    k = rotvec / np.where(angle > 0, angle, 1.0)
-    c, s = np.cos(angle), np.sin(angle)
-    return normalize(v * c + np.cross(k, v) * s + k * np.sum(k * v, axis=-1, keepdims=True) * (1 - c))
+    return Rotation.from_rotvec(-half).apply(chord), Rotation.from_rotvec(half).apply(chord)
 
 
 #: a foot is planted where its ankle and toe are both within this fraction of the leg length
