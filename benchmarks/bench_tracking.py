@@ -1,6 +1,7 @@
 """Tracking five features in the front pair plus triangulation, per frame (target <= 1 ms).
 
     python benchmarks/bench_tracking.py [--motion wave] [--mode paper|all] [--repeats 7] [--profile]
+                                        [--no-head-fix] [--no-audit]
 
 Times the tracker (:class:`hullmocap.tracking.FeatureTracker`) against the baseline, the
 straightforward per-frame code it replaced (:class:`hullmocap.tracking_reference.ReferenceTracker`:
@@ -37,6 +38,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--profile", action="store_true", help="cProfile the optimized tracker")
     ap.add_argument("--no-head-fix", action="store_true", help="without the head check (head_fix)")
+    ap.add_argument("--no-audit", action="store_true", help="without the skin audit (audit)")
     args = ap.parse_args()
     rec = RenderedCapture(SynthConfig(motion=args.motion, frames=args.frames, cameras=4,
                                       size=(320, 240)), sample=args.frames)
@@ -46,7 +48,8 @@ def main() -> None:
 
     def start():
         return start_tracking(rec.rig, ("cam0", "cam1"), centre, rec.images[0], masks[0],
-                              TrackingConfig(mode=args.mode, head_fix=not args.no_head_fix))
+                              TrackingConfig(mode=args.mode, head_fix=not args.no_head_fix,
+                                             audit=not args.no_audit))
 
     names = ("optimized", "baseline")
     classes = (FeatureTracker, ReferenceTracker)
@@ -80,14 +83,16 @@ def main() -> None:
     wall, cpu = np.concatenate(walls, axis=1), np.concatenate(cpus, axis=1)   # (2, repeats * F)
     print(f"{args.motion}, {args.mode} mode, {len(rec.rig)} cameras {rec.config.size[0]}x"
           f"{rec.config.size[1]}: {wall.shape[1]} frames ({args.repeats} passes), "
-          "ms per frame, median [25-75 %]:")
+          "ms per frame, median [25-75 %], mean:")
     for k, name in enumerate(names):
         q = np.percentile(wall[k], [50, 25, 75])
-        print(f"  {name:9s} wall {q[0]:.3f} [{q[1]:.3f}-{q[2]:.3f}]   cpu {np.median(cpu[k]):.3f}")
+        print(f"  {name:9s} wall {q[0]:.3f} [{q[1]:.3f}-{q[2]:.3f}] mean {wall[k].mean():.3f}   "
+              f"cpu {np.median(cpu[k]):.3f} mean {cpu[k].mean():.3f}")
     ratio = np.median(wall[1] / wall[0])
+    # the mean decides: the skin audit runs in some frames only (about 2 ms each)
     print(f"  baseline / optimized, median of per-frame ratios: wall {ratio:.2f}x, cpu "
-          f"{np.median(cpu[1] / cpu[0]):.2f}x; target 1 ms/frame: "
-          f"{'met' if np.median(wall[0]) <= 1.0 else 'NOT met'}")
+          f"{np.median(cpu[1] / cpu[0]):.2f}x; target 1 ms/frame (mean): "
+          f"{'met' if wall[0].mean() <= 1.0 else 'NOT met'}")
 
 
 if __name__ == "__main__":

@@ -1,12 +1,13 @@
 """End to end on whole clips: the captures made from each shared BVH file at its full length
 (the tests and eval_fit.py use their first 90 frames: 10 init, 15 blend, 65 of the clip).
 
-    python benchmarks/eval_long.py [--files NAME ...] [--cache DIR] [--set key=value ...]
+    python benchmarks/eval_long.py [--files NAME ...] [--cache DIR] [--set key=value ...] [--track key=value ...]
 
 Renders each clip (4 cameras 320x240, ``axes`` layout, 64^3 voxels; about a minute per file
 here), runs the whole pipeline (silhouettes, hull, trackers, improved fit) and prints the
 MPJPE, the trackers' mean 3D error per feature, and the MPJPE per quarter of the clip (where
-it goes wrong). ``--set`` changes FitConfig fields (``--set hands_in_reach=false``);
+it goes wrong). ``--set`` changes FitConfig fields (``--set hands_in_reach=false``), ``--track``
+TrackingConfig fields (``--track audit=true``);
 ``--spine bent`` renders the file's spine bending (docs/synth.md). ``--cache`` keeps the
 rendered captures (pickles) between runs.
 """
@@ -27,6 +28,7 @@ from hullmocap.pipeline import process_frames
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.fitdata import capture_grid
 from hullmocap.synth.inmemory import RenderedCapture
+from hullmocap.tracking import TrackingConfig
 
 SHARED_BVH = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"
 MOST_FRAMES = 2000
@@ -49,8 +51,10 @@ def main():
     ap.add_argument("--cache", type=Path, default=None)
     ap.add_argument("--spine", choices=("rigid", "bent"), default="rigid")
     ap.add_argument("--set", nargs="*", default=[], help="FitConfig fields, key=value (JSON values)")
+    ap.add_argument("--track", nargs="*", default=[], help="TrackingConfig fields, key=value (JSON values)")
     args = ap.parse_args()
     fit = FitConfig(**{k: json.loads(v) for k, v in (s.split("=", 1) for s in args.set)})
+    tracking = TrackingConfig(**{k: json.loads(v) for k, v in (s.split("=", 1) for s in args.track)})
     if args.cache:
         args.cache.mkdir(parents=True, exist_ok=True)
     files = [SHARED_BVH / f for f in args.files] if args.files else sorted(SHARED_BVH.glob("*.bvh"))
@@ -59,7 +63,7 @@ def main():
         rec = capture(path, args.spine, args.cache)
         t = time.perf_counter()
         res = process_frames(rec.rig, rec.backgrounds, (rec.images[i] for i in range(len(rec.images))),
-                             capture_grid(rec.config), ("cam0", "cam1"), fit=fit)
+                             capture_grid(rec.config), ("cam0", "cam1"), fit=fit, tracking=tracking)
         truth = rec.scene.joints[rec.frame_indices]
         err = np.linalg.norm(stack_fits(res.fits)["positions"] - truth[:, :15], axis=-1).mean(axis=1) * 1000
         xyz = np.stack([f.xyz for f in res.features])

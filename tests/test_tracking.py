@@ -373,3 +373,84 @@ def test_hands_swapped_in_one_camera_with_the_other_lost_there_are_exchanged(ren
     out = tracker.update(rec.images[1], masks[1])
     assert np.all(np.linalg.norm(out.xyz[[1, 2]] - truth[[1, 2]], axis=1) < 0.03)
     assert np.isfinite(out.uv[:2, [1, 2]]).all()
+
+
+@pytest.mark.parametrize("case", ["two trackers on one hand", "a hand's tracker on a foot"])
+def test_the_skin_audit_puts_a_hand_back_on_its_own_blob(rendered, case):
+    """States every front-pair check accepts, which the skin audit (every camera's skin blobs
+    in 3D) sees: the right hand's trackers on the left hand's blob in both front cameras, its
+    3D state too (the right hand then untracked); or on the right foot's, the foot's trackers
+    lost. Measured: with the audit every feature is within 57 mm from the next frame (34 mm
+    from the second); without it the right hand stays over a metre off."""
+    rec = rendered("reach", frames=130, sample=130, **SIZE)
+    masks = silhouettes(rec)
+    truth = rec.scene.joints[rec.frame_indices][:, list(FEATURE_JOINTS)]
+    other = 1 if case == "two trackers on one hand" else 4
+    errors = {}
+    for audit in (False, True):
+        tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
+                                 TrackingConfig(audit=audit))
+        err, flagged = [], []
+        for f in range(1, 35):
+            if f == 20:
+                for tracks in tracker.tracks:
+                    tracks[2].window, tracks[2].centre = tracks[other].window, tracks[other].centre.copy()
+                    tracks[4].lost = other == 4
+                tracker.xyz[2] = tracker.xyz[other]
+            ff = tracker.update(rec.images[f], masks[f])
+            err.append(np.linalg.norm(ff.xyz - truth[f], axis=1).max())
+            flagged.append(ff.reinitialized[2])
+        errors[audit] = np.array(err)
+        if audit:
+            assert flagged[19]                                   # re-placed in frame 20, reported
+    assert errors[False][19:].min() > 0.5
+    assert errors[True][19] < 0.08 and errors[True][20:].max() < 0.05
+
+
+def test_the_fitted_body_guides_the_trackers_once_the_person_turns(rendered):
+    """FeatureTracker.follow_body (the pipeline calls it after each fit, ``guide_trackers``):
+    the shoulders are taken as fitted (offsets from the head), and the hips' lateral axis
+    replaces the init pose's once the two differ by more than 45 degrees (in a walk the
+    fitted pelvis swings with the gait; facing the front pair the init axis is the better)."""
+    from hullmocap.joints import JOINT_INDEX as JI
+
+    rec, masks, tracker, _ = _tracker_at_init(rendered)
+    joints = rec.scene.joints[rec.frame_indices[1], :15].copy()
+    init_lateral = tracker._lateral.copy()
+    centre = joints[JI["pelvis"]]
+
+    def turned(deg):
+        a = np.radians(deg)
+        rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        return (joints - centre) @ rz.T + centre
+
+    tracker.follow_body(turned(20))
+    assert np.allclose(tracker._lateral, init_lateral)                      # kept
+    body = turned(90)
+    tracker.follow_body(body)
+    hips = body[JI["r_hip"], :2] - body[JI["l_hip"], :2]
+    assert np.allclose(tracker._lateral, hips / np.linalg.norm(hips))
+    assert abs(float(tracker._lateral @ init_lateral)) < 0.2                # turned 90 degrees
+    assert np.allclose(tracker._shoulders, body[[JI["l_shoulder"], JI["r_shoulder"]]] - body[JI["head"]])
+    before = tracker._shoulders.copy()
+    tracker.follow_body(np.full((15, 3), np.nan))                           # nothing to go by
+    assert np.allclose(tracker._shoulders, before)
+    with pytest.raises(ValueError, match="follow_body"):
+        tracker.follow_body(np.zeros((5, 3)))
+
+
+def test_skin_points_lie_on_the_head_hands_and_feet(rendered):
+    """The skin audit's 3D skin points (every camera pair's skin blobs triangulated, checked
+    against every silhouette) in the init pose: one within 35 mm of each feature's truth
+    (measured: head and feet 6-7 mm, hands 30-31: a pair's blob centres, several points per
+    hand 30-50 mm off), and no ghost among the points seen on a blob by 3 or more cameras, which
+    are all the audit moves a tracker to (the two seen by 2 are 320 and 440 mm off)."""
+    rec, masks, tracker, truth = _tracker_at_init(rendered)
+    blobs = [tracker._skin_blobs(c, rec.images[1][c], masks[1][c]) for c in range(len(rec.rig))]
+    points, seen, support = tracker._skin_points(blobs, masks[1])
+    d = np.linalg.norm(truth[:, None] - points[None], axis=-1)                 # (5, P)
+    print("\nskin points: nearest to each feature (mm)", np.round(d.min(axis=1) * 1000),
+          "; each point's nearest feature (mm)", np.round(d.min(axis=0) * 1000), "support", support)
+    assert np.all(d.min(axis=1) < 0.035), np.round(d.min(axis=1) * 1000)
+    assert np.all(d.min(axis=0)[support >= 3] < 0.06), np.round(d.min(axis=0) * 1000)
+    assert len(seen) == len(points) and np.all(support >= 2) and np.sum(support >= 3) >= 5

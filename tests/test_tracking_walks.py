@@ -14,8 +14,8 @@ from test_tracking import SIZE, run
 #: per shared file: per feature (head, l_hand, r_hand, l_foot, r_foot) the limits in mm of the
 #: median and the mean 3D error, paper mode (measured: docs/tracking.md)
 LIMITS = {
-    "bvhtoolbox_walk01.bvh": ([15, 15, 25, 60, 55], [15, 20, 30, 180, 150]),
-    "cmu_12_01_walk.bvh": ([15, 20, 30, 45, 30], [15, 50, 60, 70, 75]),
+    "bvhtoolbox_walk01.bvh": ([15, 15, 25, 35, 30], [15, 20, 30, 80, 80]),
+    "cmu_12_01_walk.bvh": ([15, 20, 30, 30, 25], [15, 40, 55, 50, 50]),
     "cmu_131_01.bvh": ([20, 15, 20, 30, 45], [20, 30, 30, 75, 90]),
     "bvhtoolbox_test_mocapbank.bvh": ([15, 70, 60, 20, 15], [15, 65, 65, 20, 15]),
 }
@@ -38,8 +38,9 @@ def test_feature_errors_on_captures_from_each_bvh_file(rendered, bvh_files, name
 def test_feet_passed_back_by_the_fit_keep_the_trackers_on_their_feet(rendered, bvh_files, name):
     """In the pipeline (improved fit), a foot the hull check moves by more than a foot's length
     is passed back to the trackers (FeatureTracker.relocate): the trackers' own feet (what
-    features.npz holds) then stay on the right foot. Measured mean errors: walk01 45/50 mm
-    (146/119 without), cmu_12_01 38/48 (48/56), cmu_131 40/52 (56/69)."""
+    features.npz holds) then stay on the right foot. Measured mean errors: walk01 36/39 mm
+    (53/54 without), cmu_12_01 31/33 (32/34), cmu_131 41/43 (58/58); before the skin audit
+    (docs/tracking.md) 45/50, 38/48, 40/52."""
     from test_fit_end_to_end import end_to_end
 
     from hullmocap.joints import FEATURE_JOINTS

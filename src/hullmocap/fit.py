@@ -55,6 +55,11 @@ against paper mode (docs/fitting.md):
   tracker that took a foot blob stays there for good): the fit keeps the hand where it was
   relative to the shoulder, flags the frame ``hand_out_of_reach`` and passes the point back to
   the trackers (``relocated``), which re-detect the hand near it;
+- ``guide_trackers``: the fitted body is passed to the colour trackers after every frame
+  (``FeatureTracker.follow_body``, by the pipeline; nothing changes in the fit itself): their
+  arm's-reach checks take the fitted shoulders and their left/right check of the feet the
+  fitted hips' lateral axis, instead of the init pose's, which are wrong once the person
+  turns away from the front pair;
 - ``smooth_features``: the features the fit uses (after the feet's hull check) pass a One
   Euro filter (:mod:`hullmocap.smoothing`; cutoff ``smooth_min_cutoff`` Hz at rest, rising by
   ``smooth_beta`` per m/s): the trackers' pixel noise is smoothed where a feature is slow, and
@@ -100,7 +105,8 @@ FEET = [FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"]]
 #: re-detect often and cost 0.5-2.7 mm end to end)
 RELOCATE_M = 0.20
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
-                "wide_search", "feet_from_hull", "shoulder_reach", "hands_in_reach", "smooth_features",
+                "wide_search", "feet_from_hull", "shoulder_reach", "hands_in_reach", "guide_trackers",
+                "smooth_features",
                 "pelvis_from_hull")
 #: the improvements that improved mode switches on by default (docs/fitting.md measures each;
 #: pelvis_from_hull is off: -1.8 to +0.3 mm, no better on average)
@@ -143,6 +149,7 @@ class FitConfig:
     feet_from_hull: bool | None = None
     shoulder_reach: bool | None = None
     hands_in_reach: bool | None = None
+    guide_trackers: bool | None = None
     smooth_features: bool | None = None
     pelvis_from_hull: bool | None = None
 

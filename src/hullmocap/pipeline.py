@@ -71,8 +71,8 @@ class FramePipeline:
     feature filter works in time).
 
     Between the stages: the trackers restart where the init pose recurs
-    (:class:`hullmocap.features.InitPoseRecovery`), and feet the fit took from the hull are
-    passed back to the trackers (``FeatureTracker.relocate``).
+    (:class:`hullmocap.features.InitPoseRecovery`), and what the fit knows is passed back to
+    the trackers (:meth:`_guide_trackers`).
 
     The object pickles (without its lookup tables, rebuilt on first use), which is how the
     runner checkpoints a run for ``--resume``: everything that carries from frame to frame
@@ -164,15 +164,18 @@ class FramePipeline:
             pending = [(ff, hull)]
         for f_, h_ in pending:
             self._fit(f_, h_)
-        self._relocate()
+        self._guide_trackers()
 
-    def _relocate(self) -> None:
-        """Features the fit put elsewhere (feet from the hull, ``feet_from_hull``; hands out of
-        reach carried with their shoulders, ``hands_in_reach``) are passed back to the
-        trackers, so that they follow the right blob from the next frame on."""
+    def _guide_trackers(self) -> None:
+        """What the fit knows that the trackers do not is passed back, so that they follow
+        the right blob from the next frame on: features the fit put elsewhere (feet from the
+        hull, ``feet_from_hull``; hands out of reach carried with their shoulders,
+        ``hands_in_reach``) and, with ``guide_trackers``, the fitted body (shoulders, hips)."""
         for k, point in enumerate(self.fitter.relocated):
             if np.isfinite(point).all():
                 self.tracker.relocate(k, point)
+        if self.fit_config.uses("guide_trackers"):
+            self.tracker.follow_body(self.fits[-1].positions)
 
     def finish(self) -> PipelineResult:
         """The results so far (fits every frame still held back for the body)."""

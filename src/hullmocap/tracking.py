@@ -23,12 +23,18 @@ Failures colour trackers are known for, and what is done about them:
   relabelled when one lies clearly beyond arm's reach of its own shoulder and, exchanged, both
   are within.
 - **a hand's tracker on the face** (the head's drawn onto a hand, or lost): in that camera the
-  two are exchanged; the face is where the head stands over the feet as in the init pose.
-Re-initialized features are reported per frame.
+  two are exchanged; the face is where the head stands over the feet as in the init pose;
+- **wrong but consistent in the front pair** (two trackers on one hand, the other hand
+  untracked; a hand's tracker on a foot): the skin audit compares the hands and feet with the
+  skin blobs of every camera in 3D and re-places a pair in trouble on the free skin points.
+Re-initialized features are reported per frame. In the pipeline the skeleton fit guides the
+trackers (:meth:`FeatureTracker.follow_body`): arm's reach from the fitted shoulders, the
+feet's left and right from the fitted hips once the person has turned.
 
-The failure handling lives in two parts, mixins of :class:`FeatureTracker`:
-:mod:`hullmocap.tracking_identity` (the identity checks) and :mod:`hullmocap.tracking_redetect`
-(re-detection); constants shared by all in :mod:`hullmocap.tracking_common`.
+The failure handling lives in three parts, mixins of :class:`FeatureTracker`:
+:mod:`hullmocap.tracking_identity` (the identity checks), :mod:`hullmocap.tracking_redetect`
+(re-detection) and :mod:`hullmocap.tracking_audit` (the skin audit); constants shared by all
+in :mod:`hullmocap.tracking_common`.
 
 Speed: the per-frame work is a few small windows per camera, so per-call overhead is what
 counts; the hot parts are numba kernels (:mod:`hullmocap.tracking_camshift`: HSV,
@@ -40,20 +46,27 @@ per-frame code as the tests' oracle and the benchmark's baseline.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from .camera import Rig
-from .joints import FEATURE_NAMES
+from .joints import FEATURE_NAMES, JOINT_INDEX, JOINT_NAMES
 from .tracking_camshift import backprojection_table, track_step
 from .tracking_common import PAIRS, _RANGES, _TERM, _mask_box, _overlap
 from .tracking_geometry import RigGeometry
 from .tracking_identity import IdentityChecks
 from .tracking_redetect import Redetection
+from .tracking_audit import SkinAudit
 
 __all__ = ["PAIRS", "TrackingConfig", "FrameFeatures", "FeatureTracker", "skin_histogram"]
+
+#: fitted hips closer than this horizontally (m; about half a hip width) give no lateral axis
+_MIN_HIP_WIDTH_M = 0.08
+#: the fitted hips' lateral axis replaces the init pose's once they differ by more than this
+_TURNED_DEG = 45.0
 
 
 @dataclass(frozen=True)
@@ -92,6 +105,19 @@ class TrackingConfig:
     hands_window_gain: float = 1.5   # ... by the smoother joining trajectories (this much smoother)
     split_hands: bool = False        # the hands' search windows overlapping: each steps on its
     #                                  side of the bisector of their predicted centres
+    audit: bool = True               # the skin audit (tracking_audit): hands and feet checked
+    #                                  against the skin blobs of every camera in 3D ...
+    audit_every: int = 10            # ... every this many frames, and where a check says so ...
+    audit_near_m: float = 0.30       # ... (a pair's two, or a hand and the head, this close) ...
+    audit_px: float = 3.0            # ... a blob pair reprojecting within this is a skin point ...
+    audit_join_m: float = 0.04       # ... points this close are one ...
+    audit_on_m: float = 0.05         # ... a feature this close to one sits on it ...
+    audit_gain_m: float = 0.05       # ... and a pair is re-placed when that costs this much less
+    audit_support: int = 3           # ... onto points seen on a blob by this many cameras ...
+    audit_head_m: float = 0.20       # ... and this far from the head ...
+    audit_apart_m: float = 0.15      # ... and from the pair's own points (not the hand it holds)
+    audit_side_w: float = 0.5        # ... a hand nearer the other shoulder than its own, or the
+    #                                  feet the wrong way round, costs this much per metre
     reset_on_init_pose: bool = True  # the person in the init pose again: trackers restarted there ...
     reset_every: int = 30            # ... looked at most once per this many frames ...
     reset_aspect: float = 0.85       # ... when both front silhouettes are this wide at the init
@@ -150,7 +176,7 @@ def skin_histogram(hsv: np.ndarray, region: np.ndarray, config: TrackingConfig):
     return hist, inside
 
 
-class FeatureTracker(IdentityChecks, Redetection):
+class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
     """Tracks the five features through a capture; build with :meth:`start`, then call
     :meth:`update` once per frame with that frame's images and silhouettes (all cameras)."""
 
@@ -164,6 +190,7 @@ class FeatureTracker(IdentityChecks, Redetection):
         self.xyz_velocity = np.zeros_like(xyz)
         self._shoulders, self._reach = _arm_reach(xyz, config.reach_margin)
         self._lateral, self._foot_top = _body_axes(xyz, config.foot_max_height)
+        self._lateral0 = self._lateral.copy()
         self._head_offset, self._head_z = xyz[0, :2] - xyz[3:5, :2].mean(axis=0), float(xyz[0, 2])
         self._hand_hist = []          # (frame, hands (2, 3)) of the last triangulated frames
         self._hands_entry = None      # (frame, positions (2, 3), velocities (2, 3)) when they came close
@@ -279,6 +306,8 @@ class FeatureTracker(IdentityChecks, Redetection):
         if lost_any or dropped:
             uv = self._uv()
             xyz, err, _ = self._triangulate_and_check(uv, silhouettes=False)
+        if self.config.audit:
+            uv, xyz, err = self._audit(images, masks, uv, xyz, err, reinit)
         return self._finish(uv, xyz, err, reinit, predicted_xyz)
 
     def reset(self, images, masks, decompositions) -> FrameFeatures:
@@ -345,6 +374,32 @@ class FeatureTracker(IdentityChecks, Redetection):
             uv = self._geo.project(c, point[None])[0]
             if not t.lost and not (np.linalg.norm(t.centre - uv) <= self.config.reacquire_px / 2):
                 t.lost = True
+
+    def follow_body(self, joints: np.ndarray) -> None:
+        """The body as the skeleton fit has it this frame: ``joints`` (15, 3) metres, standard
+        joints (:data:`hullmocap.joints.JOINT_NAMES`). From the next frame on, the identity
+        checks and re-detection take the shoulders where the fit put them (their offsets from
+        the head, which move with the head) instead of at the init pose's offsets, and the
+        body's lateral axis from the fitted hips (horizontal, left to right) instead of the init
+        pose's hand-to-hand direction, once they differ by more than 45 degrees: a person who
+        turns away from the front pair keeps arm's reach and left/right of the feet right.
+        (Below that the init axis is kept: in a walk towards the cameras the fitted pelvis
+        swings by 10-15 degrees with the gait, and the feet pass each other close to the
+        lateral line, where that swing relabelled them wrongly; measured in docs/tracking.md.) A frame whose fitted shoulders, head or
+        hips are not finite, or whose hips are nearly above one another, changes nothing."""
+        joints = np.asarray(joints, float)
+        if joints.shape != (len(JOINT_NAMES), 3):
+            raise ValueError(f"follow_body: expected joints ({len(JOINT_NAMES)}, 3), got {joints.shape}")
+        shoulders = joints[[JOINT_INDEX["l_shoulder"], JOINT_INDEX["r_shoulder"]]] - joints[JOINT_INDEX["head"]]
+        if np.isfinite(shoulders).all():
+            self._shoulders = shoulders
+        hips = joints[JOINT_INDEX["r_hip"], :2] - joints[JOINT_INDEX["l_hip"], :2]
+        width = float(np.linalg.norm(hips))
+        if np.isfinite(width) and width > _MIN_HIP_WIDTH_M:
+            fitted = hips / width
+            init = self.__dict__.setdefault("_lateral0", self._lateral.copy())   # (older checkpoints)
+            turned = float(np.clip(fitted @ init, -1.0, 1.0)) < math.cos(math.radians(_TURNED_DEG))
+            self._lateral = fitted if turned else init
 
     def _finish(self, uv, xyz, err, reinit, predicted_xyz) -> FrameFeatures:
         """The frame's result from the final tracked centres ``uv`` (C_tracked, 5, 2), their

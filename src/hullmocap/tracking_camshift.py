@@ -181,6 +181,22 @@ def _camshift(bp, x, y, w, h, iterations, eps):
 
 
 @njit(cache=True)
+def backproject(bgr, mask, table):
+    """(h, w) uint8: ``table[hue, saturation]`` (from :func:`backprojection_table`, or any
+    (256, 256) uint8 table) of each pixel of ``bgr`` (h, w, 3) uint8 where ``mask`` (h, w) is
+    set, 0 elsewhere; hue and saturation as OpenCV's HSV, computed inside the mask only."""
+    H, W = mask.shape
+    bp = np.zeros((H, W), np.uint8)
+    for j in range(H):
+        for i in range(W):
+            if mask[j, i]:
+                hh, ss = _hue_saturation(np.int64(bgr[j, i, 0]), np.int64(bgr[j, i, 1]),
+                                         np.int64(bgr[j, i, 2]), _SDIV, _HDIV)
+                bp[j, i] = table[hh, ss]
+    return bp
+
+
+@njit(cache=True)
 def track_step(bgr, mask, table, x, y, w, h, max_w, max_h, iterations, eps):
     """One tracker step in a search window: ``bgr`` (h, w, 3) uint8 and ``mask`` (h, w) uint8
     0/1 of the window (hue and saturation computed only inside the silhouette), ``table`` from :func:`backprojection_table`, the start window
@@ -190,15 +206,7 @@ def track_step(bgr, mask, table, x, y, w, h, max_w, max_h, iterations, eps):
     Returns the window (x, y, w, h) and the moments m00, m10, m01 of the back-projection
     inside it (in its own coordinates), as ``cv2.moments`` gives them."""
     H, W = mask.shape
-    bp = np.empty((H, W), np.uint8)
-    for j in range(H):
-        for i in range(W):
-            if mask[j, i]:
-                hh, ss = _hue_saturation(np.int64(bgr[j, i, 0]), np.int64(bgr[j, i, 1]),
-                                         np.int64(bgr[j, i, 2]), _SDIV, _HDIV)
-                bp[j, i] = table[hh, ss]
-            else:
-                bp[j, i] = 0
+    bp = backproject(bgr, mask, table)
     x, y, w, h = _camshift(bp, x, y, w, h, iterations, eps)
     if w > max_w:                                    # the tracker's _clamp_window
         x, w = x + (w - max_w) // 2, max_w
@@ -208,3 +216,4 @@ def track_step(bgr, mask, table, x, y, w, h, max_w, max_h, iterations, eps):
     w, h = max(1, min(w, W - x)), max(1, min(h, H - y))
     m00, m10, m01 = _moments(bp, x, y, w, h)[:3]
     return x, y, w, h, m00, m10, m01
+

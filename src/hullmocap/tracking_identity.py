@@ -118,14 +118,16 @@ class IdentityChecks:
 
     def _relabel(self, uv, xyz, err, misses, predicted_xyz, i, j):
         """Exchange features ``i`` and ``j`` in every camera (their colours stay), and in the
-        predictions (in place); returns uv, xyz, err, misses exchanged."""
+        predictions and the skin audit's trusted positions (in place); returns uv, xyz, err,
+        misses exchanged."""
         for tr in self.tracks:
             tr[i], tr[j] = tr[j], tr[i]
             tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist      # keep each feature's colours
         order = np.arange(len(FEATURE_NAMES))
         order[[i, j]] = j, i
-        for a in (self.xyz, self.xyz_velocity, predicted_xyz):    # the predictions follow
-            a[[i, j]] = a[[j, i]]
+        audit = (self._trusted, self._trusted_v, self._trusted_at) if hasattr(self, "_trusted") else ()
+        for a in (self.xyz, self.xyz_velocity, predicted_xyz) + audit:
+            a[[i, j]] = a[[j, i]]                                 # the predictions follow
         self._pred_uv = {}
         return uv[:, order], xyz[order], err[:, order], misses[order]
 

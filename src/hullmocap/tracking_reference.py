@@ -67,6 +67,8 @@ class ReferenceTracker(FeatureTracker):
             uv = self._uv()
             xyz = self.sub.triangulate(uv, refine=False)
             err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+        if self.config.audit:
+            uv, xyz, err = self._audit(images, masks, uv, xyz, err, reinit)             # shared
         return self._finish(uv, xyz, err, reinit, predicted_xyz)   # shared with the fast one
 
     def _misses(self, points: np.ndarray) -> np.ndarray:
