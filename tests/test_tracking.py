@@ -395,7 +395,8 @@ def test_the_skin_audit_puts_a_hand_back_on_its_own_blob(rendered, case):
             if f == 20:
                 for tracks in tracker.tracks:
                     tracks[2].window, tracks[2].centre = tracks[other].window, tracks[other].centre.copy()
-                    tracks[4].lost = other == 4
+                    if other == 4:
+                        tracks[4].lost = True
                 tracker.xyz[2] = tracker.xyz[other]
             ff = tracker.update(rec.images[f], masks[f])
             err.append(np.linalg.norm(ff.xyz - truth[f], axis=1).max())
@@ -410,8 +411,9 @@ def test_the_skin_audit_puts_a_hand_back_on_its_own_blob(rendered, case):
 def test_the_fitted_body_guides_the_trackers_once_the_person_turns(rendered):
     """FeatureTracker.follow_body (the pipeline calls it after each fit, ``guide_trackers``):
     the shoulders are taken as fitted (offsets from the head), and the hips' lateral axis
-    replaces the init pose's once the two differ by more than 45 degrees (in a walk the
-    fitted pelvis swings with the gait; facing the front pair the init axis is the better)."""
+    replaces the init pose's once the two differ by more than 50 degrees, until they differ by
+    less than 40 (in a walk the fitted pelvis swings with the gait; facing the front pair the
+    init axis is the better)."""
     from hullmocap.joints import JOINT_INDEX as JI
 
     rec, masks, tracker, _ = _tracker_at_init(rendered)
@@ -432,9 +434,15 @@ def test_the_fitted_body_guides_the_trackers_once_the_person_turns(rendered):
     assert np.allclose(tracker._lateral, hips / np.linalg.norm(hips))
     assert abs(float(tracker._lateral @ init_lateral)) < 0.2                # turned 90 degrees
     assert np.allclose(tracker._shoulders, body[[JI["l_shoulder"], JI["r_shoulder"]]] - body[JI["head"]])
-    before = tracker._shoulders.copy()
+    before, lateral = tracker._shoulders.copy(), tracker._lateral.copy()
     tracker.follow_body(np.full((15, 3), np.nan))                           # nothing to go by
-    assert np.allclose(tracker._shoulders, before)
+    assert np.allclose(tracker._shoulders, before) and np.allclose(tracker._lateral, lateral)
+    tracker.follow_body(turned(44))                     # turned back, within the 40-50 band:
+    assert not np.allclose(tracker._lateral, init_lateral)                  # still the fitted
+    tracker.follow_body(turned(30))
+    assert np.allclose(tracker._lateral, init_lateral)                      # the init axis again
+    tracker.follow_body(turned(47))                                         # not yet turned
+    assert np.allclose(tracker._lateral, init_lateral)
     with pytest.raises(ValueError, match="follow_body"):
         tracker.follow_body(np.zeros((5, 3)))
 
@@ -454,3 +462,22 @@ def test_skin_points_lie_on_the_head_hands_and_feet(rendered):
     assert np.all(d.min(axis=1) < 0.035), np.round(d.min(axis=1) * 1000)
     assert np.all(d.min(axis=0)[support >= 3] < 0.06), np.round(d.min(axis=0) * 1000)
     assert len(seen) == len(points) and np.all(support >= 2) and np.sum(support >= 3) >= 5
+
+
+def test_a_restart_gives_the_skin_audit_new_trusted_positions(rendered):
+    """After FeatureTracker.reset (the init pose again) the audit trusts the restarted
+    positions, not those from before; the hands' relabelling, which exchanges the trusted
+    positions too, works in between, and tracking goes on."""
+    rec, masks, tracker, truth = _tracker_at_init(rendered)
+    tracker.update(rec.images[1], masks[1])
+    assert tracker._trusted is not None
+    decs = [decompose(masks[1][c], left) for c, left in zip((0, 1), left_dirs(rec))]
+    tracker.reset(rec.images[1], masks[1], decs)
+    assert tracker._trusted is None
+    uv = tracker._uv()
+    xyz = tracker.sub.triangulate(uv)
+    tracker._relabel(uv, xyz, np.zeros((2, 5)), np.zeros(5, int), xyz.copy(), 1, 2)
+    tracker._relabel(uv, xyz, np.zeros((2, 5)), np.zeros(5, int), xyz.copy(), 1, 2)
+    out = tracker.update(rec.images[1], masks[1])
+    assert np.all(np.linalg.norm(tracker._trusted[1:] - truth[1:], axis=1) < 0.05)
+    assert np.all(np.linalg.norm(out.xyz - truth, axis=1) < 0.06)

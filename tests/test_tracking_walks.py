@@ -38,8 +38,8 @@ def test_feature_errors_on_captures_from_each_bvh_file(rendered, bvh_files, name
 def test_feet_passed_back_by_the_fit_keep_the_trackers_on_their_feet(rendered, bvh_files, name):
     """In the pipeline (improved fit), a foot the hull check moves by more than a foot's length
     is passed back to the trackers (FeatureTracker.relocate): the trackers' own feet (what
-    features.npz holds) then stay on the right foot. Measured mean errors: walk01 36/39 mm
-    (53/54 without), cmu_12_01 31/33 (32/34), cmu_131 41/43 (58/58); before the skin audit
+    features.npz holds) then stay on the right foot. Measured mean errors: walk01 30/34 mm
+    (54/58 without), cmu_12_01 29/33 (30/33), cmu_131 41/49 (57/65); before the skin audit
     (docs/tracking.md) 45/50, 38/48, 40/52."""
     from test_fit_end_to_end import end_to_end
 

@@ -66,7 +66,8 @@ __all__ = ["PAIRS", "TrackingConfig", "FrameFeatures", "FeatureTracker", "skin_h
 #: fitted hips closer than this horizontally (m; about half a hip width) give no lateral axis
 _MIN_HIP_WIDTH_M = 0.08
 #: the fitted hips' lateral axis replaces the init pose's once they differ by more than this
-_TURNED_DEG = 45.0
+#: plus the band, and gives way to it again below this minus the band (degrees)
+_TURNED_DEG, _TURNED_BAND = 45.0, 5.0
 
 
 @dataclass(frozen=True)
@@ -342,6 +343,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
                     t.window, t.centre, t.velocity, t.lost, t.lost_frames = f.window, f.centre, f.velocity, f.lost, 0
         self.xyz, self.xyz_velocity = xyz, np.zeros_like(xyz)
         self._hand_hist, self._hands_entry, self._hands_apart = [], None, 0
+        self._trusted = None                  # the skin audit trusts the new positions
         self._pred_uv = {}
         tracked = self._uv()
         err = self.sub.reprojection_error(xyz, tracked)               # (C_tracked, 5) pixels
@@ -381,8 +383,9 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         checks and re-detection take the shoulders where the fit put them (their offsets from
         the head, which move with the head) instead of at the init pose's offsets, and the
         body's lateral axis from the fitted hips (horizontal, left to right) instead of the init
-        pose's hand-to-hand direction, once they differ by more than 45 degrees: a person who
-        turns away from the front pair keeps arm's reach and left/right of the feet right.
+        pose's hand-to-hand direction, once they differ by more than 50 degrees (and until they
+        differ by less than 40): a person who turns away from the front pair keeps arm's reach
+        and left/right of the feet right.
         (Below that the init axis is kept: in a walk towards the cameras the fitted pelvis
         swings by 10-15 degrees with the gait, and the feet pass each other close to the
         lateral line, where that swing relabelled them wrongly; measured in docs/tracking.md.) A frame whose fitted shoulders, head or
@@ -398,7 +401,9 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         if np.isfinite(width) and width > _MIN_HIP_WIDTH_M:
             fitted = hips / width
             init = self.__dict__.setdefault("_lateral0", self._lateral.copy())   # (older checkpoints)
-            turned = float(np.clip(fitted @ init, -1.0, 1.0)) < math.cos(math.radians(_TURNED_DEG))
+            angle = math.degrees(math.acos(float(np.clip(fitted @ init, -1.0, 1.0))))
+            was = self._lateral is not init and not np.array_equal(self._lateral, init)
+            turned = angle > (_TURNED_DEG - _TURNED_BAND if was else _TURNED_DEG + _TURNED_BAND)
             self._lateral = fitted if turned else init
 
     def _finish(self, uv, xyz, err, reinit, predicted_xyz) -> FrameFeatures:

@@ -15,8 +15,10 @@ Per audited frame:
    back-projects to (``> 32`` of 255) inside the silhouette, connected components of at least
    3 pixels (centre, box).
 2. **Skin points**: every pair of cameras' blob centres whose rays pass within
-   ``audit_join_m`` of each other, triangulated; a point is kept when it reprojects within
-   ``audit_px`` in both views and lies inside every image and every silhouette. Points closer
+   ``audit_join_m`` of each other (at 320x240 and 4.5 m this, not ``audit_px``, is the binding
+   test; twice that let in points a few cm off that cost 11 -> 12 reach seeds), triangulated;
+   a point is kept when it reprojects within ``audit_px`` in both views and lies inside every
+   image and every silhouette (a camera whose silhouette is empty is left out). Points closer
    than ``audit_join_m`` are one skin point (the one seen on a blob by most cameras).
 3. **Who is where**: a feature whose position lies within ``audit_on_m`` of a skin point
    sits on it. A hand (foot) pair is in trouble when one of its members sits on no point, or
@@ -27,15 +29,18 @@ Per audited frame:
 4. **Assignment**: the pair is given the two points (among the clean ones and those its
    members sit on) nearest, in sum, each member's *trusted position*, carried on with its
    velocity for up to 8 frames (where it last sat alone on a skin point, apart from its
-   partner: what a tracker on the wrong blob has not yet overwritten); 1 m per metre beyond
-   arm's reach; ``audit_side_w`` per metre for a hand nearer the other shoulder than its own,
-   and for feet the wrong way round along the body's lateral axis (the cue that decides when
-   the hands come apart above the head). The result is taken only when it beats the pair as
-   it stands by ``audit_gain_m``.
+   partner: what a tracker on the wrong blob has not yet overwritten, once the tracker is
+   alone there); 1 m per metre beyond arm's reach; for a hand ``audit_side_w`` times its
+   distance to its own shoulder minus that to the other's (a bonus on its own side, a cost on
+   the other's: the cue that decides when the hands come apart above the head; one-sided, it
+   passed 10 of 12 reach seeds instead of 12), for feet the wrong way round along the body's
+   lateral axis ``audit_side_w`` per metre. The result is taken only when it beats the pair as
+   it stands by ``audit_gain_m``; the moved features' 3D state goes to their points.
 5. **Re-seed**: a feature moved to a point takes, in each tracked camera, the blob the point
    was seen on there (window and centre), and is lost where the point was not seen.
 
-An audit costs about 2 ms in four cameras at 320x240 (the trackers' own step 0.4 ms), so it
+With fewer than three cameras there is no audit (two views' skin points say nothing the
+trackers' own triangulation does not). An audit costs about 2 ms in four cameras at 320x240 (the trackers' own step 0.4 ms), so it
 runs where a cheap sign calls for it (:meth:`SkinAudit._audit_due`) and otherwise every
 ``audit_every`` frames.
 
@@ -72,11 +77,13 @@ class SkinAudit:
         (C_tracked, 5, 2), ``xyz`` (5, 3), ``err`` (C_tracked, 5) as tracked. Re-seeds the
         trackers moved (flagged in ``reinit`` in place); returns uv, xyz, err, updated."""
         cfg = self.config
+        if len(self.rig) < 3:             # two views: the skin points are the trackers' own pairs
+            return uv, xyz, err
         if getattr(self, "_trusted", None) is None:
             self._trusted = self.xyz.copy()                  # position (5, 3), m
             self._trusted_v = np.zeros_like(self.xyz)        # velocity (5, 3), m per frame
             self._trusted_at = np.zeros(len(self.xyz), int)  # the frame it was trusted in
-            self._audit_frame = 0
+            self._audit_frame = self._audited_at = 0
         self._audit_frame += 1
         if not self._audit_due(xyz, err, reinit):
             return uv, xyz, err
@@ -148,7 +155,11 @@ class SkinAudit:
                 continue
             self._reseed(f, seen[p])
             self._trusted[f], self._trusted_v[f], self._trusted_at[f] = points[p], 0.0, self._audit_frame
+            self.xyz[f], self.xyz_velocity[f] = points[p], 0.0      # where it is predicted next
+            clean[p] = False                                        # (for the other pair)
             reinit[f] = moved = True
+        if moved and pair == PAIRS[0]:       # the crossing check's states were the wrong hands'
+            self._hand_hist, self._hands_entry, self._hands_apart = [], None, 0
         return moved
 
     def _audit_due(self, xyz, err, reinit) -> bool:
@@ -282,15 +293,19 @@ class SkinAudit:
                 parts.append(uv)
         if not parts:
             return np.zeros((0, 3)), [], np.zeros(0, int)
+        # a camera with an empty silhouette (a dropout) is left out of the silhouette test
+        masks = [m if len(blobs[c][2]) or _mask_box(m) is not None else np.ones_like(m)
+                 for c, m in enumerate(masks)]
         X, err, miss = geo.check(np.concatenate(parts, axis=1), masks)
         with np.errstate(invalid="ignore"):
             ok = (np.where(np.isnan(err), -np.inf, err).max(axis=0) < cfg.audit_px) & (miss == 0)
         X = X[ok & np.isfinite(X).all(axis=1)]
         uv_all = geo.project_all(X)                                               # (C, N, 2)
-        with np.errstate(invalid="ignore"):             # in every image (a silhouette test
+        with np.errstate(invalid="ignore"):             # in every image that sees the person
             in_view = np.all([(uv[:, 0] >= 0) & (uv[:, 0] < cam.size[0]) & (uv[:, 1] >= 0)
-                              & (uv[:, 1] < cam.size[1]) for uv, cam in zip(uv_all, self.rig)], axis=0)
-        X, uv_all = X[in_view], uv_all[:, in_view]      # passes a point outside the image)
+                              & (uv[:, 1] < cam.size[1]) for uv, cam, b in zip(uv_all, self.rig, blobs)
+                              if b[0][0].size > 1], axis=0)   # (a silhouette test passes a
+        X, uv_all = X[in_view], uv_all[:, in_view]          # point outside the image)
         if not len(X):
             return np.zeros((0, 3)), [], np.zeros(0, int)
         seen_lab = np.zeros((n, len(X)), np.int32)      # the blob each point projects onto

@@ -125,7 +125,8 @@ class IdentityChecks:
             tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist      # keep each feature's colours
         order = np.arange(len(FEATURE_NAMES))
         order[[i, j]] = j, i
-        audit = (self._trusted, self._trusted_v, self._trusted_at) if hasattr(self, "_trusted") else ()
+        audit = ((self._trusted, self._trusted_v, self._trusted_at)
+                 if getattr(self, "_trusted", None) is not None else ())
         for a in (self.xyz, self.xyz_velocity, predicted_xyz) + audit:
             a[[i, j]] = a[[j, i]]                                 # the predictions follow
         self._pred_uv = {}
