@@ -481,3 +481,24 @@ def test_a_restart_gives_the_skin_audit_new_trusted_positions(rendered):
     out = tracker.update(rec.images[1], masks[1])
     assert np.all(np.linalg.norm(tracker._trusted[1:] - truth[1:], axis=1) < 0.05)
     assert np.all(np.linalg.norm(out.xyz - truth, axis=1) < 0.06)
+
+
+def test_skin_points_without_one_cameras_silhouette_and_no_audit_with_two_cameras(rendered):
+    """A camera whose silhouette is empty (a segmentation dropout) is left out of the skin
+    points' silhouette and image tests: the other three still give a point near every feature.
+    A two-camera rig has no audit (its skin points would be the trackers' own pairs)."""
+    rec, masks, tracker, truth = _tracker_at_init(rendered)
+    dropped = [m if c != 3 else np.zeros_like(m) for c, m in enumerate(masks[1])]
+    blobs = [tracker._skin_blobs(c, rec.images[1][c], dropped[c]) for c in range(len(rec.rig))]
+    points, _, support = tracker._skin_points(blobs, dropped)
+    d = np.linalg.norm(truth[:, None] - points[None], axis=-1)
+    assert np.all(d.min(axis=1) < 0.035), np.round(d.min(axis=1) * 1000)
+    assert support.max() <= 3
+
+    pair = rec.rig.subset([0, 1])
+    two = start_tracking(pair, ("cam0", "cam1"), centre_of(rec), rec.images[0][:2], masks[0][:2])
+    uv = two._uv()
+    xyz, err, _ = two._triangulate_and_check(uv, silhouettes=False)
+    reinit = np.zeros(5, bool)
+    out = two._audit(rec.images[1][:2], masks[1][:2], uv, xyz, err, reinit)
+    assert out[0] is uv and not reinit.any() and getattr(two, "_trusted", None) is None
