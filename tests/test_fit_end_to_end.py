@@ -56,8 +56,8 @@ def test_end_to_end_with_estimated_body(rendered):
 
 #: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm; see
 #: docs/fitting.md); the issue's target, asserted: <= 45 mm on each
-BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 34.8, "bvhtoolbox_walk01.bvh": 32.3,
-              "cmu_12_01_walk.bvh": 35.6, "cmu_131_01.bvh": 42.1}
+BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 35.2, "bvhtoolbox_walk01.bvh": 30.5,
+              "cmu_12_01_walk.bvh": 30.9, "cmu_131_01.bvh": 42.6}
 BVH_TARGET = 45.0
 
 
@@ -89,3 +89,25 @@ def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendere
               f"jitter {out[smooth][1]:.2f} mm/frame^2")
     assert out[True][1] < 0.85 * out[False][1]
     assert out[True][0] < out[False][0] + 0.001
+
+
+#: improved mode over the shared BVH files' whole clips (151-274 frames; benchmarks/eval_long.py,
+#: docs/fitting.md), mm: the walks meet the issue's target (measured 42.9 and 33.1), asserted;
+#: cmu_131 (63.0) does not, and is held to today's figure with a margin (a guard against
+#: regressions, not the target). mocapbank (76.4) is left to eval_long.py: one wrong decision
+#: in its turned middle cascades, so small changes to the trackers move it between 66 and 116
+#: mm (docs/tracking.md), which would make a limit there flap.
+WHOLE_CLIP_LIMITS = {"bvhtoolbox_walk01.bvh": BVH_TARGET, "cmu_12_01_walk.bvh": BVH_TARGET,
+                     "cmu_131_01.bvh": 70.0}
+
+
+@pytest.mark.parametrize("name", sorted(WHOLE_CLIP_LIMITS))
+def test_end_to_end_over_the_whole_clips(rendered, bvh_files, name):
+    path = next(f for f in bvh_files if f.name == name)
+    rec = rendered(str(path), frames=2000, sample=2000, camera_layout="axes", **SIZE)
+    _, arrays, err = end_to_end(rec, "improved")
+    quarters = [float(q.mean()) * 1000 for q in np.array_split(err.mean(axis=1), 4)]
+    print(f"\n{name}, whole clip ({len(err)} frames): end-to-end MPJPE {err.mean() * 1000:.1f} mm; "
+          f"per quarter {np.round(quarters).astype(int)}")
+    assert np.all(np.isfinite(arrays["positions"]))
+    assert err.mean() * 1000 <= WHOLE_CLIP_LIMITS[name]
