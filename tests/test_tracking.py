@@ -502,3 +502,31 @@ def test_skin_points_without_one_cameras_silhouette_and_no_audit_with_two_camera
     reinit = np.zeros(5, bool)
     out = two._audit(rec.images[1][:2], masks[1][:2], uv, xyz, err, reinit)
     assert out[0] is uv and not reinit.any() and getattr(two, "_trusted", None) is None
+
+
+def test_a_hidden_hand_re_detected_on_the_heads_blob_is_dropped_again(rendered):
+    """A hand lost in every camera whose re-detection in one camera took the head's blob (a
+    hand hidden at the hip, cmu_131's last 50 frames): the skin audit drops that view again,
+    so that the hand stays where it was instead of on the ray through the head (cmu_131 whole
+    clip 63.0 -> 54.9 mm). A hand last seen near the head (held to the face) keeps the view."""
+    rec, masks, tracker, truth = _tracker_at_init(rendered)
+    tracker.update(rec.images[1], masks[1])                    # the audit's trusted positions
+    images = [im.copy() for im in rec.images[1]]               # the left hand hidden: grey
+    for c, im in enumerate(images):
+        u, v = rec.rig[c].project(truth[1][None])[0]
+        cv2.circle(im, (int(round(u)), int(round(v))), 9, (90, 90, 90), -1)
+    for near_head in (False, True):
+        if near_head:
+            tracker._trusted[1] = tracker.xyz[0] + (0.0, 0.0, -0.15)
+        t = tracker.tracks[1][1]                                 # cam1's left hand, re-detected
+        t.window, t.centre, t.lost = tracker.tracks[1][0].window, tracker.tracks[1][0].centre.copy(), False
+        tracker.tracks[0][1].lost = True                         # and lost in cam0
+        tracker._audited_at = -100                               # an audit is due
+        uv = tracker._uv()
+        xyz, err, _ = tracker._triangulate_and_check(uv, silhouettes=False)
+        reinit = np.zeros(5, bool)
+        reinit[1] = True
+        head = tracker.tracks[1][0].centre.copy()
+        uv, _, _ = tracker._audit(images, masks[1], uv, xyz, err, reinit)
+        assert t.lost != near_head
+        assert (not t.lost and np.linalg.norm(t.centre - head) < 2.0) == near_head

@@ -39,6 +39,11 @@ Per audited frame:
 5. **Re-seed**: a feature moved to a point takes, in each tracked camera, the blob the point
    was seen on there (window and centre), and is lost where the point was not seen.
 
+Before 3, a hand or foot re-detected this frame in one tracked camera only, on a blob that is
+another feature's skin point far (``audit_near_m``) from where it was last trusted, has that
+view dropped again (a hand hidden at the hip whose re-detection took the edge of the head's
+blob: held where it was, not put on the ray through the head).
+
 With fewer than three cameras there is no audit (two views' skin points say nothing the
 trackers' own triangulation does not). An audit costs about 2 ms in four cameras at 320x240 (the trackers' own step 0.4 ms), so it
 runs where a cheap sign calls for it (:meth:`SkinAudit._audit_due`) and otherwise every
@@ -98,6 +103,7 @@ class SkinAudit:
         near = dist.argmin(axis=1)                                               # (5,)
         holds = (dist[np.arange(len(xyz)), near] < cfg.audit_on_m) & np.array(
             [self._plausible(i, xyz[i]) for i in range(len(xyz))])
+        dropped = self._drop_borrowed_views(uv, points, seen, near, holds, reinit)
         self._update_trust(xyz, points, near, holds)
         head = xyz[0] if np.isfinite(xyz[0]).all() else self.xyz[0]
         clean = (~(dist < cfg.audit_on_m).any(axis=0) & (support >= min(cfg.audit_support, len(self.rig)))
@@ -105,10 +111,34 @@ class SkinAudit:
         moved = False
         for pair in PAIRS:
             moved |= self._fix_pair(pair, points, seen, near, holds, clean, reinit)
-        if moved:
+        if moved or dropped:
             uv = self._uv()
             xyz, err, _ = self._triangulate_and_check(uv, silhouettes=False)
         return uv, xyz, err
+
+    def _drop_borrowed_views(self, uv, points, seen, near, holds, reinit) -> bool:
+        """A hand or foot re-detected this frame in one tracked camera only, on a blob that is
+        a skin point another feature sits on, ``audit_near_m`` or more from where this feature
+        was last trusted (a hand hidden from every camera at the hip, whose re-detection took
+        the edge of the head's blob; not a hand held to the face): that tracker is dropped
+        again, so that the feature stays where it was instead of going to that camera's ray
+        through the other's blob. Returns whether any was dropped."""
+        dropped = False
+        for f in (*PAIRS[0], *PAIRS[1]):
+            views = np.flatnonzero(np.isfinite(uv[:, f, 0]))
+            if len(views) != 1 or not reinit[f]:
+                continue
+            k = int(views[0])
+            c, (u, v) = self.cameras[k], uv[k, f]
+            for o in range(len(holds)):
+                if o == f or not holds[o] or seen[near[o]][c] is None:
+                    continue
+                x, y, w, h = seen[near[o]][c][0]
+                far = np.linalg.norm(points[near[o]] - self._trusted[f]) >= self.config.audit_near_m
+                if far and x <= u < x + w and y <= v < y + h:
+                    self.tracks[k][f].lost = dropped = True
+                    break
+        return dropped
 
     def _update_trust(self, xyz, points, near, holds) -> None:
         """A hand or foot sitting alone on a skin point (nobody else on it), plausibly, and
