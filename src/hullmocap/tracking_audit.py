@@ -284,10 +284,11 @@ class SkinAudit:
 
     def _skin_blobs(self, c, image, mask):
         """Camera ``c``'s skin blobs: (labels, x0, y0), the label image of the silhouette's box
-        (int32, 0: none, blob n is n + 1) and its corner; boxes (N, 4), centres (N, 2)."""
+        (int32, 0: none, blob n is n + 1) and its corner, or None where the silhouette is
+        empty; boxes (N, 4), centres (N, 2)."""
         box = _mask_box(mask)
         if box is None:
-            return (np.zeros((1, 1), np.int32), 0, 0), [], np.zeros((0, 2))
+            return None, [], np.zeros((0, 2))
         x0, y0, x1, y1 = box
         skin = backproject(image[y0:y1, x0:x1], mask[y0:y1, x0:x1], self._skin_table(c))
         n, lab, stats, cents = cv2.connectedComponentsWithStats(skin, connectivity=8)
@@ -324,8 +325,8 @@ class SkinAudit:
         if not parts:
             return np.zeros((0, 3)), [], np.zeros(0, int)
         # a camera with an empty silhouette (a dropout) is left out of the silhouette test
-        masks = [m if len(blobs[c][2]) or _mask_box(m) is not None else np.ones_like(m)
-                 for c, m in enumerate(masks)]
+        empty = [b[0] is None for b in blobs]
+        masks = [np.ones_like(m) if e else m for m, e in zip(masks, empty)]
         X, err, miss = geo.check(np.concatenate(parts, axis=1), masks)
         with np.errstate(invalid="ignore"):
             ok = (np.where(np.isnan(err), -np.inf, err).max(axis=0) < cfg.audit_px) & (miss == 0)
@@ -333,13 +334,15 @@ class SkinAudit:
         uv_all = geo.project_all(X)                                               # (C, N, 2)
         with np.errstate(invalid="ignore"):             # in every image that sees the person
             in_view = np.all([(uv[:, 0] >= 0) & (uv[:, 0] < cam.size[0]) & (uv[:, 1] >= 0)
-                              & (uv[:, 1] < cam.size[1]) for uv, cam, b in zip(uv_all, self.rig, blobs)
-                              if b[0][0].size > 1], axis=0)   # (a silhouette test passes a
-        X, uv_all = X[in_view], uv_all[:, in_view]          # point outside the image)
+                              & (uv[:, 1] < cam.size[1]) for uv, cam, e in zip(uv_all, self.rig, empty)
+                              if not e], axis=0)      # (a silhouette test passes a point
+        X, uv_all = X[in_view], uv_all[:, in_view]    # outside the image)
         if not len(X):
             return np.zeros((0, 3)), [], np.zeros(0, int)
         seen_lab = np.zeros((n, len(X)), np.int32)      # the blob each point projects onto
         for c, uv in enumerate(uv_all):
+            if empty[c]:
+                continue
             labels, x0, y0 = blobs[c][0]
             h, w = labels.shape
             with np.errstate(invalid="ignore"):
