@@ -113,32 +113,44 @@ def _exchange_head_and_left_hand(tracker) -> None:
     tracker.xyz[[0, 1]] = tracker.xyz[[1, 0]]
 
 
+_REACH_MASKS = {}
+
+
+def _reach_with_a_fault(rendered, config, frames, at, fault, recover=False):
+    """Track the 130-frame ``reach`` capture's frames 1 .. ``frames`` - 1 with ``config``,
+    ``fault(tracker)`` done just before frame ``at`` (InitPoseRecovery as in the pipeline with
+    ``recover``): per frame, the FrameFeatures and the true features (5, 3)."""
+    rec = rendered("reach", frames=130, sample=130, **SIZE)
+    if id(rec) not in _REACH_MASKS:
+        _REACH_MASKS[id(rec)] = silhouettes(rec)
+    masks = _REACH_MASKS[id(rec)]
+    truth = rec.scene.joints[rec.frame_indices][:, list(FEATURE_JOINTS)]
+    tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0], config)
+    recovery = InitPoseRecovery(tracker, rec.rig, ("cam0", "cam1"), centre_of(rec), masks[0]) if recover else None
+    out = []
+    for f in range(1, frames):
+        if f == at:
+            fault(tracker)
+        ff = tracker.update(rec.images[f], masks[f])
+        if recovery is not None:
+            ff = recovery.check(rec.images[f], masks[f], ff)
+        out.append(ff)
+    return out, truth[1:frames]
+
+
 def test_trackers_restart_when_the_init_pose_recurs(rendered):
     """reach ends in the init pose. Trackers permuted there on purpose (the head's on the left
     hand and back, in both cameras: what a hand held to the face can leave behind) are put
     right by InitPoseRecovery within a few frames, and flagged; without it they stay wrong.
     (The head check, ``head_fix``, puts this permutation right too: it is off here, standing
     for the permutations no single-frame check sees.)"""
-    rec = rendered("reach", frames=130, sample=130, **SIZE)
-    masks = silhouettes(rec)
-    truth = rec.scene.joints[rec.frame_indices][:, list(FEATURE_JOINTS)]
     errors = {}
-    for recover in (False, True):
-        tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
-                                 TrackingConfig(head_fix=False))
-        recovery = InitPoseRecovery(tracker, rec.rig, ("cam0", "cam1"), centre_of(rec), masks[0])
-        flagged, err = [], []
-        for f in range(1, 130):
-            if f == 110:            # the head's trackers onto the left hand's blobs and back
-                _exchange_head_and_left_hand(tracker)
-            ff = tracker.update(rec.images[f], masks[f])
-            if recover:
-                ff = recovery.check(rec.images[f], masks[f], ff)
-            flagged.append(ff.reinitialized[:2].all())
-            err.append(np.linalg.norm(ff.xyz - truth[f], axis=1).max())
-        errors[recover] = np.array(err)
+    for recover in (False, True):   # frame 110: the head's trackers onto the left hand's blobs and back
+        out, truth = _reach_with_a_fault(rendered, TrackingConfig(head_fix=False), 130, 110,
+                                         _exchange_head_and_left_hand, recover)
+        errors[recover] = np.array([np.linalg.norm(ff.xyz - t, axis=1).max() for ff, t in zip(out, truth)])
         if recover:
-            assert any(flagged[109:115])
+            assert any(ff.reinitialized[:2].all() for ff in out[109:115])
     assert errors[False][120:].min() > 0.3                    # head and hand stay exchanged
     # put right within 6 frames: as good as the unpermuted run there (per-frame worst feature
     # median 23 mm, at most 48)
@@ -151,20 +163,11 @@ def test_a_hand_tracker_on_the_face_is_given_back_to_the_head(rendered):
     the head check (``head_fix``: the head stands over the feet as in the init pose) exchanges
     them back within two frames (measured: right from the second, 7-19 mm after); without it
     they stay exchanged."""
-    rec = rendered("reach", frames=130, sample=130, **SIZE)
-    masks = silhouettes(rec)
-    truth = rec.scene.joints[rec.frame_indices][:, list(FEATURE_JOINTS)]
     errors = {}
     for fix in (False, True):
-        tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
-                                 TrackingConfig(head_fix=fix))
-        err = []
-        for f in range(1, 36):
-            if f == 20:
-                _exchange_head_and_left_hand(tracker)
-            ff = tracker.update(rec.images[f], masks[f])
-            err.append(np.linalg.norm(ff.xyz[:2] - truth[f, :2], axis=1).max())
-        errors[fix] = np.array(err)
+        out, truth = _reach_with_a_fault(rendered, TrackingConfig(head_fix=fix), 36, 20,
+                                         _exchange_head_and_left_hand)
+        errors[fix] = np.array([np.linalg.norm(ff.xyz[:2] - t[:2], axis=1).max() for ff, t in zip(out, truth)])
     assert errors[False][20:].min() > 0.3
     assert errors[True][21:].max() < 0.04                      # frames 22-35
 
@@ -380,30 +383,24 @@ def test_the_skin_audit_puts_a_hand_back_on_its_own_blob(rendered, case):
     """States every front-pair check accepts, which the skin audit (every camera's skin blobs
     in 3D) sees: the right hand's trackers on the left hand's blob in both front cameras, its
     3D state too (the right hand then untracked); or on the right foot's, the foot's trackers
-    lost. Measured: with the audit every feature is within 57 mm from the next frame (34 mm
-    from the second); without it the right hand stays over a metre off."""
-    rec = rendered("reach", frames=130, sample=130, **SIZE)
-    masks = silhouettes(rec)
-    truth = rec.scene.joints[rec.frame_indices][:, list(FEATURE_JOINTS)]
+    lost. Measured: with the audit every feature is within 21 mm (two on one hand) and 57 mm
+    (on a foot) in that frame, 32 mm after; without it the right hand stays over a metre off."""
     other = 1 if case == "two trackers on one hand" else 4
+
+    def fault(tracker):
+        for tracks in tracker.tracks:
+            tracks[2].window, tracks[2].centre = tracks[other].window, tracks[other].centre.copy()
+            if other == 4:
+                tracks[4].lost = True
+        tracker.xyz[2] = tracker.xyz[other]
+
     errors = {}
     for audit in (False, True):
-        tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
-                                 TrackingConfig(audit=audit))
-        err, flagged = [], []
-        for f in range(1, 35):
-            if f == 20:
-                for tracks in tracker.tracks:
-                    tracks[2].window, tracks[2].centre = tracks[other].window, tracks[other].centre.copy()
-                    if other == 4:
-                        tracks[4].lost = True
-                tracker.xyz[2] = tracker.xyz[other]
-            ff = tracker.update(rec.images[f], masks[f])
-            err.append(np.linalg.norm(ff.xyz - truth[f], axis=1).max())
-            flagged.append(ff.reinitialized[2])
-        errors[audit] = np.array(err)
+        out, truth = _reach_with_a_fault(rendered, TrackingConfig(audit=audit), 35, 20, fault)
+        errors[audit] = np.array([np.linalg.norm(ff.xyz - t, axis=1).max() for ff, t in zip(out, truth)])
         if audit:
-            assert flagged[19]                                   # re-placed in frame 20, reported
+            assert out[19].reinitialized[2]                      # re-placed in frame 20, reported
+            print(f"\n{case}: worst feature from frame 20 (mm)", np.round(errors[audit][19:] * 1000).astype(int))
     assert errors[False][19:].min() > 0.5
     assert errors[True][19] < 0.08 and errors[True][20:].max() < 0.05
 

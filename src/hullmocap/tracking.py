@@ -402,9 +402,9 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             fitted = hips / width
             init = self.__dict__.setdefault("_lateral0", self._lateral.copy())   # (older checkpoints)
             angle = math.degrees(math.acos(float(np.clip(fitted @ init, -1.0, 1.0))))
-            was = self._lateral is not init and not np.array_equal(self._lateral, init)
-            turned = angle > (_TURNED_DEG - _TURNED_BAND if was else _TURNED_DEG + _TURNED_BAND)
-            self._lateral = fitted if turned else init
+            band = -_TURNED_BAND if getattr(self, "_turned", False) else _TURNED_BAND
+            self._turned = angle > _TURNED_DEG + band
+            self._lateral = fitted if self._turned else init
 
     def _finish(self, uv, xyz, err, reinit, predicted_xyz) -> FrameFeatures:
         """The frame's result from the final tracked centres ``uv`` (C_tracked, 5, 2), their
