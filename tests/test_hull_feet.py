@@ -85,3 +85,34 @@ def test_merged_feet_split_and_a_raised_foot(started):
 def test_correct_needs_start():
     with pytest.raises(RuntimeError, match="start"):
         HullFeet(GRID, 1.75).correct(feet_at((0, 0), (0, 0)), np.zeros(GRID.shape, bool), RIGHT)
+
+
+def hand_box(occ, x, y, z=0.12):
+    """A hand (a 10 cm cube) centred at (x, y, z) added to ``occ``."""
+    centres = GRID.origin + (np.indices(GRID.shape).transpose(1, 2, 3, 0) + 0.5) * GRID.voxel_size
+    return occ | np.all(np.abs(centres - [x, y, z]) <= 0.05, axis=-1)
+
+
+def test_a_hand_below_the_knees_is_not_a_foot(started):
+    # a crouch: the right foot raised above the slab, the left hand down by the left foot
+    raised = np.array([[-0.15, 0.0, 0.04], [0.15, -0.3, 0.4]])
+    hands = np.array([[-0.45, 0.3, 0.12], [0.0, 0.4, 1.0]])
+    occ = hand_box(occupancy((-0.15, 0.0)), *hands[0])
+    hf = started
+    out, replaced = hf.correct(raised, occ, RIGHT, hands)
+    assert not replaced.any() and np.array_equal(out, raised)
+    # the same without the hands: a foot is put on the hand (what the check prevents)
+    fresh = HullFeet(GRID, height=1.75)
+    fresh.start(feet_at((-0.15, 0.0), (0.15, 0.0)), occupancy((-0.15, 0.0), (0.15, 0.0)))
+    out, replaced = fresh.correct(raised, occ, RIGHT)
+    assert replaced.any() and np.linalg.norm(out[:, :2] - hands[0, :2], axis=1).min() < 0.05
+
+
+def test_a_hand_on_a_knee_leaves_the_leg_a_foot(started):
+    # both hands resting on the shins' tops (the slab's top, 0.245 m): the legs stay feet
+    occ = occupancy((-0.15, 0.0), (0.15, 0.0))
+    hands = np.array([[-0.15, -0.06, 0.24], [0.15, -0.06, 0.24]])
+    feet = feet_at((0.15, 0.0), (0.15, 0.0))                 # both trackers on the right foot
+    out, replaced = started.correct(feet, occ, RIGHT, hands)
+    assert replaced.tolist() == [True, False]
+    assert np.linalg.norm(out[0, :2] - [-0.15, 0.0]) < GRID.voxel_size

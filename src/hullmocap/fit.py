@@ -99,6 +99,7 @@ from .smoothing import OneEuroFilter
 
 MODES = ("paper", "improved")
 FEET = [FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"]]
+HANDS = [FEATURE_INDEX["l_hand"], FEATURE_INDEX["r_hand"]]
 #: a foot the hull moved farther than this (m, about a foot's length) from its tracked position
 #: is passed back to the trackers (``SkeletonFitter.relocated``): a tracker on the other foot,
 #: not one a few centimetres off on a merged blob (passing those back too made the trackers
@@ -360,7 +361,7 @@ class SkeletonFitter:
         self.relocated = np.full((5, 3), np.nan)
         if self._feet is not None and not _keep_torso:
             tracked = feats[FEET].copy()
-            feats[FEET], replaced = self._feet.correct(tracked, occ.occ, st.pelvis[:, 0])
+            feats[FEET], replaced = self._feet.correct(tracked, occ.occ, st.pelvis[:, 0], feats[HANDS])
             if replaced.any():
                 flags |= FLAG_FEET_FROM_HULL
                 far = replaced & (np.linalg.norm(feats[FEET] - tracked, axis=1) > RELOCATE_M)

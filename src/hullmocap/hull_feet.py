@@ -13,7 +13,9 @@ Per frame (:meth:`HullFeet.correct`):
    below the knees), split into 26-connected components; those smaller than ``min_volume``
    are dropped (phantom bits). A component's **foot point** is the centroid of its lowest
    ``sole`` metres (the sole, not the shin above it) at the height of a foot centre above its
-   lowest voxel (that height is measured on the initialization frame).
+   lowest voxel (that height is measured on the initialization frame). A component a tracked
+   hand lies on, within ``hand_sole`` of its foot point, is a hand's (a crouch puts the hands
+   below the knees) and is left out; a hand resting on a knee, at the slab's top, is not.
 2. **Which foot is which**: with two or more components, each foot is given a different one:
    the pair of components that minimizes the feet's distances (on the floor plane) to where
    this module predicts them (last position + velocity, the distance trusted less the longer
@@ -63,7 +65,8 @@ class HullFeetSettings:
     ``horizon`` frames: the prediction's distance counts half after this many frames;
     ``coast`` frames: the prediction moves on with the last velocity for at most this many;
     ``feet_height`` m: a merged component's voxels this far above its bottom are split in two;
-    ``lateral``: weight of a left foot's distance to the right of the right foot."""
+    ``lateral``: weight of a left foot's distance to the right of the right foot;
+    ``hand_sole`` m: a component with a tracked hand this close to its foot point is a hand's."""
 
     slab: float = 0.14
     min_volume: float = 0.0006
@@ -74,6 +77,7 @@ class HullFeetSettings:
     coast: int = 3
     feet_height: float = 0.15
     lateral: float = 3.0
+    hand_sole: float = 0.10
 
 
 @dataclass
@@ -156,15 +160,19 @@ class HullFeet:
                 self.centre_height = float(np.clip(np.mean([feet[0, 2] - a.bottom, feet[1, 2] - b.bottom]),
                                                    0.0, 0.15))
 
-    def correct(self, feet: np.ndarray, occupancy: np.ndarray, right: np.ndarray):
-        """``feet`` (2, 3) the tracked feet; ``right`` (3,) the pelvis's right axis. Returns
-        the feet (2, 3) to fit and which (2,) bool were replaced by the hull's."""
+    def correct(self, feet: np.ndarray, occupancy: np.ndarray, right: np.ndarray, hands=None):
+        """``feet`` (2, 3) the tracked feet; ``right`` (3,) the pelvis's right axis; ``hands``
+        (2, 3) the tracked hands, or None: a component a hand lies on is a hand's (a crouch's
+        hands below the knees), not a foot's. Returns the feet (2, 3) to fit and which (2,)
+        bool were replaced by the hull's."""
         if self.pos is None:
             raise RuntimeError("HullFeet.correct: call start() on the initialization frame first")
         s = self.settings
         feet = np.asarray(feet, float)
         out, replaced = feet.copy(), np.zeros(2, bool)
         comps = foot_components(occupancy, self.grid, self.slab_m, s, self.centre_height)
+        if hands is not None:
+            comps = [c for c in comps if not any(self._hands_own(c, h) for h in hands)]
         self.since += 1
         pred = self.pos + self.vel * np.minimum(self.since, s.coast)[:, None]
         measured = [None, None]
@@ -193,6 +201,12 @@ class HullFeet:
                 out[k], replaced[k] = comp.foot.copy(), True
             self._measure(k, comp.foot)
         return out, replaced
+
+    def _hands_own(self, comp: FootComponent, hand: np.ndarray) -> bool:
+        """Whether ``comp`` is a hand's: the hand (3,) lies on it (next to one of its voxels),
+        within ``hand_sole`` of its foot point (a hand on a knee, at the slab's top, is not)."""
+        return bool(np.isfinite(hand).all() and np.linalg.norm(hand - comp.foot) <= self.settings.hand_sole
+                    and np.min(np.abs(comp.points - hand).max(axis=1)) <= self.grid.voxel_size)
 
     def _measure(self, k: int, point: np.ndarray) -> None:
         """Move foot ``k``'s state on to a measured ``point``: velocity over the frames since
