@@ -106,6 +106,8 @@ def test_fit_config_is_checked():
         FitConfig(angles=0)
     with pytest.raises(ValueError, match="straight"):
         FitConfig(straight=1.5)
+    with pytest.raises(ValueError, match="elongation_low"):
+        FitConfig(elongation_low=0.3, elongation_high=0.2)
     paper = FitConfig(mode="paper").resolved()
     assert not any((paper.neck_on_axis, paper.pelvis_follows_torso, paper.ankle_model, paper.wide_search))
     improved = FitConfig().resolved()
@@ -220,6 +222,44 @@ def test_wide_search_recovers_the_elbows_after_the_arms_cross(inputs):
     narrow = np.linalg.norm(stack_fits(fits)["positions"] - d.joints[i:], axis=-1)
     print(f"\nreach improved: MPJPE {err.mean() * 1000:.1f} mm, without the wide search {narrow.mean() * 1000:.1f} mm")
     assert err.mean() <= 0.020 and err.mean() < 0.6 * narrow.mean()
+
+
+def test_a_round_torso_keeps_its_shoulder_line():
+    """A torso whose cross-section is round (a cylinder) says nothing about the shoulder line:
+    steady_shoulder_line keeps the previous one (30 degrees turned); a box elongated along
+    the previous line is followed (test_torso_pca_finds_a_turned_box)."""
+    grid = VoxelGrid.from_bounds([-1, -1, 0], [1, 1, 2], 64)
+    rel = grid.centres().reshape(grid.shape + (3,)) - np.array([0, 0, 1.2])
+    occ = (np.hypot(rel[..., 0], rel[..., 1]) < 0.14) & (np.abs(rel[..., 2]) < 0.3)
+    a = math.radians(30)
+    right = np.array([math.cos(a), math.sin(a), 0])
+    feats = np.array([[0, 0, 1.72], [-0.8, 0, 1.5], [0.8, 0, 1.5], [-0.1, 0, 0.05], [0.1, 0, 0.05]])
+    found = {}
+    for steady in (True, False):
+        fitter = SkeletonFitter(BodyDims(), grid, FitConfig(steady_shoulder_line=steady))
+        fitter.start(feats, occ)
+        fitter.state.neck = np.array([0, 0, 1.5])
+        fitter.state.torso = body_frame(right, np.array([0, 0, 1.0]))
+        frame, _, _ = fitter._torso_pca(Occupancy(grid, occ))
+        found[steady] = math.degrees(math.acos(min(1.0, abs(frame[:, 0] @ right))))
+    print(f"\nround torso: shoulder line moved {found[True]:.1f} deg (steady), {found[False]:.1f} deg (PCA's)")
+    assert found[True] < 0.5
+
+
+def test_steady_shoulder_line_with_paired_camera_axes():
+    """Cameras whose viewing axes pair up (the ``ring`` layout: opposite cameras see the same
+    outline) carve a round torso: the PCA's shoulder line wanders (step: shoulders 10 cm off);
+    steady_shoulder_line keeps it."""
+    from hullmocap.synth.fitdata import fit_inputs
+    d = fit_inputs(SynthConfig(motion="step", frames=90, camera_layout="ring"))
+    i = d.init_frame
+    shoulders = [JOINT_NAMES.index("l_shoulder"), JOINT_NAMES.index("r_shoulder")]
+    err = {}
+    for steady in (True, False):
+        fits = fit_sequence(d.scene.dims, d.grid, d.features[i:], d.hulls[i:], FitConfig(steady_shoulder_line=steady))
+        err[steady] = np.linalg.norm(stack_fits(fits)["positions"] - d.joints[i:], axis=-1)[:, shoulders].mean()
+    print(f"\nring step: shoulder error {err[True] * 1000:.0f} mm steady, {err[False] * 1000:.0f} mm without")
+    assert err[True] < 0.03 and err[False] > 0.06
 
 
 def test_paper_mode_keeps_the_hips_initial_heading(inputs):

@@ -63,7 +63,16 @@ against paper mode (docs/fitting.md):
 - ``smooth_features``: the features the fit uses (after the feet's hull check) pass a One
   Euro filter (:mod:`hullmocap.smoothing`; cutoff ``smooth_min_cutoff`` Hz at rest, rising by
   ``smooth_beta`` per m/s): the trackers' pixel noise is smoothed where a feature is slow, and
-  a fast one is followed with little lag. Causal, so it works live.
+  a fast one is followed with little lag. Causal, so it works live;
+- ``steady_shoulder_line``: the PCA's shoulder line is taken only as far as the torso's
+  cross-section is elongated along it: its elongation ``e = (l_r - l_o) / (l_r + l_o)`` (the
+  variances along the shoulder-line component and the other one across the spine) below
+  ``elongation_low`` keeps the previous shoulder line (turned onto the plane across the new
+  spine), above ``elongation_high`` takes the PCA's, and in between turns that far toward it.
+  Where the cross-section is round (cameras whose viewing axes pair up carve a round torso;
+  the paper's rule then takes whichever eigenvector lies nearer the previous line, and the
+  shoulder line wanders or jumps by 90 degrees) the shoulders keep their heading; a person
+  turning keeps a clearly elongated torso, so a turn is followed with no lag.
 
 Not on by default (measured, no better on average; docs/fitting.md):
 
@@ -107,7 +116,7 @@ HANDS = [FEATURE_INDEX["l_hand"], FEATURE_INDEX["r_hand"]]
 RELOCATE_M = 0.20
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
                 "wide_search", "feet_from_hull", "shoulder_reach", "hands_in_reach", "guide_trackers",
-                "smooth_features",
+                "smooth_features", "steady_shoulder_line",
                 "pelvis_from_hull")
 #: the improvements that improved mode switches on by default (docs/fitting.md measures each;
 #: pelvis_from_hull is off: -1.8 to +0.3 mm, no better on average)
@@ -142,6 +151,8 @@ class FitConfig:
     reach_margin: float = 0.15       # hands_in_reach: a hand this far (m) beyond the arm's reach
     #                                  of its shoulder is not the hand
     floor_height: float = 0.07       # ankle_model: foot centre below this (m) counts as flat on the floor
+    elongation_low: float = 0.10     # steady_shoulder_line: a torso cross-section elongated less than
+    elongation_high: float = 0.20    # ... this keeps the previous shoulder line, more than this takes the PCA's
     neck_on_axis: bool | None = None
     pelvis_follows_torso: bool | None = None
     ankle_model: bool | None = None
@@ -152,6 +163,7 @@ class FitConfig:
     hands_in_reach: bool | None = None
     guide_trackers: bool | None = None
     smooth_features: bool | None = None
+    steady_shoulder_line: bool | None = None
     pelvis_from_hull: bool | None = None
 
     def __post_init__(self):
@@ -167,10 +179,14 @@ class FitConfig:
                              ("floor_height", 0.0, 1.0), ("wide_min_radius", 0.0, 1.0),
                              ("wide_margin", 0.0, 1.0), ("shoulder_shift", 0.0, 0.5),
                              ("smooth_min_cutoff", 0.01, 1000.0), ("smooth_beta", 0.0, 1e4),
-                             ("pelvis_slab", 0.01, 0.5), ("reach_margin", 0.0, 2.0)):
+                             ("pelvis_slab", 0.01, 0.5), ("reach_margin", 0.0, 2.0),
+                             ("elongation_low", -1.0, 1.0), ("elongation_high", -1.0, 1.0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
                 raise ValueError(f"fit {name}: expected a number in [{lo}, {hi}], got {v!r}")
+        if not self.elongation_low < self.elongation_high:
+            raise ValueError(f"fit elongation_low ({self.elongation_low}) must be below elongation_high "
+                             f"({self.elongation_high})")
         for name in IMPROVEMENTS:
             v = getattr(self, name)
             if v is not None and not isinstance(v, bool):
@@ -279,6 +295,18 @@ class _Turning:
         if exclude is not None:
             inside &= ~exclude.contains(pts)
         return inside.sum(axis=1)
+
+
+def _turn_toward(prev: np.ndarray, new: np.ndarray, up: np.ndarray, share: float) -> np.ndarray:
+    """The unit direction ``share`` (0..1) of the way from ``prev`` (3,), laid onto the plane
+    across ``up`` (3,, unit), to ``new`` (3,, unit, in that plane), turning about ``up``."""
+    start = prev - (prev @ up) * up
+    norm = float(np.linalg.norm(start))
+    if norm < 1e-9:
+        return new
+    start = start / norm
+    angle = share * math.atan2(float(np.cross(start, new) @ up), float(start @ new))
+    return math.cos(angle) * start + math.sin(angle) * np.cross(up, start)
 
 
 class _Cylinder:
@@ -488,14 +516,19 @@ class SkeletonFitter:
             return None, None, n
         centre = pts.mean(axis=0)
         cov = np.cov((pts - centre).T)
-        _, vecs = np.linalg.eigh(cov)
-        vecs = vecs[:, ::-1]                      # descending variance
+        variances, vecs = np.linalg.eigh(cov)
+        vecs, variances = vecs[:, ::-1], variances[::-1]          # descending variance
         k_up = int(np.argmax(np.abs(vecs.T @ up0)))
         up = vecs[:, k_up] * np.sign(vecs[:, k_up] @ up0)
         rest = [k for k in range(3) if k != k_up]
         right0 = st.torso[:, 0]
         k_r = rest[int(np.argmax(np.abs(vecs[:, rest].T @ right0)))]
         right = vecs[:, k_r] * np.sign(vecs[:, k_r] @ right0)
+        if cfg.uses("steady_shoulder_line"):
+            k_o = rest[0] if rest[1] == k_r else rest[1]
+            elongation = (variances[k_r] - variances[k_o]) / max(variances[k_r] + variances[k_o], 1e-12)
+            share = (elongation - cfg.elongation_low) / (cfg.elongation_high - cfg.elongation_low)
+            right = _turn_toward(right0, right, up, float(np.clip(share, 0.0, 1.0)))
         return body_frame(right, up), centre, n
 
     def _layer2(self, limb, root, target, upper, lower, ref, fb, rho_prev, occ, given, exclude=None):
