@@ -480,6 +480,25 @@ def test_a_restart_gives_the_skin_audit_new_trusted_positions(rendered):
     assert np.all(np.linalg.norm(out.xyz - truth, axis=1) < 0.06)
 
 
+def test_the_audit_trusts_only_points_seen_by_three_cameras(rendered):
+    """A foot alone on a skin point is trusted there only if three cameras see the point on a
+    blob: a point one camera's blob supports is where a tracker that jumped onto a merged blob
+    sits (mocapbank's kneeling right foot, hidden from one front camera, jumped onto the hands;
+    trusted there, it stayed: whole clip 71.2 -> 66.1 mm with the rule)."""
+    rec, masks, tracker, truth = _tracker_at_init(rendered)
+    tracker.update(rec.images[1], masks[1])
+    before = tracker._trusted.copy()
+    xyz = truth.copy()
+    xyz[4] = truth[4] + (0.0, 0.3, 0.0)                      # the right foot's tracker elsewhere
+    points = xyz.copy()                                      # everybody on a point of its own
+    near, holds = np.arange(5), np.ones(5, bool)
+    for support, moved in ((np.array([4, 4, 4, 4, 1]), False), (np.array([4, 4, 4, 4, 3]), True)):
+        tracker._trusted = before.copy()
+        tracker._update_trust(xyz, points, near, holds, support)
+        assert np.allclose(tracker._trusted[4], points[4]) == moved
+        assert np.allclose(tracker._trusted[3], points[3])   # the left foot: seen by four
+
+
 def test_skin_points_without_one_cameras_silhouette_and_no_audit_with_two_cameras(rendered):
     """A camera whose silhouette is empty (a segmentation dropout) is left out of the skin
     points' silhouette and image tests: the other three still give a point near every feature.
