@@ -13,7 +13,7 @@ creation); ``[run]`` holds the runner's own settings::
     body_frames = 5
     background_frames = 30
     [silhouette]             # hullmocap.silhouette.SilhouetteConfig
-    [tracking]               # hullmocap.tracking.TrackingConfig
+    [tracking]               # hullmocap.tracking_config.TrackingConfig
     [fit]                    # hullmocap.fit.FitConfig
 
 Unknown tables and keys are errors that name them (a typo must not silently run the defaults).
