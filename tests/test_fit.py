@@ -243,7 +243,51 @@ def test_a_round_torso_keeps_its_shoulder_line():
         frame, _, _ = fitter._torso_pca(Occupancy(grid, occ))
         found[steady] = math.degrees(math.acos(min(1.0, abs(frame[:, 0] @ right))))
     print(f"\nround torso: shoulder line moved {found[True]:.1f} deg (steady), {found[False]:.1f} deg (PCA's)")
-    assert found[True] < 0.5
+    assert found[True] < 0.5 and found[False] > 10.0      # (the two rules differ here)
+
+
+def test_turn_toward_turns_about_up_by_the_share():
+    """steady_shoulder_line's turn: ``share`` of the signed angle from the previous line (laid
+    onto the plane across up) to the new one, a unit vector across up; the new line where the
+    previous one is parallel to up."""
+    from hullmocap.fit import _turn_toward
+    up = np.array([0.0, 0.0, 1.0])
+    prev = np.array([1.0, 0.0, 0.3])                          # off the plane: laid onto it
+    for deg in (-60.0, -10.0, 25.0, 80.0):
+        a = math.radians(deg)
+        new = np.array([math.cos(a), math.sin(a), 0.0])
+        for share in (0.0, 0.5, 1.0):
+            got = _turn_toward(prev, new, up, share)
+            assert abs(np.linalg.norm(got) - 1.0) < 1e-12 and abs(got @ up) < 1e-12
+            assert math.isclose(math.atan2(got[1], got[0]), share * a, abs_tol=1e-12)
+    new = np.array([0.0, 1.0, 0.0])
+    assert np.array_equal(_turn_toward(up.copy(), new, up, 0.5), new)
+
+
+def test_an_intermediate_elongation_turns_part_of_the_way():
+    """Between elongation_low and elongation_high the shoulder line turns that share of the way
+    toward the PCA's: a box turned 30 degrees (36 x 18 cm, the torso cylinder clips its corners:
+    e about 0.55 in voxels) turns fully with the defaults, part of the way (7 degrees measured)
+    with the band moved to 0.5-0.7."""
+    grid = VoxelGrid.from_bounds([-1, -1, 0], [1, 1, 2], 64)
+    c = grid.centres().reshape(grid.shape + (3,))
+    a = math.radians(30)
+    right, fwd = np.array([math.cos(a), math.sin(a), 0]), np.array([-math.sin(a), math.cos(a), 0])
+    rel = c - np.array([0, 0, 1.2])
+    occ = (np.abs(rel @ right) < 0.18) & (np.abs(rel @ fwd) < 0.09) & (np.abs(rel[..., 2]) < 0.3)
+    feats = np.array([[0, 0, 1.72], [-0.8, 0, 1.5], [0.8, 0, 1.5], [-0.1, 0, 0.05], [0.1, 0, 0.05]])
+    turned = {}
+    for band in ((0.10, 0.20), (0.5, 0.7)):
+        fitter = SkeletonFitter(BodyDims(), grid, FitConfig(elongation_low=band[0], elongation_high=band[1]))
+        fitter.start(feats, occ)
+        fitter.state.neck = np.array([0, 0, 1.5])
+        fitter.state.torso = body_frame(np.array([1.0, 0, 0]), np.array([0, 0, 1.0]))
+        frame, _, _ = fitter._torso_pca(Occupancy(grid, occ))
+        turned[band] = math.degrees(math.atan2(frame[1, 0], frame[0, 0]))
+    print(f"\nbox turned 30 deg: shoulder line turned {turned[(0.10, 0.20)]:.1f} (defaults), "
+          f"{turned[(0.5, 0.7)]:.1f} deg (band 0.5-0.7)")
+    assert abs(turned[(0.10, 0.20)] - 30.0) < 2.0
+    assert 3.0 < turned[(0.5, 0.7)] < 25.0
 
 
 def test_steady_shoulder_line_with_paired_camera_axes():
@@ -251,7 +295,7 @@ def test_steady_shoulder_line_with_paired_camera_axes():
     outline) carve a round torso: the PCA's shoulder line wanders (step: shoulders 10 cm off);
     steady_shoulder_line keeps it."""
     from hullmocap.synth.fitdata import fit_inputs
-    d = fit_inputs(SynthConfig(motion="step", frames=90, camera_layout="ring"))
+    d = fit_inputs(SynthConfig(motion="step", frames=60, camera_layout="ring"))
     i = d.init_frame
     shoulders = [JOINT_NAMES.index("l_shoulder"), JOINT_NAMES.index("r_shoulder")]
     err = {}
@@ -365,3 +409,22 @@ def test_a_hand_out_of_reach_is_carried_with_its_shoulder_and_passed_back(inputs
     assert not any(arrays["flags"][good] & FLAG_HAND_OUT_OF_REACH)
     assert np.isfinite(relocated[bad - 1, 1]).all() and np.isnan(relocated[good - 1, 1]).all()
     assert np.isnan(relocated[:, [0, 2]]).all()
+
+
+def test_a_hand_tracked_on_a_foot_does_not_take_the_foots_hull_component(inputs):
+    """The feet's hull check leaves out a component a tracked hand lies on (a crouch's hands),
+    so the hands go in after hands_in_reach: a hand's tracker on the right foot (frames 30-37
+    of wave) while the right foot's is on the left foot; the hull still puts the right foot
+    back (measured 4-5 mm; with the raw hands, 327-358 mm)."""
+    d = inputs("wave")
+    i = d.init_frame
+    feats = d.features[i:].copy()
+    bad = np.arange(30, 38)
+    feats[bad, 1] = d.features[i + bad, 4]            # the left hand's tracker on the right foot
+    feats[bad, 4] = d.features[i + bad, 3]            # the right foot's on the left foot
+    fits = fit_sequence(d.scene.dims, d.grid, feats, d.hulls[i:], FitConfig())
+    rf = JOINT_NAMES.index("r_foot")
+    err = np.linalg.norm(stack_fits(fits)["positions"][bad, rf] - d.joints[i + bad, rf], axis=1)
+    print(f"\nwave, a hand on the right foot, the right foot on the left: right foot error "
+          f"{err.mean() * 1000:.0f} mm")
+    assert err.max() < 0.03

@@ -56,8 +56,8 @@ def test_end_to_end_with_estimated_body(rendered):
 
 #: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm; see
 #: docs/fitting.md); the issue's target, asserted: <= 45 mm on each
-BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 35.2, "bvhtoolbox_walk01.bvh": 30.5,
-              "cmu_12_01_walk.bvh": 30.9, "cmu_131_01.bvh": 42.6}
+BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 35.0, "bvhtoolbox_walk01.bvh": 30.8,
+              "cmu_12_01_walk.bvh": 30.8, "cmu_131_01.bvh": 42.6}
 BVH_TARGET = 45.0
 
 
@@ -92,13 +92,13 @@ def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendere
 
 
 #: improved mode over the shared BVH files' whole clips (151-274 frames; benchmarks/eval_long.py,
-#: docs/fitting.md), mm: the walks meet the issue's target (measured 42.9 and 33.1), asserted;
-#: cmu_131 (54.9) does not, and is held to today's figure with a margin (a guard against
-#: regressions, not the target). mocapbank (75.1) is left to eval_long.py: one wrong decision
-#: in its turned middle cascades, so small changes to the trackers move it between 66 and 116
+#: docs/fitting.md), mm: the walks meet the issue's target (measured 42.3 and 33.1), asserted;
+#: cmu_131 (54.4) does not, and is held to today's figure with a margin (a guard against
+#: regressions, not the target). mocapbank (66.1) is left to eval_long.py: one wrong decision
+#: in its turned middle cascades, so small changes to the trackers move it between 63 and 116
 #: mm (docs/tracking.md), which would make a limit there flap.
 WHOLE_CLIP_LIMITS = {"bvhtoolbox_walk01.bvh": BVH_TARGET, "cmu_12_01_walk.bvh": BVH_TARGET,
-                     "cmu_131_01.bvh": 62.0}
+                     "cmu_131_01.bvh": 60.0}
 
 
 @pytest.mark.parametrize("name", sorted(WHOLE_CLIP_LIMITS))

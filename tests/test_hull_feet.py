@@ -116,3 +116,14 @@ def test_a_hand_on_a_knee_leaves_the_leg_a_foot(started):
     out, replaced = started.correct(feet, occ, RIGHT, hands)
     assert replaced.tolist() == [True, False]
     assert np.linalg.norm(out[0, :2] - [-0.15, 0.0]) < GRID.voxel_size
+
+
+def test_a_hand_on_the_floor_beside_a_foot_leaves_the_foot(started):
+    # the tracked hand 9 cm beside the left foot's centre, 4 cm clear of its voxels: the foot's
+    # component stays a foot (a hand within hand_sole of a foot point takes it only if it
+    # touches it), so the left tracker on the right foot is still corrected
+    occ = occupancy((-0.15, 0.0), (0.15, 0.0))
+    hands = np.array([[-0.24, 0.0, 0.04], [0.5, 0.5, 1.0]])
+    out, replaced = started.correct(feet_at((0.15, 0.0), (0.15, 0.0)), occ, RIGHT, hands)
+    assert replaced.tolist() == [True, False]
+    assert np.linalg.norm(out[0, :2] - [-0.15, 0.0]) < GRID.voxel_size

@@ -492,7 +492,7 @@ def test_the_audit_trusts_only_points_seen_by_three_cameras(rendered):
     xyz[4] = truth[4] + (0.0, 0.3, 0.0)                      # the right foot's tracker elsewhere
     points = xyz.copy()                                      # everybody on a point of its own
     near, holds = np.arange(5), np.ones(5, bool)
-    for support, moved in ((np.array([4, 4, 4, 4, 1]), False), (np.array([4, 4, 4, 4, 3]), True)):
+    for support, moved in ((np.array([4, 4, 4, 4, 2]), False), (np.array([4, 4, 4, 4, 3]), True)):
         tracker._trusted = before.copy()
         tracker._update_trust(xyz, points, near, holds, support)
         assert np.allclose(tracker._trusted[4], points[4]) == moved

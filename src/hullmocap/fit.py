@@ -300,13 +300,15 @@ class _Turning:
 def _turn_toward(prev: np.ndarray, new: np.ndarray, up: np.ndarray, share: float) -> np.ndarray:
     """The unit direction ``share`` (0..1) of the way from ``prev`` (3,), laid onto the plane
     across ``up`` (3,, unit), to ``new`` (3,, unit, in that plane), turning about ``up``."""
-    start = prev - (prev @ up) * up
-    norm = float(np.linalg.norm(start))
+    start = prev - float(prev @ up) * up
+    norm = math.sqrt(float(start @ start))
     if norm < 1e-9:
         return new
     start = start / norm
-    angle = share * math.atan2(float(np.cross(start, new) @ up), float(start @ new))
-    return math.cos(angle) * start + math.sin(angle) * np.cross(up, start)
+    side = np.array([up[1] * start[2] - up[2] * start[1], up[2] * start[0] - up[0] * start[2],
+                     up[0] * start[1] - up[1] * start[0]])             # up x start (np.cross is slow)
+    angle = share * math.atan2(float(new @ side), float(start @ new))
+    return math.cos(angle) * start + math.sin(angle) * side
 
 
 class _Cylinder:
@@ -387,6 +389,12 @@ class SkeletonFitter:
         flags = FLAG_FEATURE_MISSING if self._missing else 0
         occ = Occupancy(self.grid, self.grid.check(occupancy))
         self.relocated = np.full((5, 3), np.nan)
+        # the hands first: the feet's hull check leaves out the components the hands lie on,
+        # and a hand's tracker on a foot (beyond reach) would take that foot's component away
+        # (getattr: a fitter pickled in a checkpoint before hands_in_reach has no _last_positions)
+        last = getattr(self, "_last_positions", None)
+        if cfg.uses("hands_in_reach") and last is not None and not _keep_torso:
+            flags |= self._hands_in_reach(feats, last)
         if self._feet is not None and not _keep_torso:
             tracked = feats[FEET].copy()
             feats[FEET], replaced = self._feet.correct(tracked, occ.occ, st.pelvis[:, 0], feats[HANDS])
@@ -394,10 +402,6 @@ class SkeletonFitter:
                 flags |= FLAG_FEET_FROM_HULL
                 far = replaced & (np.linalg.norm(feats[FEET] - tracked, axis=1) > RELOCATE_M)
                 self.relocated[FEET] = np.where(far[:, None], feats[FEET], np.nan)
-        # (getattr: a fitter pickled in a checkpoint before hands_in_reach has no _last_positions)
-        last = getattr(self, "_last_positions", None)
-        if cfg.uses("hands_in_reach") and last is not None and not _keep_torso:
-            flags |= self._hands_in_reach(feats, last)
         if self._smooth is not None:
             feats = self._smooth.filter(feats)
         # 1. torso

@@ -15,7 +15,10 @@ Per frame (:meth:`HullFeet.correct`):
    ``sole`` metres (the sole, not the shin above it) at the height of a foot centre above its
    lowest voxel (that height is measured on the initialization frame). A component a tracked
    hand lies on, within ``hand_sole`` of its foot point, is a hand's (a crouch puts the hands
-   below the knees) and is left out; a hand resting on a knee, at the slab's top, is not.
+   below the knees) and is left out; a hand resting on a knee, at the slab's top, is not. A hand
+   on the foot itself (tying a shoe) takes that foot's component out too: that foot then keeps
+   its tracked position. The fit passes the hands after its ``hands_in_reach`` check, so that a
+   hand's tracker gone onto a foot does not take that foot's component away.
 2. **Which foot is which**: with two or more components, each foot is given a different one:
    the pair of components that minimizes the feet's distances (on the floor plane) to where
    this module predicts them (last position + velocity, the distance trusted less the longer
@@ -171,8 +174,8 @@ class HullFeet:
         feet = np.asarray(feet, float)
         out, replaced = feet.copy(), np.zeros(2, bool)
         comps = foot_components(occupancy, self.grid, self.slab_m, s, self.centre_height)
-        if hands is not None:
-            comps = [c for c in comps if not any(self._hands_own(c, h) for h in hands)]
+        if hands is not None and comps:
+            comps = self._without_hands(comps, np.asarray(hands, float))
         self.since += 1
         pred = self.pos + self.vel * np.minimum(self.since, s.coast)[:, None]
         measured = [None, None]
@@ -202,11 +205,19 @@ class HullFeet:
             self._measure(k, comp.foot)
         return out, replaced
 
-    def _hands_own(self, comp: FootComponent, hand: np.ndarray) -> bool:
-        """Whether ``comp`` is a hand's: the hand (3,) lies on it (next to one of its voxels),
-        within ``hand_sole`` of its foot point (a hand on a knee, at the slab's top, is not)."""
-        return bool(np.isfinite(hand).all() and np.linalg.norm(hand - comp.foot) <= self.settings.hand_sole
-                    and np.min(np.abs(comp.points - hand).max(axis=1)) <= self.grid.voxel_size)
+    def _without_hands(self, comps: list[FootComponent], hands: np.ndarray) -> list[FootComponent]:
+        """``comps`` less those that are a hand's: a tracked hand of ``hands`` (2, 3) (NaN rows
+        unknown) lies on it (next to one of its voxels) within ``hand_sole`` of its foot point
+        (a hand on a knee, at the slab's top, is not)."""
+        hands = hands[np.isfinite(hands).all(axis=1)]
+        if not len(hands):
+            return comps
+        feet = np.array([c.foot for c in comps])                                   # (C, 3)
+        gap = feet[:, None] - hands[None]
+        near = np.einsum("chi,chi->ch", gap, gap) <= self.settings.hand_sole ** 2   # (C, H)
+        voxel = self.grid.voxel_size
+        return [c for c, n in zip(comps, near) if not any(
+            np.min(np.abs(c.points - h).max(axis=1)) <= voxel for h in hands[n])]
 
     def _measure(self, k: int, point: np.ndarray) -> None:
         """Move foot ``k``'s state on to a measured ``point``: velocity over the frames since
