@@ -54,10 +54,34 @@ def test_precision_recall_and_shadow_removal_on_every_motion(rendered, motion):
 
 
 def test_illumination_drift_is_followed_by_adaptation(rendered):
-    rec = rendered("wave", illumination_drift=0.12, drift_period_s=3.0, **SIZE)
-    adaptive = evaluate(rec, SilhouetteConfig(adaptation_rate=0.05))
-    assert np.all(adaptive[:, 0] >= 0.97) and np.all(adaptive[:, 1] >= 0.97)
+    """A global gain drifting by 40 % over 1.5 s (every frame segmented, as a run does): the
+    static model, whose highlight test takes a gain up to 1.25, calls the room the person
+    (measured precision 0.05); adapting by 0.1 per frame follows it (0.92)."""
+    rec = rendered("wave", frames=90, sample=90, illumination_drift=0.4, drift_period_s=6.0, **SIZE)
+    static, adaptive = evaluate(rec), evaluate(rec, SilhouetteConfig(adaptation_rate=0.1))
+    print(f"\ndrift 0.4: min precision static {static[:, 0].min():.3f}, adaptive {adaptive[:, 0].min():.3f}")
+    assert static[:, 0].min() < 0.5
+    assert np.all(adaptive[:, 0] >= 0.9) and np.all(adaptive[:, 1] >= 0.97)
     assert np.all(adaptive[:, 4] >= 0.95)
+
+
+def test_a_noisy_camera_keeps_skin_against_a_skin_coloured_wall(rendered):
+    """Sensor noise of 6 grey levels: the chromaticity test with sigma capped at
+    shadow_sigma_max keeps the hands and face, which in front of the pinkish wall passed for its
+    shadow with the noise's own sigma (worst silhouette IoU 0.85, the init pose not found); the
+    floor shadow is still removed."""
+    rec = rendered("wave", noise_sigma=6.0, **SIZE)
+    ious = {}
+    for cap in (SilhouetteConfig().shadow_sigma_max, 1e9):
+        models = [BackgroundModel.fit(bg, SilhouetteConfig(shadow_sigma_max=cap)) for bg in rec.backgrounds]
+        segs = [(m.segment(im), t) for images, masks in zip(rec.images, rec.masks)
+                for m, im, t in zip(models, images, masks)]
+        ious[cap] = min((s & t).sum() / (s | t).sum() for s, t in segs)
+    m = evaluate(rec)
+    print(f"\nnoise 6: worst silhouette IoU {ious[3.5]:.3f} capped, {ious[1e9]:.3f} uncapped; "
+          f"shadow called background {m[:, 4].min():.3f}")
+    assert ious[3.5] >= 0.93 and ious[1e9] < 0.9
+    assert np.all(m[:, 4] >= 0.95)
 
 
 def _classify_slow(model: BackgroundModel, img: np.ndarray) -> np.ndarray:
@@ -67,7 +91,7 @@ def _classify_slow(model: BackgroundModel, img: np.ndarray) -> np.ndarray:
     mu, s = model.mean.astype(np.float64), model.sigma.astype(np.float64)
     d2 = np.sum(((I - mu) / s) ** 2, axis=2)
     alpha = np.sum(I * mu / s**2, axis=2) / np.sum(mu**2 / s**2, axis=2)
-    cd2 = np.sum(((I - alpha[..., None] * mu) / s) ** 2, axis=2)
+    cd2 = np.sum(((I - alpha[..., None] * mu) / np.minimum(s, c.shadow_sigma_max)) ** 2, axis=2)
     out = np.full(d2.shape, FOREGROUND, np.uint8)
     small = cd2 <= c.shadow_cd**2
     out[small & (alpha >= c.shadow_alpha_min) & (alpha < 1)] = SHADOW

@@ -7,10 +7,16 @@ frames of the empty scene. A new colour ``I`` is compared in units of ``sigma``:
 - ``d2 = sum(((I - mu) / sigma) ** 2)`` (the Mahalanobis distance, diagonal covariance): at most
   ``background_d2`` -> background;
 - otherwise the brightness distortion ``alpha`` (the gain that best explains ``I`` as
-  ``alpha * mu``) and the chromaticity distortion ``cd = |(I - alpha mu) / sigma|`` (what the gain
-  cannot explain) decide: ``cd <= shadow_cd`` with ``shadow_alpha_min <= alpha < 1`` is a shadow
+  ``alpha * mu``) and the chromaticity distortion ``cd = |(I - alpha mu) / min(sigma,
+  shadow_sigma_max)|`` (what the gain cannot explain) decide: ``cd <= shadow_cd`` with ``shadow_alpha_min <= alpha < 1`` is a shadow
   (darker, same chromaticity), with ``1 <= alpha <= highlight_alpha_max`` an illumination change;
   both are background. Everything else is the person.
+
+The chromaticity test's sigma is capped (``shadow_sigma_max``): with a noisy camera (sensor
+noise of 6 grey levels and more) ``shadow_cd`` sigmas are 30 levels of colour, and skin in
+front of a skin-coloured wall, darker and of nearly its hue, passed for the wall's shadow (the
+hands and face cut out of the silhouette, the init pose not found); a shadow's own colour
+noise is then left to the clean-up below.
 
 Then morphological clean-up (opening, closing) and the connected components that are at least
 ``min_component_fraction`` of the largest one (and ``min_component_area`` pixels) are kept.
@@ -36,7 +42,8 @@ class SilhouetteConfig:
 
     sigma_floor: float = 2.5            # grey levels: lowest per-channel sigma (noise, codecs)
     background_d2: float = 16.0         # squared sigma-distance still called background
-    shadow_cd: float = 5.0              # chromaticity distortion (sigma units) of shadow/highlight
+    shadow_cd: float = 5.0              # chromaticity distortion (sigma units) of shadow/highlight ...
+    shadow_sigma_max: float = 3.5       # ... with sigma at most this (grey levels)
     shadow_alpha_min: float = 0.35      # darkest shadow: colour >= 35 % of the background's
     highlight_alpha_max: float = 1.25   # brightest illumination change still background
     open_radius: int = 1                # pixels; 0 = no opening
@@ -46,7 +53,7 @@ class SilhouetteConfig:
     adaptation_rate: float = 0.0        # 0 = static model; else per-frame update of background pixels
 
     def __post_init__(self):
-        for key in ("sigma_floor", "background_d2", "shadow_cd", "shadow_alpha_min"):
+        for key in ("sigma_floor", "background_d2", "shadow_cd", "shadow_alpha_min", "shadow_sigma_max"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"silhouette {key}: expected a positive number, got {getattr(self, key)!r}")
         if not self.shadow_alpha_min < 1 <= self.highlight_alpha_max:
@@ -98,7 +105,8 @@ class BackgroundModel:
         c = self.config
         out = np.empty(self.shape, np.uint8)
         _classify(img, self.mean, self.sigma, np.float32(c.background_d2), np.float32(c.shadow_cd ** 2),
-                  np.float32(c.shadow_alpha_min), np.float32(c.highlight_alpha_max), out)
+                  np.float32(c.shadow_alpha_min), np.float32(c.highlight_alpha_max),
+                  np.float32(c.shadow_sigma_max), out)
         return out
 
     def segment(self, frame, name: str = "frame") -> np.ndarray:
@@ -187,7 +195,7 @@ def _stack(frames, name: str) -> np.ndarray:
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def _classify(img, mean, sigma, bg_d2, cd2_max, alpha_min, alpha_max, out):
+def _classify(img, mean, sigma, bg_d2, cd2_max, alpha_min, alpha_max, cd_sigma_max, out):
     h, w = out.shape
     for r in prange(h):
         for c in range(w):
@@ -208,7 +216,7 @@ def _classify(img, mean, sigma, bg_d2, cd2_max, alpha_min, alpha_max, out):
             alpha = num / den if den > 0 else np.float32(0.0)
             cd2 = np.float32(0.0)
             for k in range(3):
-                z = (np.float32(img[r, c, k]) - alpha * mean[r, c, k]) / sigma[r, c, k]
+                z = (np.float32(img[r, c, k]) - alpha * mean[r, c, k]) / min(sigma[r, c, k], cd_sigma_max)
                 cd2 += z * z
             if cd2 <= cd2_max and alpha_min <= alpha < 1.0:
                 out[r, c] = 2

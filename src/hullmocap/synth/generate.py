@@ -153,6 +153,13 @@ def _inside_volume(m: MotionFrames, dims: BodyDims, config: SynthConfig) -> Moti
     return m[:stop]
 
 
+def illumination_gain(config: SynthConfig, frame: int) -> float:
+    """The scene's global gain in ``frame`` (``illumination_drift``: a slow sinusoid of that
+    relative amplitude and ``drift_period_s``; 1 without drift). Shared by the capture writer
+    and the in-memory renderer, so that the tests see the drift the written captures have."""
+    return 1.0 + config.illumination_drift * float(np.sin(2 * np.pi * frame / (config.fps * config.drift_period_s)))
+
+
 def build_scene(config: SynthConfig) -> SynthScene:
     dims, shape = synthetic_body(config.body_height, config.body, np.radians(config.leg_splay_deg))
     motion, init_frames = build_motion(config, dims, shape)
@@ -264,8 +271,7 @@ def _render_all(root: Path, truth: Path, scene: SynthScene, renderer: Renderer, 
     render_s = 0.0
     for f in range(F):
         t = time.perf_counter()
-        gain = 1.0 + config.illumination_drift * np.sin(2 * np.pi * f / (config.fps * config.drift_period_s))
-        frames = renderer.render(scene.primitives(f), f, gain=gain)
+        frames = renderer.render(scene.primitives(f), f, gain=illumination_gain(config, f))
         render_s += time.perf_counter() - t
         for c, cf in enumerate(frames):
             videos[c].write(cf.image)

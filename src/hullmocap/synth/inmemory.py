@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .config import SynthConfig
-from .generate import build_scene
+from .generate import build_scene, illumination_gain
 from .render import VISIBLE_FRACTION, Renderer
 
 
@@ -31,7 +31,7 @@ class RenderedCapture:
         self.frame_indices = np.unique(np.linspace(0, F - 1, sample).astype(int))
         self.images, self.masks, self.shadows, visible = [], [], [], []
         for f in self.frame_indices:
-            cams = renderer.render(self.scene.primitives(int(f)), int(f))
+            cams = renderer.render(self.scene.primitives(int(f)), int(f), gain=illumination_gain(config, int(f)))
             self.images.append([c.image for c in cams])
             self.masks.append([c.mask for c in cams])
             self.shadows.append([c.shadow for c in cams])
