@@ -78,6 +78,20 @@ def test_frames_that_are_not_the_init_pose_are_refused_with_a_reason(rendered):
         decompose(np.zeros((240, 320), np.uint8), left)
 
 
+def test_a_small_person_is_refused_with_a_hint_and_found_without_the_opening(rendered):
+    """At 160x120 the person is 60 px tall and the arms 2-3 px thick: the silhouette's opening
+    (radius 1) breaks them and the init pose is refused, with a hint that names the cause and
+    the setting; without the opening it is found."""
+    from hullmocap.silhouette import SilhouetteConfig, fit_rig, segment_frame
+    rec = rendered("init", frames=12, sample=1, size=(160, 120), cameras=4)
+    left = left_dirs(rec)[0]
+    masks = segment_frame(fit_rig(rec.rig, rec.backgrounds), rec.images[0])
+    with pytest.raises(NotInitPose, match=r"only \d+ px tall.*open_radius = 0"):
+        decompose(masks[0], left)
+    masks = segment_frame(fit_rig(rec.rig, rec.backgrounds, SilhouetteConfig(open_radius=0)), rec.images[0])
+    assert check_init_pose(masks[0], left) == (True, "initialization pose")
+
+
 def run(rec, mode="paper"):
     masks = silhouettes(rec)
     tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],

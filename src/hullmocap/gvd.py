@@ -37,6 +37,10 @@ CUT_WINDOWS = {"head": (0.06, 0.20), "hand": (0.03, 0.10), "foot": (0.03, 0.07)}
 MIN_PROTRUSION = 0.04
 
 
+#: a silhouette shorter than this (pixels) gets a hint about resolution in NotInitPose
+SMALL_PERSON_PX = 100
+
+
 class NotInitPose(ValueError):
     """The silhouette is not the initialization pose; ``reason`` says why."""
 
@@ -105,17 +109,24 @@ def decompose(mask: np.ndarray, left_dir, name: str = "silhouette") -> Decomposi
         raise NotInitPose(f"no person in {name} (silhouette {len(rows)} px tall)")
     top, bottom = rows[0], rows[-1]
     H = bottom - top + 1
-    skel, dist = medial_axis(_smooth(body), return_distance=True, rng=0)   # ties broken reproducibly
-    branches = _terminal_branches(skel, dist, max(3.0, MIN_PROTRUSION * H))
-    if len(branches) != 5:
-        raise NotInitPose(f"{len(branches)} extremities in {name}, expected 5 (head, hands, feet)")
-    tips = np.array([b[0][::-1] for b in branches], float)      # (u, v)
-    order = np.argsort(tips[:, 1])
-    head, feet, hands = order[0], order[3:], order[1:3]
-    cols = np.flatnonzero(body.any(axis=0))
-    width = cols[-1] - cols[0] + 1
-    centre_u = np.mean(tips[[head, *feet], 0])
-    _plausible(tips, head, hands, feet, top, bottom, H, width, centre_u, branches, name)
+    try:
+        skel, dist = medial_axis(_smooth(body), return_distance=True, rng=0)   # ties broken reproducibly
+        branches = _terminal_branches(skel, dist, max(3.0, MIN_PROTRUSION * H))
+        if len(branches) != 5:
+            raise NotInitPose(f"{len(branches)} extremities in {name}, expected 5 (head, hands, feet)")
+        tips = np.array([b[0][::-1] for b in branches], float)      # (u, v)
+        order = np.argsort(tips[:, 1])
+        head, feet, hands = order[0], order[3:], order[1:3]
+        cols = np.flatnonzero(body.any(axis=0))
+        width = cols[-1] - cols[0] + 1
+        centre_u = np.mean(tips[[head, *feet], 0])
+        _plausible(tips, head, hands, feet, top, bottom, H, width, centre_u, branches, name)
+    except NotInitPose as e:
+        if H < SMALL_PERSON_PX:
+            raise NotInitPose(f"{e.reason} (the person is only {H} px tall there: arms a few pixels "
+                              "thick break in the silhouette's clean-up; set [silhouette] open_radius = 0, "
+                              "or capture at a higher resolution; docs/howto-own-cameras.md)") from None
+        raise
     labelled = {"head": head}
     for pair, kind in ((hands, "hand"), (feet, "foot")):
         proj = tips[pair] @ left_dir
