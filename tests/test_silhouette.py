@@ -53,16 +53,22 @@ def test_precision_recall_and_shadow_removal_on_every_motion(rendered, motion):
     assert np.all(m[:, 2] >= 0.9) and np.all(m[:, 3] >= 0.9)
 
 
-def test_illumination_drift_is_followed_by_adaptation(rendered):
-    """A global gain drifting by 40 % over 1.5 s (every frame segmented, as a run does): the
-    static model, whose highlight test takes a gain up to 1.25, calls the room the person
-    (measured precision 0.05); adapting by 0.1 per frame follows it (0.92)."""
+def test_illumination_drift_is_followed_by_gain_compensation_and_adaptation(rendered):
+    """A global gain drifting by 40 % over 1.5 s (every frame segmented, as a run does; at the
+    peak half of the image is saturated): the static model alone, whose highlight test takes a
+    gain up to 1.25, calls the room the person (measured precision 0.05); each frame's gain
+    divided out (gain_compensation, the default, with the camera's clipping) keeps it (1.00);
+    adapting the model by 0.1 per frame, without the compensation, follows it too (0.92)."""
     rec = rendered("wave", frames=90, sample=90, illumination_drift=0.4, drift_period_s=6.0, **SIZE)
-    static, adaptive = evaluate(rec), evaluate(rec, SilhouetteConfig(adaptation_rate=0.1))
-    print(f"\ndrift 0.4: min precision static {static[:, 0].min():.3f}, adaptive {adaptive[:, 0].min():.3f}")
+    static = evaluate(rec, SilhouetteConfig(gain_compensation=False))
+    compensated = evaluate(rec)
+    adaptive = evaluate(rec, SilhouetteConfig(gain_compensation=False, adaptation_rate=0.1))
+    print(f"\ndrift 0.4: min precision static {static[:, 0].min():.3f}, compensated "
+          f"{compensated[:, 0].min():.3f}, adaptive {adaptive[:, 0].min():.3f}")
     assert static[:, 0].min() < 0.5
-    assert np.all(adaptive[:, 0] >= 0.9) and np.all(adaptive[:, 1] >= 0.97)
-    assert np.all(adaptive[:, 4] >= 0.95)
+    for m, precision in ((compensated, 0.97), (adaptive, 0.9)):
+        assert np.all(m[:, 0] >= precision) and np.all(m[:, 1] >= 0.97)
+        assert np.all(m[:, 4] >= 0.95)
 
 
 def test_a_noisy_camera_keeps_skin_against_a_skin_coloured_wall(rendered):
@@ -88,7 +94,8 @@ def _classify_slow(model: BackgroundModel, img: np.ndarray) -> np.ndarray:
     """The classification written with numpy, term by term as in the module docstring."""
     c = model.config
     I = img.astype(np.float64)
-    mu, s = model.mean.astype(np.float64), model.sigma.astype(np.float64)
+    mu = np.minimum(model.mean.astype(np.float64) * model.gain(img).astype(np.float64), 255.0)
+    s = model.sigma.astype(np.float64)
     d2 = np.sum(((I - mu) / s) ** 2, axis=2)
     alpha = np.sum(I * mu / s**2, axis=2) / np.sum(mu**2 / s**2, axis=2)
     cd2 = np.sum(((I - alpha[..., None] * mu) / np.minimum(s, c.shadow_sigma_max)) ** 2, axis=2)
@@ -109,11 +116,33 @@ def test_compiled_classification_equals_the_numpy_oracle(rendered):
             assert np.mean(fast != slow) < 1e-4          # float32 vs float64 at exact thresholds
 
 
+def test_the_frames_gain_is_the_median_ratio_to_the_background(rendered):
+    """BackgroundModel.gain (a histogram median, compiled) against numpy's median of frame /
+    mean over the same pixels (every 4th of every 4th row), within its bin (1/256); 1 with
+    gain_compensation off."""
+    rec = rendered("wave", illumination_drift=0.3, drift_period_s=2.0, **SIZE)
+    model = BackgroundModel.fit(rec.backgrounds[0])
+    for images in rec.images[::3]:
+        img = images[0]
+        ref = [np.median(img[::4, ::4, k].astype(np.float64) / model.mean[::4, ::4, k]) for k in range(3)]
+        assert np.allclose(model.gain(img), ref, atol=1 / 256)
+    off = BackgroundModel.fit(rec.backgrounds[0], SilhouetteConfig(gain_compensation=False))
+    assert np.array_equal(off.gain(rec.images[1][0]), np.ones(3))
+
+
 def test_classes_of_known_changes():
     rng = np.random.default_rng(0)
     bg = rng.integers(60, 200, (5, 24, 32, 3)).astype(np.uint8)
     bg[1:] = bg[0]
-    model = BackgroundModel.fit(bg)
+    # whole-frame changes: with gain_compensation (default) they are a global gain, divided out
+    compensated = BackgroundModel.fit(bg)
+    for factor in (0.6, 1.15, 1.25):                           # (no pixel saturates)
+        changed = np.clip(np.rint(bg[0] * factor), 0, 255).astype(np.uint8)
+        assert np.mean(compensated.classify(changed) == BACKGROUND) > 0.95, factor
+    local = bg[0].copy()                                        # a shadow on a third of it
+    local[:, :10] = np.rint(local[:, :10] * 0.6).astype(np.uint8)
+    assert np.mean(compensated.classify(local)[:, :10] == SHADOW) > 0.95
+    model = BackgroundModel.fit(bg, SilhouetteConfig(gain_compensation=False))   # the rules
     same = bg[0]
     assert np.all(model.classify(same) == BACKGROUND)
     darker = np.rint(bg[0] * 0.6).astype(np.uint8)

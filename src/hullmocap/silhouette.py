@@ -12,6 +12,13 @@ frames of the empty scene. A new colour ``I`` is compared in units of ``sigma``:
   (darker, same chromaticity), with ``1 <= alpha <= highlight_alpha_max`` an illumination change;
   both are background. Everything else is the person.
 
+With ``gain_compensation`` (the default) each frame's global colour gain is divided out first:
+per channel the median of frame / mean over a grid of pixels (the person and the shadows are a
+small share of them), the expected colour ``gain * mu`` clipped at 255 as the camera clips.
+Auto-exposure and daylight change a whole image's brightness; the static model's highlight
+test takes only gains up to ``highlight_alpha_max``, and per-pixel adaptation cannot follow
+pixels the person stands in front of.
+
 The chromaticity test's sigma is capped (``shadow_sigma_max``): with a noisy camera (sensor
 noise of 6 grey levels and more) ``shadow_cd`` sigmas are 30 levels of colour, and skin in
 front of a skin-coloured wall, darker and of nearly its hue, passed for the wall's shadow (the
@@ -34,6 +41,8 @@ import numpy as np
 from numba import njit, prange
 
 BACKGROUND, FOREGROUND, SHADOW, HIGHLIGHT = 0, 1, 2, 3
+#: background pixels darker than this (grey levels) say little about the gain
+_GAIN_MIN_LEVEL = 10.0
 
 
 @dataclass(frozen=True)
@@ -51,6 +60,7 @@ class SilhouetteConfig:
     min_component_fraction: float = 0.02  # keep components >= this fraction of the largest
     min_component_area: int = 12        # ... and of at least this many pixels
     adaptation_rate: float = 0.0        # 0 = static model; else per-frame update of background pixels
+    gain_compensation: bool = True      # each frame's global colour gain divided out first
 
     def __post_init__(self):
         for key in ("sigma_floor", "background_d2", "shadow_cd", "shadow_alpha_min", "shadow_sigma_max"):
@@ -99,12 +109,24 @@ class BackgroundModel:
                              f"background, got {img.shape[1]}x{img.shape[0]}")
         return np.ascontiguousarray(img)
 
-    def classify(self, frame, name: str = "frame") -> np.ndarray:
-        """Raw per-pixel classes (H, W) uint8: BACKGROUND, FOREGROUND, SHADOW, HIGHLIGHT."""
+    def gain(self, frame) -> np.ndarray:
+        """The frame's global colour gain against the background (3,) float32, BGR: per
+        channel the median of frame / mean over every 4th pixel of every 4th row (the person
+        and the shadows are a small share of them), 1 where ``gain_compensation`` is off."""
+        if not self.config.gain_compensation:
+            return np.ones(3, np.float32)
+        out = np.ones(3, np.float32)
+        _gain(np.asarray(frame), self.mean, np.float32(_GAIN_MIN_LEVEL), out)
+        return out
+
+    def classify(self, frame, name: str = "frame", gain: np.ndarray | None = None) -> np.ndarray:
+        """Raw per-pixel classes (H, W) uint8: BACKGROUND, FOREGROUND, SHADOW, HIGHLIGHT;
+        ``gain`` (3,) the frame's (:meth:`gain` when None)."""
         img = self._check(frame, name)
         c = self.config
+        gain = self.gain(img) if gain is None else np.asarray(gain, np.float32)
         out = np.empty(self.shape, np.uint8)
-        _classify(img, self.mean, self.sigma, np.float32(c.background_d2), np.float32(c.shadow_cd ** 2),
+        _classify(img, self.mean, self.sigma, gain, np.float32(c.background_d2), np.float32(c.shadow_cd ** 2),
                   np.float32(c.shadow_alpha_min), np.float32(c.highlight_alpha_max),
                   np.float32(c.shadow_sigma_max), out)
         return out
@@ -115,11 +137,12 @@ class BackgroundModel:
         With ``adaptation_rate > 0`` the model then follows slow illumination changes: the
         mean of every background pixel moves toward the frame by that fraction.
         """
-        raw = self.classify(frame, name) == FOREGROUND
+        img = self._check(frame, name)
+        gain = self.gain(img)
+        raw = self.classify(img, name, gain) == FOREGROUND
         mask = clean_mask(raw, self.config)
         if self.config.adaptation_rate > 0:
-            _adapt(np.ascontiguousarray(np.asarray(frame)), mask, self.mean,
-                   np.float32(self.config.adaptation_rate))
+            _adapt(np.ascontiguousarray(img), mask, self.mean, gain, np.float32(self.config.adaptation_rate))
         return mask
 
 
@@ -195,7 +218,7 @@ def _stack(frames, name: str) -> np.ndarray:
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def _classify(img, mean, sigma, bg_d2, cd2_max, alpha_min, alpha_max, cd_sigma_max, out):
+def _classify(img, mean, sigma, gain, bg_d2, cd2_max, alpha_min, alpha_max, cd_sigma_max, out):
     h, w = out.shape
     for r in prange(h):
         for c in range(w):
@@ -205,7 +228,7 @@ def _classify(img, mean, sigma, bg_d2, cd2_max, alpha_min, alpha_max, cd_sigma_m
             for k in range(3):
                 s = sigma[r, c, k]
                 x = np.float32(img[r, c, k])
-                m = mean[r, c, k]
+                m = min(mean[r, c, k] * gain[k], np.float32(255.0))       # the camera clips
                 z = (x - m) / s
                 d2 += z * z
                 num += x * m / (s * s)
@@ -216,7 +239,8 @@ def _classify(img, mean, sigma, bg_d2, cd2_max, alpha_min, alpha_max, cd_sigma_m
             alpha = num / den if den > 0 else np.float32(0.0)
             cd2 = np.float32(0.0)
             for k in range(3):
-                z = (np.float32(img[r, c, k]) - alpha * mean[r, c, k]) / min(sigma[r, c, k], cd_sigma_max)
+                m = min(mean[r, c, k] * gain[k], np.float32(255.0))
+                z = (np.float32(img[r, c, k]) - alpha * m) / min(sigma[r, c, k], cd_sigma_max)
                 cd2 += z * z
             if cd2 <= cd2_max and alpha_min <= alpha < 1.0:
                 out[r, c] = 2
@@ -226,11 +250,39 @@ def _classify(img, mean, sigma, bg_d2, cd2_max, alpha_min, alpha_max, cd_sigma_m
                 out[r, c] = 1
 
 
+@njit(cache=True)
+def _gain(img, mean, min_level, out):
+    """Per channel, the median of img / mean over every 4th pixel of every 4th row where the
+    mean is at least ``min_level``, by a histogram of the ratio (1/256 bins over [0, 4)); left
+    at 1 where fewer than 16 pixels count. A compiled loop: numpy's median over the sample
+    took 0.26 ms per camera and frame, this 0.02."""
+    h, w = img.shape[0], img.shape[1]
+    bins = 1024
+    for k in range(3):
+        hist = np.zeros(bins, np.int64)
+        n = 0
+        for r in range(0, h, 4):
+            for c in range(0, w, 4):
+                m = mean[r, c, k]
+                if m >= min_level:
+                    b = int(np.float32(img[r, c, k]) / m * 256.0)
+                    hist[min(b, bins - 1)] += 1
+                    n += 1
+        if n < 16:
+            continue
+        half, acc = (n + 1) // 2, 0
+        for b in range(bins):
+            acc += hist[b]
+            if acc >= half:
+                out[k] = (b + 0.5) / 256.0
+                break
+
+
 @njit(parallel=True, cache=True)
-def _adapt(img, mask, mean, rate):
+def _adapt(img, mask, mean, gain, rate):
     h, w = mask.shape
     for r in prange(h):
         for c in range(w):
             if not mask[r, c]:
                 for k in range(3):
-                    mean[r, c, k] += rate * (np.float32(img[r, c, k]) - mean[r, c, k])
+                    mean[r, c, k] += rate * (np.float32(img[r, c, k]) / gain[k] - mean[r, c, k])
