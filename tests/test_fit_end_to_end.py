@@ -94,7 +94,7 @@ def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendere
 #: improved mode over the shared BVH files' whole clips (151-274 frames; benchmarks/eval_long.py,
 #: docs/fitting.md), mm: the walks meet the issue's target (measured 42.3 and 33.1), asserted;
 #: cmu_131 (54.4) does not, and is held to today's figure with a margin (a guard against
-#: regressions, not the target). mocapbank (66.1) is left to eval_long.py: one wrong decision
+#: regressions, not the target). mocapbank (65.9) is left to eval_long.py: one wrong decision
 #: in its turned middle cascades, so small changes to the trackers move it between 63 and 116
 #: mm (docs/tracking.md), which would make a limit there flap.
 WHOLE_CLIP_LIMITS = {"bvhtoolbox_walk01.bvh": BVH_TARGET, "cmu_12_01_walk.bvh": BVH_TARGET,
