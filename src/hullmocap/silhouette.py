@@ -8,13 +8,15 @@ frames of the empty scene. A new colour ``I`` is compared in units of ``sigma``:
   ``background_d2`` -> background;
 - otherwise the brightness distortion ``alpha`` (the gain that best explains ``I`` as
   ``alpha * mu``) and the chromaticity distortion ``cd = |(I - alpha mu) / min(sigma,
-  shadow_sigma_max)|`` (what the gain cannot explain) decide: ``cd <= shadow_cd`` with ``shadow_alpha_min <= alpha < 1`` is a shadow
-  (darker, same chromaticity), with ``1 <= alpha <= highlight_alpha_max`` an illumination change;
-  both are background. Everything else is the person.
+  shadow_sigma_max)|`` (what the gain cannot explain) decide: ``cd <= shadow_cd`` with
+  ``shadow_alpha_min <= alpha < 1`` is a shadow (darker, same chromaticity), with
+  ``1 <= alpha <= highlight_alpha_max`` an illumination change; both are background.
+  Everything else is the person.
 
 With ``gain_compensation`` (the default) each frame's global colour gain is divided out first:
 per channel the median of frame / mean over a grid of pixels (the person and the shadows are a
-small share of them), the expected colour ``gain * mu`` clipped at 255 as the camera clips.
+small share of them: a person filling most of a view biases it), the expected colour
+``gain * mu`` clipped at 255 as the camera clips.
 Auto-exposure and daylight change a whole image's brightness; the static model's highlight
 test takes only gains up to ``highlight_alpha_max``, and per-pixel adaptation cannot follow
 pixels the person stands in front of.
@@ -135,7 +137,8 @@ class BackgroundModel:
         """The silhouette (H, W) bool of ``frame`` (H, W, 3) uint8, cleaned up (module docstring).
 
         With ``adaptation_rate > 0`` the model then follows slow illumination changes: the
-        mean of every background pixel moves toward the frame by that fraction.
+        mean of every background pixel moves toward the frame (divided by its gain) by that
+        fraction.
         """
         img = self._check(frame, name)
         gain = self.gain(img)
@@ -255,7 +258,7 @@ def _gain(img, mean, min_level, out):
     """Per channel, the median of img / mean over every 4th pixel of every 4th row where the
     mean is at least ``min_level``, by a histogram of the ratio (1/256 bins over [0, 4)); left
     at 1 where fewer than 16 pixels count. A compiled loop: numpy's median over the sample
-    took 0.26 ms per camera and frame, this 0.02."""
+    took 0.26 ms per camera and frame at 320x240, this 0.04."""
     h, w = img.shape[0], img.shape[1]
     bins = 1024
     for k in range(3):
