@@ -116,20 +116,36 @@ def test_fit_config_is_checked():
     assert FitConfig(mode="paper", ankle_model=True).uses("ankle_model")
 
 
+#: a T pose's head, hands and feet (5, 3) m, for the torso tests on hand-made occupancies
+T_POSE = np.array([[0, 0, 1.72], [-0.8, 0, 1.5], [0.8, 0, 1.5], [-0.1, 0, 0.05], [0.1, 0, 0.05]])
+TORSO_GRID = VoxelGrid.from_bounds([-1, -1, 0], [1, 1, 2], 64)
+
+
+def _torso_box(deg: float):
+    """A box "torso" (36 x 18 x 60 cm, centred 1.2 m up) turned ``deg`` degrees about the
+    vertical, on TORSO_GRID: (occupancy, its right axis (3,))."""
+    a = math.radians(deg)
+    right, fwd = np.array([math.cos(a), math.sin(a), 0]), np.array([-math.sin(a), math.cos(a), 0])
+    rel = TORSO_GRID.centres().reshape(TORSO_GRID.shape + (3,)) - np.array([0, 0, 1.2])
+    occ = (np.abs(rel @ right) < 0.18) & (np.abs(rel @ fwd) < 0.09) & (np.abs(rel[..., 2]) < 0.3)
+    return occ, right
+
+
+def _torso_pca(occ, config: FitConfig = FitConfig(), right0=None):
+    """SkeletonFitter._torso_pca on ``occ`` with the previous neck 1.5 m up and, given
+    ``right0`` (3,), the previous shoulder line along it: (frame, centre, voxel count)."""
+    fitter = SkeletonFitter(BodyDims(), TORSO_GRID, config)
+    fitter.start(T_POSE, occ)
+    fitter.state.neck = np.array([0, 0, 1.5])
+    if right0 is not None:
+        fitter.state.torso = body_frame(np.asarray(right0, float), np.array([0, 0, 1.0]))
+    return fitter._torso_pca(Occupancy(TORSO_GRID, occ))
+
+
 def test_torso_pca_finds_a_turned_box():
     """A box-shaped "torso" turned 30 degrees about the vertical: the shoulder line is found."""
-    grid = VoxelGrid.from_bounds([-1, -1, 0], [1, 1, 2], 64)
-    c = grid.centres().reshape(grid.shape + (3,))
-    a = math.radians(30)
-    right, fwd = np.array([math.cos(a), math.sin(a), 0]), np.array([-math.sin(a), math.cos(a), 0])
-    rel = c - np.array([0, 0, 1.2])
-    occ = (np.abs(rel @ right) < 0.18) & (np.abs(rel @ fwd) < 0.09) & (np.abs(rel[..., 2]) < 0.3)
-    dims = BodyDims()
-    fitter = SkeletonFitter(dims, grid, FitConfig())
-    feats = np.array([[0, 0, 1.72], [-0.8, 0, 1.5], [0.8, 0, 1.5], [-0.1, 0, 0.05], [0.1, 0, 0.05]])
-    fitter.start(feats, occ)
-    fitter.state.neck = np.array([0, 0, 1.5])
-    frame, centre, n = fitter._torso_pca(Occupancy(grid, occ))
+    occ, right = _torso_box(30)
+    frame, centre, n = _torso_pca(occ)
     assert n > 100
     assert abs(frame[:, 0] @ right) > math.cos(math.radians(3))
     assert frame[:, 0] @ right > 0 and frame[:, 2] @ np.array([0, 0, 1.0]) > 0.99
@@ -228,19 +244,13 @@ def test_a_round_torso_keeps_its_shoulder_line():
     """A torso whose cross-section is round (a cylinder) says nothing about the shoulder line:
     steady_shoulder_line keeps the previous one (30 degrees turned); a box elongated along
     the previous line is followed (test_torso_pca_finds_a_turned_box)."""
-    grid = VoxelGrid.from_bounds([-1, -1, 0], [1, 1, 2], 64)
-    rel = grid.centres().reshape(grid.shape + (3,)) - np.array([0, 0, 1.2])
+    rel = TORSO_GRID.centres().reshape(TORSO_GRID.shape + (3,)) - np.array([0, 0, 1.2])
     occ = (np.hypot(rel[..., 0], rel[..., 1]) < 0.14) & (np.abs(rel[..., 2]) < 0.3)
     a = math.radians(30)
     right = np.array([math.cos(a), math.sin(a), 0])
-    feats = np.array([[0, 0, 1.72], [-0.8, 0, 1.5], [0.8, 0, 1.5], [-0.1, 0, 0.05], [0.1, 0, 0.05]])
     found = {}
     for steady in (True, False):
-        fitter = SkeletonFitter(BodyDims(), grid, FitConfig(steady_shoulder_line=steady))
-        fitter.start(feats, occ)
-        fitter.state.neck = np.array([0, 0, 1.5])
-        fitter.state.torso = body_frame(right, np.array([0, 0, 1.0]))
-        frame, _, _ = fitter._torso_pca(Occupancy(grid, occ))
+        frame, _, _ = _torso_pca(occ, FitConfig(steady_shoulder_line=steady), right0=right)
         found[steady] = math.degrees(math.acos(min(1.0, abs(frame[:, 0] @ right))))
     print(f"\nround torso: shoulder line moved {found[True]:.1f} deg (steady), {found[False]:.1f} deg (PCA's)")
     assert found[True] < 0.5 and found[False] > 10.0      # (the two rules differ here)
@@ -269,20 +279,11 @@ def test_an_intermediate_elongation_turns_part_of_the_way():
     toward the PCA's: a box turned 30 degrees (36 x 18 cm, the torso cylinder clips its corners:
     e about 0.55 in voxels) turns fully with the defaults, part of the way (7 degrees measured)
     with the band moved to 0.5-0.7."""
-    grid = VoxelGrid.from_bounds([-1, -1, 0], [1, 1, 2], 64)
-    c = grid.centres().reshape(grid.shape + (3,))
-    a = math.radians(30)
-    right, fwd = np.array([math.cos(a), math.sin(a), 0]), np.array([-math.sin(a), math.cos(a), 0])
-    rel = c - np.array([0, 0, 1.2])
-    occ = (np.abs(rel @ right) < 0.18) & (np.abs(rel @ fwd) < 0.09) & (np.abs(rel[..., 2]) < 0.3)
-    feats = np.array([[0, 0, 1.72], [-0.8, 0, 1.5], [0.8, 0, 1.5], [-0.1, 0, 0.05], [0.1, 0, 0.05]])
+    occ, _ = _torso_box(30)
     turned = {}
     for band in ((0.10, 0.20), (0.5, 0.7)):
-        fitter = SkeletonFitter(BodyDims(), grid, FitConfig(elongation_low=band[0], elongation_high=band[1]))
-        fitter.start(feats, occ)
-        fitter.state.neck = np.array([0, 0, 1.5])
-        fitter.state.torso = body_frame(np.array([1.0, 0, 0]), np.array([0, 0, 1.0]))
-        frame, _, _ = fitter._torso_pca(Occupancy(grid, occ))
+        frame, _, _ = _torso_pca(occ, FitConfig(elongation_low=band[0], elongation_high=band[1]),
+                                 right0=(1.0, 0.0, 0.0))
         turned[band] = math.degrees(math.atan2(frame[1, 0], frame[0, 0]))
     print(f"\nbox turned 30 deg: shoulder line turned {turned[(0.10, 0.20)]:.1f} (defaults), "
           f"{turned[(0.5, 0.7)]:.1f} deg (band 0.5-0.7)")
