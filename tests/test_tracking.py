@@ -508,7 +508,7 @@ def test_the_audit_trusts_only_points_seen_by_three_cameras(rendered):
     near, holds = np.arange(5), np.ones(5, bool)
     for support, moved in ((np.array([4, 4, 4, 4, 2]), False), (np.array([4, 4, 4, 4, 3]), True)):
         tracker._trusted = before.copy()
-        tracker._update_trust(xyz, points, near, holds, support)
+        tracker._update_trust(xyz, points, near, holds, tracker._supported(support))
         assert np.allclose(tracker._trusted[4], points[4]) == moved
         assert np.allclose(tracker._trusted[3], points[3])   # the left foot: seen by four
 

@@ -72,7 +72,8 @@ against paper mode (docs/fitting.md):
   Where the cross-section is round (cameras whose viewing axes pair up carve a round torso;
   the paper's rule then takes whichever eigenvector lies nearer the previous line, and the
   shoulder line wanders or jumps by 90 degrees) the shoulders keep their heading; a person
-  turning keeps a clearly elongated torso, so a turn is followed with no lag.
+  turning keeps a clearly elongated torso, so a turn is followed with little lag (where the
+  eigenvector nearer the previous line is the narrower axis, e < 0, the previous line is kept).
 
 Not on by default (measured, no better on average; docs/fitting.md):
 
@@ -299,7 +300,7 @@ class _Turning:
 
 def _turn_toward(prev: np.ndarray, new: np.ndarray, up: np.ndarray, share: float) -> np.ndarray:
     """The unit direction ``share`` (0..1) of the way from ``prev`` (3,), laid onto the plane
-    across ``up`` (3,, unit), to ``new`` (3,, unit, in that plane), turning about ``up``."""
+    across ``up`` (3,) unit, to ``new`` (3,) unit and in that plane, turning about ``up``."""
     start = prev - float(prev @ up) * up
     norm = math.sqrt(float(start @ start))
     if norm < 1e-9:

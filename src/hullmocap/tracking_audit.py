@@ -30,8 +30,8 @@ Per audited frame:
    members sit on) nearest, in sum, each member's *trusted position*, carried on with its
    velocity for up to 8 frames (where it last sat alone on a skin point seen on a blob by
    ``audit_support`` cameras, apart from its partner: what a tracker on the wrong blob has not
-   yet overwritten, once the tracker is alone there); 1 m per metre beyond arm's reach; for a hand ``audit_side_w`` times its
-   distance to its own shoulder minus that to the other's (a bonus on its own side, a cost on
+   yet overwritten, once the tracker is alone there); 1 m per metre beyond arm's reach; for a
+   hand ``audit_side_w`` times its distance to its own shoulder minus that to the other's (a bonus on its own side, a cost on
    the other's: the cue that decides when the hands come apart above the head; one-sided, it
    passed 10 of 12 reach seeds instead of 12), for feet the wrong way round along the body's
    lateral axis ``audit_side_w`` per metre. The result is taken only when it beats the pair as
@@ -104,9 +104,10 @@ class SkinAudit:
         holds = (dist[np.arange(len(xyz)), near] < cfg.audit_on_m) & np.array(
             [self._plausible(i, xyz[i]) for i in range(len(xyz))])
         dropped = self._drop_borrowed_views(uv, points, seen, near, holds, reinit)
-        self._update_trust(xyz, points, near, holds, support)
+        supported = self._supported(support)                                     # (P,)
+        self._update_trust(xyz, points, near, holds, supported)
         head = xyz[0] if np.isfinite(xyz[0]).all() else self.xyz[0]
-        clean = (~(dist < cfg.audit_on_m).any(axis=0) & (support >= min(cfg.audit_support, len(self.rig)))
+        clean = (~(dist < cfg.audit_on_m).any(axis=0) & supported
                  & (np.linalg.norm(points - head, axis=1) > cfg.audit_head_m))         # (P,)
         moved = False
         for pair in PAIRS:
@@ -140,21 +141,25 @@ class SkinAudit:
                     break
         return dropped
 
-    def _update_trust(self, xyz, points, near, holds, support) -> None:
+    def _supported(self, support) -> np.ndarray:
+        """Which skin points (``support`` (P,): cameras that see each on a blob) are seen by
+        ``audit_support`` cameras (all of them on a smaller rig): (P,) bool."""
+        return np.asarray(support) >= min(self.config.audit_support, len(self.rig))
+
+    def _update_trust(self, xyz, points, near, holds, supported) -> None:
         """A hand or foot sitting alone on a skin point (nobody else on it), plausibly, and
         apart from its partner (hands ``audit_apart_m``, feet ``feet_apart_m``: closer, which
         is which is a guess) is trusted there, if the point is seen on a blob by
-        ``audit_support`` cameras (``support`` (P,); the standard of a clean point: a point
+        ``audit_support`` cameras (``supported`` (P,) bool; the standard of a clean point: a point
         one camera's blob supports is where a tracker that jumped onto a merged blob sits,
         and trusting it there made the jump permanent in mocapbank's crouch: whole clip 71.2
         -> 66.1 mm); the velocity from consecutive trusted frames."""
         cfg, now = self.config, self._audit_frame
-        enough = min(cfg.audit_support, len(self.rig))
         for pair, close in zip(PAIRS, (cfg.audit_apart_m, cfg.feet_apart_m)):
             for i, j in (pair, pair[::-1]):
                 apart = not np.linalg.norm(xyz[i] - xyz[j]) <= close      # (NaN: apart)
                 alone = not any(holds[o] and near[o] == near[i] for o in range(len(xyz)) if o != i)
-                if holds[i] and apart and alone and support[near[i]] >= enough:
+                if holds[i] and apart and alone and supported[near[i]]:
                     step = points[near[i]] - self._trusted[i]
                     self._trusted_v[i] = (0.5 * self._trusted_v[i] + 0.5 * step
                                           if self._trusted_at[i] == now - 1 else 0.0)
