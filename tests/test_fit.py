@@ -377,6 +377,26 @@ def test_pelvis_from_hull_puts_the_pelvis_over_the_hip_cross_section(inputs):
                        d.scene.dims.segments.neck_pelvis, atol=1e-9)
 
 
+def test_hip_line_from_the_hull_cross_section():
+    """pelvis_yaw_from_hull (off by default): the hip line is the long axis of the hull's
+    section across the spine at the pelvis, as far as the section is elongated: a box hip
+    section (36 x 18 cm) turned 25 degrees from the torso's right is followed, a round one
+    (which is what 4 cameras carve of a real pelvis: docs/fitting.md) keeps the torso's right."""
+    fitter = SkeletonFitter(BodyDims(), TORSO_GRID, FitConfig(pelvis_yaw_from_hull=True))
+    rel = TORSO_GRID.centres().reshape(TORSO_GRID.shape + (3,)) - np.array([0, 0, 1.0])
+    a = math.radians(25)
+    hip, fwd = np.array([math.cos(a), math.sin(a), 0]), np.array([-math.sin(a), math.cos(a), 0])
+    slab = np.abs(rel[..., 2]) < 0.1
+    boxed = slab & (np.abs(rel @ hip) < 0.18) & (np.abs(rel @ fwd) < 0.09)
+    rounded = slab & (np.hypot(rel[..., 0], rel[..., 1]) < 0.14)
+    right, up, pelvis = np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), np.array([0, 0, 1.0])
+    line = fitter._hip_line(Occupancy(TORSO_GRID, boxed), pelvis, up, right)
+    # within 6 degrees: the section is 9 voxels of 3.1 cm across (measured 4.9 off at 64^3, 1.0 at 128^3)
+    assert line @ hip > math.cos(math.radians(6)) and abs(line @ up) < 1e-9
+    assert np.allclose(fitter._hip_line(Occupancy(TORSO_GRID, rounded), pelvis, up, right), right, atol=1e-6)
+    assert np.array_equal(fitter._hip_line(Occupancy(TORSO_GRID, ~slab & slab), pelvis, up, right), right)
+
+
 def test_a_hand_out_of_reach_is_carried_with_its_shoulder_and_passed_back(inputs):
     """hands_in_reach: a hand tracker that went onto a foot (frames 30-37 of wave, the left
     hand's feature at the right foot) is not followed: the hand is held where it was relative

@@ -80,6 +80,9 @@ Not on by default (measured, no better on average; docs/fitting.md):
 - ``pelvis_from_hull``: the spine turns about the neck so that the pelvis lies over the
   centroid of the hull's cross-section at hip height (within ``radii.torso``, ``pelvis_slab``
   up and down), instead of following the torso's PCA axis rigidly.
+- ``pelvis_yaw_from_hull``: the hip line turns onto the long axis of the hull's section across
+  the spine at the pelvis, as far as that section is elongated (the rule of
+  ``steady_shoulder_line``); 4 cameras carve the pelvis nearly round, so it rarely moves.
 
 The joints written out are a rigid skeleton: every bone of the standard skeleton keeps its
 length (the foot joint is at ``shank`` from the knee, toward the tracked foot centre), so that
@@ -118,10 +121,11 @@ RELOCATE_M = 0.20
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
                 "wide_search", "feet_from_hull", "shoulder_reach", "hands_in_reach", "guide_trackers",
                 "smooth_features", "steady_shoulder_line",
-                "pelvis_from_hull")
+                "pelvis_from_hull", "pelvis_yaw_from_hull")
 #: the improvements that improved mode switches on by default (docs/fitting.md measures each;
-#: pelvis_from_hull is off: -1.8 to +0.3 mm, no better on average)
-IMPROVED_DEFAULTS = tuple(k for k in IMPROVEMENTS if k != "pelvis_from_hull")
+#: pelvis_from_hull is off: -1.8 to +0.3 mm, no better on average; pelvis_yaw_from_hull: 0.0 to
+#: +0.2 mm)
+IMPROVED_DEFAULTS = tuple(k for k in IMPROVEMENTS if k not in ("pelvis_from_hull", "pelvis_yaw_from_hull"))
 
 
 @dataclass(frozen=True)
@@ -166,6 +170,7 @@ class FitConfig:
     smooth_features: bool | None = None
     steady_shoulder_line: bool | None = None
     pelvis_from_hull: bool | None = None
+    pelvis_yaw_from_hull: bool | None = None
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -427,6 +432,8 @@ class SkeletonFitter:
         if cfg.uses("pelvis_from_hull") and torso is None and not _keep_torso:
             up, pelvis_pos = self._pelvis_from_hull(occ, neck, pelvis_pos, up)
         pelvis = body_frame(right, up) if cfg.uses("pelvis_follows_torso") else st.pelvis
+        if cfg.uses("pelvis_yaw_from_hull") and torso is None and not _keep_torso:
+            pelvis = body_frame(self._hip_line(occ, pelvis_pos, pelvis[:, 2], pelvis[:, 0]), pelvis[:, 2])
         p = np.zeros((15, 3))
         p[JI["head"]], p[JI["neck"]], p[JI["pelvis"]] = head, neck, pelvis_pos
         p[JI["l_shoulder"]] = neck - seg.neck_shoulder * right
@@ -592,6 +599,35 @@ class SkeletonFitter:
         centre = np.array([*pts[:, :2].mean(axis=0), pelvis_pos[2]])
         up = normalize(neck - centre)
         return up, neck - self.dims.segments.neck_pelvis * up
+
+    def _hip_line(self, occ: Occupancy, pelvis_pos, up, right):
+        """The hip line (3,) unit: the long axis of the hull's cross-section across ``up`` at
+        the pelvis (voxels within ``radii.torso`` of the spine axis, ``pelvis_slab`` metres up
+        or down), sign nearest ``right``, taken as far as the section is elongated (as
+        ``steady_shoulder_line``); ``right`` where fewer than 10 voxels lie there."""
+        r, half, cfg = self.dims.radii.torso, self.config.pelvis_slab, self.config
+        reach = np.full(3, r + half)
+        pts = occ.points_in_box(pelvis_pos - reach, pelvis_pos + reach)
+        rel = pts - pelvis_pos
+        along = rel @ up
+        perp = rel - along[:, None] * up
+        keep = (np.abs(along) <= half) & (np.einsum("ij,ij->i", perp, perp) <= r * r)
+        perp = perp[keep]
+        if len(perp) < 10:
+            return right
+        perp = perp - perp.mean(axis=0)
+        fwd = cross(up, right)
+        a, b = perp @ right, perp @ fwd
+        caa, cbb, cab = float(a @ a), float(b @ b), float(a @ b)
+        angle = 0.5 * math.atan2(2 * cab, caa - cbb)          # the long axis, from right
+        big = 0.5 * (caa + cbb) + math.hypot(0.5 * (caa - cbb), cab)
+        small = caa + cbb - big
+        line = math.cos(angle) * right + math.sin(angle) * fwd
+        if float(line @ right) < 0:
+            line = -line
+        elongation = (big - small) / max(big + small, 1e-12)
+        share = (elongation - cfg.elongation_low) / (cfg.elongation_high - cfg.elongation_low)
+        return _turn_toward(right, line, up, float(np.clip(share, 0.0, 1.0)))
 
     def _flat_foot_ankle(self, foot: np.ndarray, pelvis: np.ndarray) -> np.ndarray:
         """The ankle (3,) of a foot flat on the floor, toes along the pelvis's forward:
