@@ -167,6 +167,55 @@ def test_the_spine_is_two_bones_straight_unless_asked_to_bend(scenes, bvh_files)
 
 
 
+def _clavicle_elevation(joints: np.ndarray, side: str) -> np.ndarray:
+    """Degrees (F,) of the neck-to-shoulder direction above the plane across the spine."""
+    up = joints[:, J["neck"]] - joints[:, J["pelvis"]]
+    up /= np.linalg.norm(up, axis=1, keepdims=True)
+    c = joints[:, J[f"{side}_shoulder"]] - joints[:, J["neck"]]
+    c /= np.linalg.norm(c, axis=1, keepdims=True)
+    return np.degrees(np.arcsin(np.sum(c * up, axis=1)))
+
+
+def test_clavicle_dirs_drop_the_files_rest_geometry_and_keep_its_motion():
+    """clavicle_dirs: a file's clavicle at its rest direction (here 25 degrees up and 10
+    forward of the shoulder line, as CMU's neck joint lies below the shoulders) becomes the
+    synthetic rest clavicle, along the torso's right; a shrug of 10 degrees from rest stays a
+    10-degree shrug; the torso's own turn is followed."""
+    from scipy.spatial.transform import Rotation
+    from hullmocap.synth.retarget import clavicle_dirs
+    up, right = np.array([0, 0, 1.0]), np.array([1.0, 0, 0])
+    tilt = Rotation.from_euler("yz", [-25, 10], degrees=True)       # up 25, forward 10 (right side)
+    rest = tilt.apply(right)
+    shrug = Rotation.from_rotvec(np.radians(-10) * np.array([0, 1.0, 0]))   # about forward: up
+    turn = Rotation.from_euler("z", 40, degrees=True)                # the whole body turned
+    file_dirs = np.stack([rest, shrug.apply(rest), turn.apply(rest)])
+    chords = np.stack([up, up, up])
+    hips = np.stack([right, right, turn.apply(right)])
+    out = clavicle_dirs(file_dirs, chords, hips, rest, up, right, 1.0)
+    assert np.allclose(out[0], right, atol=1e-9)
+    assert np.degrees(np.arcsin(out[1] @ up)) == pytest.approx(10.0, abs=0.5)
+    assert np.allclose(out[2], turn.apply(right), atol=1e-9)
+    assert np.allclose(np.linalg.norm(out, axis=1), 1.0)
+
+
+def test_bvh_clavicles_keep_the_init_poses_geometry(bvh_files):
+    """A BVH capture's clavicles with clavicles="rest" start where the init pose
+    has them, along the shoulder line: over each shared clip their elevation stays near 0 on
+    average (measured -1.2 to 3.1 degrees; the files' own neck-to-shoulder directions, with
+    clavicles="file", lie 6 to 26 degrees off it: the files' skeletons, not motion), and
+    cmu_131's shrugs (7.8 degrees sd) are kept."""
+    for f in bvh_files:
+        cfg = SynthConfig(motion=str(f), frames=200, **SMALL)
+        rest = build_scene(replace(cfg, clavicles="rest")).joints[10 + 15:]    # after init and blend
+        file = build_scene(cfg).joints[10 + 15:]                               # the default
+        for side in "lr":
+            mean_rest, mean_file = _clavicle_elevation(rest, side).mean(), _clavicle_elevation(file, side).mean()
+            assert abs(mean_rest) < 7.0, (f.name, side, mean_rest)
+            assert abs(mean_file) > 5.0, (f.name, side, mean_file)
+        if f.name == "cmu_131_01.bvh":
+            assert _clavicle_elevation(rest, "l").std() > 4.0
+
+
 def test_every_motion_keeps_bone_lengths_and_starts_in_the_init_pose(scenes):
     for name, sc in scenes.items():
         L = _bone_lengths(sc.joints)

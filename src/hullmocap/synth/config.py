@@ -31,6 +31,8 @@ class SynthConfig:
     bvh_up_axis: str = "y"             # BVH: the file's up axis, "y" (the convention) or "z"
     spine: str = "rigid"               # BVH: "rigid" (one straight bone, pelvis to neck) or
     #                                    "bent" (bends at the chest as the file's spine does)
+    clavicles: str = "file"            # BVH: "file" (the file's neck-to-shoulder directions) or
+    #                                    "rest" (their motion from the file's rest pose)
     body_height: float = 1.74          # metres, floor to the top of the head
     body: dict = field(default_factory=dict)  # body.toml tables giving the proportions (then
     #                                           body_height is ignored: the geometry decides)
@@ -82,6 +84,7 @@ class SynthConfig:
         need(0 <= self.shadow_strength < 1, "shadow_strength", "a number in [0, 1)")
         need(self.bvh_up_axis in ("y", "z"), "bvh_up_axis", "'y' or 'z'")
         need(self.spine in ("rigid", "bent"), "spine", "'rigid' or 'bent'")
+        need(self.clavicles in ("rest", "file"), "clavicles", "'rest' or 'file'")
         need(self.drift_period_s > 0, "drift_period_s", "a positive number of seconds")
         need(len(self.light) == 3 and self.light[2] > 0, "light",
              "a direction toward a light above the floor (3 numbers, z > 0)")

@@ -114,7 +114,8 @@ def build_motion(config: SynthConfig, dims: BodyDims, shape: BodyShape) -> tuple
         raise ValueError(f"motion: {config.motion!r} is neither a built-in motion "
                          f"({', '.join(sorted(MOTIONS))}) nor a .bvh file")
     clip = resample(load_clip(path, config.joint_map, config.bvh_up_axis), config.fps)
-    m = clip_motion(clip, dims, keep_translation=config.keep_translation, spine=config.spine)
+    m = clip_motion(clip, dims, keep_translation=config.keep_translation, spine=config.spine,
+                    clavicles=config.clavicles)
     sample = np.linspace(0, len(m) - 1, min(len(m), 60)).astype(int)
     m = MotionFrames(m.pelvis + [0.0, 0.0, _ground(m, dims, shape, sample)], m.dirs)
     n_clip = config.frames - n_init - config.blend_frames

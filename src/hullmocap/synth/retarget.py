@@ -97,12 +97,14 @@ def resolve_joint_map(motion: BvhMotion, overrides: dict[str, str] | None = None
 class BvhClip:
     """Keypoint positions of a BVH motion in the world frame (Z up), file units.
 
-    ``points``: dict keypoint -> (F, 3); ``fps``: frames per second.
+    ``points``: dict keypoint -> (F, 3); ``fps``: frames per second; ``rest``: dict keypoint
+    -> (3,) the file's rest pose (every rotation zero: its skeleton's geometry), or None.
     """
 
     points: dict
     fps: float
     source: str
+    rest: dict | None = None
 
 
 def load_clip(path: str | os.PathLike, joint_map: dict[str, str] | None = None,
@@ -113,17 +115,22 @@ def load_clip(path: str | os.PathLike, joint_map: dict[str, str] | None = None,
         raise ValueError(f"{path}: a motion needs at least 2 frames, the file has {motion.n_frames}")
     idx = resolve_joint_map(motion, joint_map)
     pos = motion.positions()
+    rest = np.zeros((len(motion.joints), 3))
+    for j, joint in enumerate(motion.joints):          # parents come first
+        rest[j] = (rest[joint.parent] if joint.parent >= 0 else 0.0) + joint.offset
     if up_axis == "y":
         pos = np.stack([pos[..., 0], -pos[..., 2], pos[..., 1]], axis=-1)
+        rest = np.stack([rest[:, 0], -rest[:, 2], rest[:, 1]], axis=-1)
     elif up_axis != "z":
         raise ValueError(f"up_axis: expected 'y' or 'z', got {up_axis!r}")
     points = {k: pos[:, i] for k, i in idx.items()}
+    rest_points = {k: rest[i] for k, i in idx.items()}
     points["chest"] = _chain_middle(motion, pos, idx)
     head_end = next((i for i, j in enumerate(motion.joints)
                      if j.parent == idx["head"] and j.is_end), None)
     if head_end is not None:   # the head centre: between the Head joint and the top of the head
         points["head"] = (pos[:, idx["head"]] + pos[:, head_end]) / 2
-    return _drop_leading_jumps(BvhClip(points, motion.fps, str(path)))
+    return _drop_leading_jumps(BvhClip(points, motion.fps, str(path), rest_points))
 
 
 def _chain_middle(motion: BvhMotion, pos: np.ndarray, idx: dict[str, int]) -> np.ndarray:
@@ -166,7 +173,7 @@ def _drop_leading_jumps(clip: BvhClip) -> BvhClip:
         return clip
     start = int(jumps[-1]) + 1
     log.info("%s: dropping the first %d frame(s), which jump to the motion", clip.source, start)
-    return BvhClip({k: v[start:] for k, v in p.items()}, clip.fps, clip.source)
+    return BvhClip({k: v[start:] for k, v in p.items()}, clip.fps, clip.source, clip.rest)
 
 
 def resample(clip: BvhClip, fps: float) -> BvhClip:
@@ -177,16 +184,23 @@ def resample(clip: BvhClip, fps: float) -> BvhClip:
     src = np.arange(n) / clip.fps
     pts = {k: np.stack([np.interp(times, src, v[:, a]) for a in range(3)], axis=1)
            for k, v in clip.points.items()}
-    return BvhClip(pts, fps, clip.source)
+    return BvhClip(pts, fps, clip.source, clip.rest)
 
 
 def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
-                drift_window_s: float = 1.0, spine: str = "rigid") -> MotionFrames:
+                drift_window_s: float = 1.0, spine: str = "rigid", clavicles: str = "file") -> MotionFrames:
     """Retarget ``clip`` onto ``dims`` (see module docstring), turned to face +Y at its start.
 
     ``spine="rigid"``: the spine is one straight bone along the file's pelvis-to-neck
     direction. ``"bent"``: it bends at the chest as the file's spine bends relative to the
     clip's first frame (:func:`spine_bend`); the pelvis-to-neck direction stays the file's.
+
+    ``clavicles="file"``: the file's neck-to-shoulder directions as they are (the synthetic
+    clavicles then leave the init pose's shoulder line for the file's geometry during the
+    blend). ``"rest"``: each clavicle turns as the file's turns away from its direction in the
+    file's rest pose, in the torso's frame (:func:`clavicle_dirs`): a file's neck joint lies
+    above or below its shoulders by its skeleton's convention (-11 to +25 degrees in the
+    shared files), which is not motion (docs/synth.md: not the default yet).
 
     The pelvis starts above the origin. By default the horizontal drift of the pelvis (a moving
     average over ``drift_window_s``) is removed, as on a treadmill, keeping sway, height and
@@ -224,8 +238,17 @@ def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
         raise ValueError(f"spine: expected 'rigid' or 'bent', got {spine!r}")
     dirs[:, B["hip_axis"]] = direction("r_hip", "l_hip")
     dirs[:, B["neck_head"]] = direction("neck", "head")
+    if clavicles not in ("rest", "file"):
+        raise ValueError(f"clavicles: expected 'rest' or 'file', got {clavicles!r}")
     for side in "lr":
         dirs[:, B[f"{side}_clavicle"]] = direction("neck", f"{side}_shoulder")
+        if clavicles == "rest" and clip.rest is not None:
+            r = clip.rest
+            dirs[:, B[f"{side}_clavicle"]] = clavicle_dirs(
+                dirs[:, B[f"{side}_clavicle"]], chord, direction("l_hip", "r_hip"),
+                normalize(r[f"{side}_shoulder"] - r["neck"]),
+                normalize(r["neck"] - (r["l_hip"] + r["r_hip"]) / 2), normalize(r["r_hip"] - r["l_hip"]),
+                -1.0 if side == "l" else 1.0)
         dirs[:, B[f"{side}_upper_arm"]] = direction(f"{side}_shoulder", f"{side}_elbow")
         dirs[:, B[f"{side}_forearm"]] = direction(f"{side}_elbow", f"{side}_wrist")
         dirs[:, B[f"{side}_thigh"]] = direction(f"{side}_hip", f"{side}_knee")
@@ -247,6 +270,27 @@ def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
             path[:, :2] = 0.0
         path[:, :2] -= path[0, :2]
     return MotionFrames(path, dirs)
+
+
+def _torso_frames(up: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) frames with columns right, forward, up from ``up`` and a rough ``right``."""
+    right = orthogonal_part(right, up)
+    return np.stack([right, np.cross(up, right), up], axis=-1)
+
+
+def clavicle_dirs(clavicle: np.ndarray, chord: np.ndarray, hips: np.ndarray, rest_clavicle: np.ndarray,
+                  rest_chord: np.ndarray, rest_hips: np.ndarray, side: float) -> np.ndarray:
+    """One clavicle's synthetic directions (F, 3): the file's ``clavicle`` (F, 3) turned, in the
+    torso's frame (up ``chord``, right along ``hips``, left-to-right hip directions; (F, 3)),
+    by the rotation that takes its rest direction (``rest_clavicle`` in the rest frame of
+    ``rest_chord``, ``rest_hips``; (3,)) onto the synthetic rest clavicle, ``side`` (-1 left,
+    +1 right) times the frame's right: the file's skeleton geometry is dropped, its clavicle's
+    motion (shrugs, protraction, the shoulders turning against the hips) kept."""
+    rest_local = _torso_frames(rest_chord, rest_hips).T @ rest_clavicle
+    turn, _ = Rotation.align_vectors([[side, 0.0, 0.0]], [rest_local])
+    frames = _torso_frames(chord, hips)                                   # (F, 3, 3)
+    local = np.einsum("fji,fj->fi", frames, clavicle)
+    return normalize(np.einsum("fij,fj->fi", frames, turn.apply(local)))
 
 
 def spine_bend(chord: np.ndarray, lower: np.ndarray, upper: np.ndarray,
