@@ -127,3 +127,46 @@ def test_a_hand_on_the_floor_beside_a_foot_leaves_the_foot(started):
     out, replaced = started.correct(feet_at((0.15, 0.0), (0.15, 0.0)), occ, RIGHT, hands)
     assert replaced.tolist() == [True, False]
     assert np.linalg.norm(out[0, :2] - [-0.15, 0.0]) < GRID.voxel_size
+
+
+def legs_occupancy(l_foot, r_foot, hips=((-0.09, 0.0, 0.9), (0.09, 0.0, 0.9)), radius=0.05):
+    """Two legs, each a rod of ``radius`` from its hip to its foot (x, y) on the floor, a foot
+    box there (as :func:`occupancy`), and a pelvis joining the hips: the hull of a person."""
+    centres = GRID.centres().reshape(GRID.shape + (3,))
+    occ = np.zeros(GRID.shape, bool)
+    for hip, (fx, fy) in zip(np.asarray(hips, float), (l_foot, r_foot)):
+        foot = np.array([fx, fy, 0.06])
+        d = foot - hip
+        t = np.clip(((centres - hip) @ d) / (d @ d), 0.0, 1.0)
+        occ |= np.linalg.norm(centres - (hip + t[..., None] * d), axis=-1) <= radius
+        x, y, z = centres[..., 0], centres[..., 1], centres[..., 2]
+        occ |= (abs(x - fx) <= 0.05) & (abs(y - fy) <= 0.125) & (z <= 0.08)
+    x, y, z = centres[..., 0], centres[..., 1], centres[..., 2]
+    occ |= (abs(x) <= 0.15) & (abs(y) <= 0.1) & (z >= 0.85) & (z <= 1.2)
+    return occ
+
+
+HIPS = np.array([[-0.09, 0.0, 0.9], [0.09, 0.0, 0.9]])
+
+
+def test_each_foot_is_given_its_own_legs_component():
+    """A narrow gait: the feet 4 cm apart laterally and out of lateral order, the left ahead;
+    the predictions (and the trackers) exchanged, as after the feet passed merged. Without the
+    hips the check follows the predictions (the feet exchanged); with them each foot takes the
+    component its own hip's leg leads to (hull_feet.leg_of), whatever the predictions say."""
+    l_foot, r_foot = (0.02, 0.25), (-0.02, -0.25)
+    occ = legs_occupancy(l_foot, r_foot)
+    hf = HullFeet(GRID, height=1.75)
+    hf.start(feet_at((-0.15, 0.0), (0.15, 0.0)), legs_occupancy((-0.15, 0.0), (0.15, 0.0)))
+    assert hf.one_foot is not None
+    exchanged = feet_at(r_foot, l_foot)
+    results = {}
+    for hips in (None, HIPS):
+        h = HullFeet(GRID, height=1.75)
+        h.start(feet_at((-0.15, 0.0), (0.15, 0.0)), legs_occupancy((-0.15, 0.0), (0.15, 0.0)))
+        h.pos = exchanged.copy()                                # the predictions exchanged
+        out, _ = h.correct(exchanged, occ, RIGHT, hips=hips)
+        results[hips is None] = out
+    assert np.linalg.norm(results[True][0, :2] - r_foot) < GRID.voxel_size       # exchanged
+    assert np.linalg.norm(results[False][0, :2] - l_foot) < GRID.voxel_size
+    assert np.linalg.norm(results[False][1, :2] - r_foot) < GRID.voxel_size

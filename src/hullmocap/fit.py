@@ -43,7 +43,9 @@ against paper mode (docs/fitting.md):
 - ``feet_from_hull``: the tracked feet are checked against the hull's components below the
   knees (:mod:`hullmocap.hull_feet`): a foot not on its own component (the colour trackers
   both on one foot, or exchanged, where the feet pass in a walk) is replaced by that
-  component's foot point; the frame is flagged ``feet_from_hull``;
+  component's foot point; the frame is flagged ``feet_from_hull``. Each foot is given a
+  component the hull connects to its own hip (the previous frame's hips, moved with the
+  head, flood the hull geodesically: ``HullFeet.correct(..., hips)``);
 - ``shoulder_reach``: a hand beyond the arm's full length from its shoulder moves the
   shoulder toward it by the excess, at most ``shoulder_shift``, and back onto the sphere of
   ``neck_shoulder`` about the neck: the clavicle turns (protracts, elevates) when a person
@@ -403,7 +405,10 @@ class SkeletonFitter:
             flags |= self._hands_in_reach(feats, last)
         if self._feet is not None and not _keep_torso:
             tracked = feats[FEET].copy()
-            feats[FEET], replaced = self._feet.correct(tracked, occ.occ, st.pelvis[:, 0], feats[HANDS])
+            hips = None
+            if last is not None:          # the hips as the previous frame had them, moved with the head
+                hips = last[[JI["l_hip"], JI["r_hip"]]] + (feats[FEATURE_INDEX["head"]] - last[JI["head"]])
+            feats[FEET], replaced = self._feet.correct(tracked, occ.occ, st.pelvis[:, 0], feats[HANDS], hips)
             if replaced.any():
                 flags |= FLAG_FEET_FROM_HULL
                 far = replaced & (np.linalg.norm(feats[FEET] - tracked, axis=1) > RELOCATE_M)

@@ -23,7 +23,17 @@ Per frame (:meth:`HullFeet.correct`):
    the pair of components that minimizes the feet's distances (on the floor plane) to where
    this module predicts them (last position + velocity, the distance trusted less the longer
    the prediction has run), plus a penalty for a left foot to the right of the right foot along
-   the pelvis's right axis. One component large enough for two feet (``merged`` times the
+   the pelvis's right axis, plus ``leg_weight`` (decisive) for a foot given a component that
+   the hull connects to the other hip. A component's leg (:func:`leg_labels`, :func:`leg_of`):
+   the hull below the hips flooded from both hip joints at once (where the fit expects them:
+   the previous frame's, moved with the head), each voxel taking the hip it is geodesically
+   nearer (:mod:`hullmocap.geodesic`); a component three quarters of whose voxels one hip
+   has is that leg's. That decides where predictions and lateral order cannot: in a narrow
+   gait the feet come apart nearly in line after passing merged, and the choice turned on 5
+   mm of lateral order (cmu_12_01, fitting alone with docs/synth.md's ``clavicles = "rest"``:
+   the feet exchanged for the rest of the capture, 20.1 -> 65.7 mm). Seeded at the true hips,
+   the leg is right for 98 % of the shared walks' foot components it names (it names 67-97 %:
+   the others are left to the rest of the cost). One component large enough for two feet (``merged`` times the
    size of one foot in the initialization frame) holds both: its sole is split in two
    (2-means on the floor plane from the predictions); a smaller one holds the foot predicted
    nearer, the other foot is raised above the slab.
@@ -54,6 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from .geodesic import seed_labels
 from .grid import VoxelGrid
 
 _NEIGHBOURS = np.ones((3, 3, 3), bool)
@@ -69,7 +80,10 @@ class HullFeetSettings:
     ``coast`` frames: the prediction moves on with the last velocity for at most this many;
     ``feet_height`` m: a merged component's voxels this far above its bottom are split in two;
     ``lateral``: weight of a left foot's distance to the right of the right foot;
-    ``hand_sole`` m: a component with a tracked hand this close to its foot point is a hand's."""
+    ``hand_sole`` m: a component with a tracked hand this close to its foot point is a hand's;
+    ``leg_share``: a component this share of whose voxels the hull connects to one hip
+    (:func:`leg_of`) hangs from that leg; ``leg_weight`` m: what giving a foot the other leg's
+    component costs in the assignment (more than any distance: decisive)."""
 
     slab: float = 0.14
     min_volume: float = 0.0006
@@ -81,6 +95,8 @@ class HullFeetSettings:
     feet_height: float = 0.15
     lateral: float = 3.0
     hand_sole: float = 0.10
+    leg_share: float = 0.75
+    leg_weight: float = 1.0
 
 
 @dataclass
@@ -93,6 +109,7 @@ class FootComponent:
     sole: np.ndarray
     foot: np.ndarray
     bottom: float
+    leg: int | None = None      # 0 left, 1 right: the hip the hull connects it to (None: unknown)
 
     @property
     def size(self) -> int:
@@ -163,11 +180,13 @@ class HullFeet:
                 self.centre_height = float(np.clip(np.mean([feet[0, 2] - a.bottom, feet[1, 2] - b.bottom]),
                                                    0.0, 0.15))
 
-    def correct(self, feet: np.ndarray, occupancy: np.ndarray, right: np.ndarray, hands=None):
+    def correct(self, feet: np.ndarray, occupancy: np.ndarray, right: np.ndarray, hands=None, hips=None):
         """``feet`` (2, 3) the tracked feet; ``right`` (3,) the pelvis's right axis; ``hands``
         (2, 3) the tracked hands, or None: a component a hand lies on is a hand's (a crouch's
-        hands below the knees), not a foot's. Returns the feet (2, 3) to fit and which (2,)
-        bool were replaced by the hull's."""
+        hands below the knees), not a foot's; ``hips`` (2, 3) left and right hip joints
+        (where the fit expects them), or None: each component's leg is the hip the hull
+        connects it to (:func:`leg_of`), and a foot is given a component of its own leg.
+        Returns the feet (2, 3) to fit and which (2,) bool were replaced by the hull's."""
         if self.pos is None:
             raise RuntimeError("HullFeet.correct: call start() on the initialization frame first")
         s = self.settings
@@ -176,6 +195,10 @@ class HullFeet:
         comps = foot_components(occupancy, self.grid, self.slab_m, s, self.centre_height)
         if hands is not None and comps:
             comps = self._without_hands(comps, np.asarray(hands, float))
+        if hips is not None and len(comps) >= 2 and np.isfinite(hips).all():
+            labels = leg_labels(occupancy, self.grid, np.asarray(hips, float))
+            for c in comps:
+                c.leg = leg_of(c.points, labels, self.grid, s.leg_share)
         self.since += 1
         pred = self.pos + self.vel * np.minimum(self.since, s.coast)[:, None]
         measured = [None, None]
@@ -261,6 +284,7 @@ def _assign(pred: np.ndarray, comps: list[FootComponent], since: np.ndarray, rig
             cost = weights[0] * _plane_dist(pred[0], pa) + weights[1] * _plane_dist(pred[1], pb)
             if right is not None:
                 cost += s.lateral * max(0.0, -float((pb - pa)[:2] @ np.asarray(right, float)[:2]))
+            cost += s.leg_weight * ((comps[a].leg == 1) + (comps[b].leg == 0))
             if cost < best:
                 best, pair = cost, (a, b)
     return pair
@@ -269,7 +293,9 @@ def _assign(pred: np.ndarray, comps: list[FootComponent], since: np.ndarray, rig
 def _split(comp: FootComponent, pred: np.ndarray, s: HullFeetSettings, centre_height: float) -> np.ndarray:
     """Both feet's points (2, 3) on one merged component: its voxels up to ``feet_height``
     above its bottom (both feet, one of them perhaps raised) split in two by 2-means on the
-    floor plane started from the predictions; each half's foot point as a component's."""
+    floor plane started from the predictions; each half's foot point as a component's. (Split
+    by the legs the hull connects them to instead, :func:`leg_of`, the halves' centroids are
+    worse: the two hips' fronts meet inside the contact; walk01 30.8 -> 31.8 mm end to end.)"""
     pts = comp.points[comp.points[:, 2] <= comp.bottom + s.feet_height]
     centres = pred[:, :2].copy()
     near = np.zeros(len(pts), int)
@@ -287,3 +313,34 @@ def _split(comp: FootComponent, pred: np.ndarray, s: HullFeetSettings, centre_he
             bottom = comp.bottom + (zmin - float(comp.points[:, 2].min()))      # the half's own
             out[k] = [*sole[:, :2].mean(axis=0), bottom + centre_height]
     return out
+
+
+def leg_labels(occupancy: np.ndarray, grid: VoxelGrid, hips: np.ndarray) -> np.ndarray:
+    """(X, Y, Z') int8, Z' the layers up to the hips: 1 where the hull's voxel is
+    geodesically nearer the left hip of ``hips`` (2, 3) metres, 2 the right
+    (:func:`hullmocap.geodesic.seed_labels`), 0 unreached. A hip outside the hull seeds from
+    the nearest occupied voxel within 2 voxels of it (none: it floods nothing)."""
+    size, origin = grid.voxel_size, np.asarray(grid.origin, float)
+    top = int(np.clip(math.floor((float(hips[:, 2].max()) - origin[2]) / size) + 2, 1, grid.shape[2]))
+    mask = occupancy[:, :, :top]
+    seeds = []
+    for hip in hips:
+        ijk = np.floor((hip - origin) / size).astype(int)
+        lo, hi = np.maximum(ijk - 2, 0), np.minimum(ijk + 3, mask.shape)
+        box = np.argwhere(mask[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]) + lo
+        seeds.append(box[np.argmin(((box - ijk) ** 2).sum(axis=1))] if len(box) else np.array([-1, -1, -1]))
+    return seed_labels(mask, np.array(seeds))
+
+
+def leg_of(points: np.ndarray, labels: np.ndarray, grid: VoxelGrid, share: float) -> int | None:
+    """0 (left) or 1 (right): the leg that ``share`` of a component's voxels ``points`` (N, 3)
+    are connected to (``labels`` of :func:`leg_labels`), None where neither is."""
+    ijk = np.floor((points - np.asarray(grid.origin, float)) / grid.voxel_size).astype(int)
+    ok = np.all((ijk >= 0) & (ijk < labels.shape), axis=1)
+    lab = np.zeros(len(points), np.int8)
+    lab[ok] = labels[tuple(ijk[ok].T)]
+    n = len(lab)
+    for leg in (0, 1):
+        if n and (lab == leg + 1).sum() >= share * n:
+            return leg
+    return None
