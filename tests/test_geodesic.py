@@ -61,3 +61,29 @@ def test_touching_legs_keep_their_hips_labels():
     mask[12:15, 2:12, 0:3] = True                        # right foot back
     labels = seed_labels(mask, np.array([[6, 15, 28], [13, 15, 28]]))
     assert (labels[5:8, 18:28, 0:3] == 1).all() and (labels[12:15, 2:12, 0:3] == 2).all()
+
+
+def test_seed_votes_count_the_labels_of_a_box():
+    """seed_votes: the labels of a box of the mask (seed_labels on that box), counted per group
+    of points; a seed one voxel off the mask moves onto it; points outside the box count as 0."""
+    from hullmocap.geodesic import seed_votes
+    rng = np.random.default_rng(5)
+    mask = rng.random((16, 14, 12)) < 0.6
+    lo, hi = np.array([2, 1, 0]), np.array([15, 13, 10])
+    box = mask[2:15, 1:13, 0:10]
+    on = np.argwhere(box)[[3, 200]] + lo                      # two seeds on the mask
+    points = np.argwhere(mask)[::7]
+    groups = rng.integers(0, 4, len(points))
+    counts = seed_votes(mask, lo, hi, on, points, groups, 4)
+    labels = seed_labels(box, on - lo)
+    want = np.zeros((4, 3), int)
+    for p, g in zip(points, groups):
+        q = p - lo
+        inside = np.all((q >= 0) & (q < box.shape))
+        want[g, labels[tuple(q)] if inside else 0] += 1
+    assert np.array_equal(counts, want)
+    # a seed off the mask moves to the nearest occupied voxel within 2 voxels
+    m = np.zeros((6, 6, 6), bool)
+    m[3, 3, 3] = True
+    c = seed_votes(m, [0, 0, 0], [6, 6, 6], np.array([[2, 2, 2]]), np.array([[3, 3, 3]]), np.zeros(1, int), 1)
+    assert c.tolist() == [[0, 1]]

@@ -153,7 +153,7 @@ def test_each_foot_is_given_its_own_legs_component():
     """A narrow gait: the feet 4 cm apart laterally and out of lateral order, the left ahead;
     the predictions (and the trackers) exchanged, as after the feet passed merged. Without the
     hips the check follows the predictions (the feet exchanged); with them each foot takes the
-    component its own hip's leg leads to (hull_feet.leg_of), whatever the predictions say."""
+    component its own hip's leg leads to (hull_feet.legs_of), whatever the predictions say."""
     l_foot, r_foot = (0.02, 0.25), (-0.02, -0.25)
     occ = legs_occupancy(l_foot, r_foot)
     hf = HullFeet(GRID, height=1.75)
@@ -164,7 +164,8 @@ def test_each_foot_is_given_its_own_legs_component():
     for hips in (None, HIPS):
         h = HullFeet(GRID, height=1.75)
         h.start(feet_at((-0.15, 0.0), (0.15, 0.0)), legs_occupancy((-0.15, 0.0), (0.15, 0.0)))
-        h.pos = exchanged.copy()                                # the predictions exchanged
+        h.pos = exchanged.copy()                                # the predictions exchanged,
+        h.since = np.array([4, 4])                              # run on through a 4-frame merge
         out, _ = h.correct(exchanged, occ, RIGHT, hips=hips)
         results[hips is None] = out
     assert np.linalg.norm(results[True][0, :2] - r_foot) < GRID.voxel_size       # exchanged

@@ -532,7 +532,8 @@ class SkeletonFitter:
         if n < cfg.min_torso_voxels:
             return None, None, n
         centre = pts.mean(axis=0)
-        cov = np.cov((pts - centre).T)
+        rel = pts - centre
+        cov = rel.T @ rel / (n - 1)                                 # np.cov, without its overhead
         variances, vecs = np.linalg.eigh(cov)
         vecs, variances = vecs[:, ::-1], variances[::-1]          # descending variance
         k_up = int(np.argmax(np.abs(vecs.T @ up0)))

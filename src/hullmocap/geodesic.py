@@ -13,8 +13,9 @@ legs that touch only along an edge or a corner of their voxels are not connected
 into the other leg there (the hull of the true masks, seeded at the true hips: on cmu_12_01's whole clip 32 of 233 foot components took the wrong
 leg against none with face steps; walk01 5 against 4). Written by hand with numba: scipy's
 ``csgraph.dijkstra(..., min_only=True)`` labels the same (:func:`seed_labels_slow`, the tests'
-oracle) but building the voxel graph alone takes tens of milliseconds per frame; this takes
-0.14 ms per frame for the feet's check (walk01).
+oracle) but building the voxel graph alone takes tens of milliseconds per frame;
+:func:`seed_votes` (the box, the seeds, the flood and the count in one compiled call) costs
+the feet's check 0.13 ms a frame (benchmarks/bench_fit.py, docs/fitting.md).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["seed_labels", "seed_labels_slow", "voxel_graph"]
+__all__ = ["seed_labels", "seed_votes", "seed_labels_slow", "voxel_graph"]
 
 #: the 6 face-neighbour offsets
 STEPS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], np.int64)
@@ -33,7 +34,8 @@ def seed_labels(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     the seed it is geodesically nearest to, 0 where no seed reaches it (or off the mask).
     ``seeds``: (S, 3) int voxel indices (at most 127); a seed off the mask or off the grid
     floods nothing; where two seeds share a voxel the first one has it."""
-    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    if mask.dtype != np.bool_:
+        mask = mask.astype(np.bool_)             # a view (a slice of the hull) floods as it is
     seeds = np.asarray(seeds, np.int64).reshape(-1, 3)
     if len(seeds) > 127:
         raise ValueError(f"seed_labels: at most 127 seeds, got {len(seeds)}")
@@ -63,6 +65,47 @@ def _flood(mask, seeds, steps):
                 queue[tail, 0], queue[tail, 1], queue[tail, 2] = a, b, c
                 tail += 1
     return labels
+
+
+def seed_votes(occupancy: np.ndarray, lo, hi, seeds: np.ndarray, points: np.ndarray, groups: np.ndarray,
+               n_groups: int) -> np.ndarray:
+    """What :func:`seed_labels` says of groups of voxels, in one compiled pass: the labels of
+    ``occupancy[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]`` flooded from ``seeds`` (S, 3) int grid
+    indices (each moved to the nearest occupied voxel within 2 of it when it is not one itself;
+    none there: it floods nothing), counted at ``points`` (N, 3) int grid indices by their
+    ``groups`` (N,) int in [0, n_groups): (n_groups, S + 1) int, column 0 the points unreached
+    or outside the box."""
+    return _votes(occupancy, np.asarray(lo, np.int64), np.asarray(hi, np.int64),
+                  np.asarray(seeds, np.int64).reshape(-1, 3), np.asarray(points, np.int64).reshape(-1, 3),
+                  np.asarray(groups, np.int64), int(n_groups), STEPS)
+
+
+@njit(cache=True)
+def _votes(occupancy, lo, hi, seeds, points, groups, n_groups, steps):
+    mask = occupancy[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
+    nx, ny, nz = mask.shape
+    moved = seeds - lo
+    for s in range(moved.shape[0]):
+        i, j, k = moved[s, 0], moved[s, 1], moved[s, 2]
+        if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz and mask[i, j, k]:
+            continue
+        best, bi, bj, bk = 1 << 30, -1, -1, -1
+        for a in range(max(i - 2, 0), min(i + 3, nx)):
+            for b in range(max(j - 2, 0), min(j + 3, ny)):
+                for c in range(max(k - 2, 0), min(k + 3, nz)):
+                    d = (a - i) ** 2 + (b - j) ** 2 + (c - k) ** 2
+                    if mask[a, b, c] and d < best:
+                        best, bi, bj, bk = d, a, b, c
+        moved[s, 0], moved[s, 1], moved[s, 2] = bi, bj, bk
+    labels = _flood(mask, moved, steps)
+    counts = np.zeros((n_groups, seeds.shape[0] + 1), np.int64)
+    for q in range(points.shape[0]):
+        i, j, k = points[q, 0] - lo[0], points[q, 1] - lo[1], points[q, 2] - lo[2]
+        lab = 0
+        if 0 <= i < nx and 0 <= j < ny and 0 <= k < nz:
+            lab = labels[i, j, k]
+        counts[groups[q], lab] += 1
+    return counts
 
 
 def seed_labels_slow(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:

@@ -24,7 +24,7 @@ Per frame (:meth:`HullFeet.correct`):
    this module predicts them (last position + velocity, the distance trusted less the longer
    the prediction has run), plus a penalty for a left foot to the right of the right foot along
    the pelvis's right axis, plus ``leg_weight`` (decisive) for a foot given a component that
-   the hull connects to the other hip. A component's leg (:func:`leg_labels`, :func:`leg_of`):
+   the hull connects to the other hip. A component's leg (:func:`legs_of`):
    the hull below the hips flooded from both hip joints at once (where the fit expects them:
    the previous frame's, moved with the head), each voxel taking the hip it is geodesically
    nearer (:mod:`hullmocap.geodesic`); a component three quarters of whose voxels one hip
@@ -64,7 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from .geodesic import seed_labels
+from .geodesic import seed_votes
 from .grid import VoxelGrid
 
 _NEIGHBOURS = np.ones((3, 3, 3), bool)
@@ -82,8 +82,11 @@ class HullFeetSettings:
     ``lateral``: weight of a left foot's distance to the right of the right foot;
     ``hand_sole`` m: a component with a tracked hand this close to its foot point is a hand's;
     ``leg_share``: a component this share of whose voxels the hull connects to one hip
-    (:func:`leg_of`) hangs from that leg; ``leg_weight`` m: what giving a foot the other leg's
-    component costs in the assignment (more than any distance: decisive)."""
+    (:func:`legs_of`) hangs from that leg; ``leg_weight`` m: what giving a foot the other leg's
+    component costs in the assignment (more than any distance: decisive). (Looking at the legs
+    only in doubt, a foot not measured in the last frame or a close call, saves 0.1 ms a frame
+    but loses cmu_12_01's whole clip, 28.7 -> 37.3 mm: the feet were exchanged where the
+    predictions looked sure.)"""
 
     slab: float = 0.14
     min_volume: float = 0.0006
@@ -103,13 +106,14 @@ class HullFeetSettings:
 class FootComponent:
     """One component of the low hull: ``points`` (N, 3) voxel centres, ``sole`` (M, 3) its
     lowest voxels, ``foot`` (3,) its foot point (metres), ``bottom`` (metres) the lowest voxel's
-    lower face."""
+    lower face; ``voxels`` (N, 3) int the grid indices of ``points``."""
 
     points: np.ndarray
     sole: np.ndarray
     foot: np.ndarray
     bottom: float
     leg: int | None = None      # 0 left, 1 right: the hip the hull connects it to (None: unknown)
+    voxels: np.ndarray | None = None    # (N, 3) int grid indices of ``points``
 
     @property
     def size(self) -> int:
@@ -145,11 +149,13 @@ def foot_components(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float, setti
     ijk = np.argwhere(labels > 0)
     lab = labels[tuple(ijk.T)]
     for c in sorted(keep, key=lambda c: -counts[c]):
-        pts = origin + (ijk[lab == c] + 0.5) * size
+        sel = ijk[lab == c]
+        pts = origin + (sel + 0.5) * size
         zmin = float(pts[:, 2].min())
         sole = pts[pts[:, 2] <= zmin + settings.sole]
         bottom = zmin - size / 2
-        out.append(FootComponent(pts, sole, np.array([*sole[:, :2].mean(axis=0), bottom + centre_height]), bottom))
+        out.append(FootComponent(pts, sole, np.array([*sole[:, :2].mean(axis=0), bottom + centre_height]), bottom,
+                                 voxels=sel + np.array([x0, y0, 0])))
     return out
 
 
@@ -173,7 +179,7 @@ class HullFeet:
         self.pos, self.vel = feet.copy(), np.zeros((2, 3))
         self.since = np.zeros(2, int)
         if len(comps) >= 2:
-            pair = _assign(feet, comps, np.zeros(2), None, self.settings)
+            pair, _ = _assign(feet, comps, np.zeros(2), None, self.settings)
             if pair is not None:
                 a, b = (comps[k] for k in pair)
                 self.one_foot = 0.5 * (a.size + b.size)
@@ -185,7 +191,7 @@ class HullFeet:
         (2, 3) the tracked hands, or None: a component a hand lies on is a hand's (a crouch's
         hands below the knees), not a foot's; ``hips`` (2, 3) left and right hip joints
         (where the fit expects them), or None: each component's leg is the hip the hull
-        connects it to (:func:`leg_of`), and a foot is given a component of its own leg.
+        connects it to (:func:`legs_of`), and a foot is given a component of its own leg.
         Returns the feet (2, 3) to fit and which (2,) bool were replaced by the hull's."""
         if self.pos is None:
             raise RuntimeError("HullFeet.correct: call start() on the initialization frame first")
@@ -195,16 +201,15 @@ class HullFeet:
         comps = foot_components(occupancy, self.grid, self.slab_m, s, self.centre_height)
         if hands is not None and comps:
             comps = self._without_hands(comps, np.asarray(hands, float))
-        if hips is not None and len(comps) >= 2 and np.isfinite(hips).all():
-            labels = leg_labels(occupancy, self.grid, np.asarray(hips, float))
-            for c in comps:
-                c.leg = leg_of(c.points, labels, self.grid, s.leg_share)
         self.since += 1
         pred = self.pos + self.vel * np.minimum(self.since, s.coast)[:, None]
         measured = [None, None]
         own = [c for c in comps if self.one_foot is None or c.size < s.merged * self.one_foot]
         if len(comps) >= 2:
-            pair = _assign(pred, comps, self.since, right, s)
+            if hips is not None and np.isfinite(hips).all():
+                for c, leg in zip(comps, legs_of(occupancy, self.grid, hips, [c.voxels for c in comps], s.leg_share)):
+                    c.leg = leg
+            pair, _ = _assign(pred, comps, self.since, right, s)
             for k, c in enumerate(pair):
                 measured[k] = comps[c]
         elif len(comps) == 1 and not own:                       # both feet on one component
@@ -273,8 +278,9 @@ def _on(foot: np.ndarray, comp: FootComponent, s: HullFeetSettings, voxel: float
 
 def _assign(pred: np.ndarray, comps: list[FootComponent], since: np.ndarray, right, s: HullFeetSettings):
     """(left, right) component indices minimizing the predictions' plane distances (each
-    weighted down as its prediction ages) plus the lateral-order penalty."""
-    best, pair = math.inf, None
+    weighted down as its prediction ages) plus the lateral-order penalty and, for components
+    whose leg is known, the other leg's penalty; and how much more the next best pair costs."""
+    best, second, pair = math.inf, math.inf, None
     weights = 1.0 / (1.0 + np.asarray(since, float) / s.horizon)
     for a in range(len(comps)):
         for b in range(len(comps)):
@@ -286,15 +292,17 @@ def _assign(pred: np.ndarray, comps: list[FootComponent], since: np.ndarray, rig
                 cost += s.lateral * max(0.0, -float((pb - pa)[:2] @ np.asarray(right, float)[:2]))
             cost += s.leg_weight * ((comps[a].leg == 1) + (comps[b].leg == 0))
             if cost < best:
-                best, pair = cost, (a, b)
-    return pair
+                best, second, pair = cost, best, (a, b)
+            elif cost < second:
+                second = cost
+    return pair, second - best
 
 
 def _split(comp: FootComponent, pred: np.ndarray, s: HullFeetSettings, centre_height: float) -> np.ndarray:
     """Both feet's points (2, 3) on one merged component: its voxels up to ``feet_height``
     above its bottom (both feet, one of them perhaps raised) split in two by 2-means on the
     floor plane started from the predictions; each half's foot point as a component's. (Split
-    by the legs the hull connects them to instead, :func:`leg_of`, the halves' centroids are
+    by the legs the hull connects them to instead, :func:`legs_of`, the halves' centroids are
     worse: the two hips' fronts meet inside the contact; walk01 30.8 -> 31.8 mm end to end.)"""
     pts = comp.points[comp.points[:, 2] <= comp.bottom + s.feet_height]
     centres = pred[:, :2].copy()
@@ -315,32 +323,22 @@ def _split(comp: FootComponent, pred: np.ndarray, s: HullFeetSettings, centre_he
     return out
 
 
-def leg_labels(occupancy: np.ndarray, grid: VoxelGrid, hips: np.ndarray) -> np.ndarray:
-    """(X, Y, Z') int8, Z' the layers up to the hips: 1 where the hull's voxel is
-    geodesically nearer the left hip of ``hips`` (2, 3) metres, 2 the right
-    (:func:`hullmocap.geodesic.seed_labels`), 0 unreached. A hip outside the hull seeds from
-    the nearest occupied voxel within 2 voxels of it (none: it floods nothing)."""
-    size, origin = grid.voxel_size, np.asarray(grid.origin, float)
-    top = int(np.clip(math.floor((float(hips[:, 2].max()) - origin[2]) / size) + 2, 1, grid.shape[2]))
-    mask = occupancy[:, :, :top]
-    seeds = []
-    for hip in hips:
-        ijk = np.floor((hip - origin) / size).astype(int)
-        lo, hi = np.maximum(ijk - 2, 0), np.minimum(ijk + 3, mask.shape)
-        box = np.argwhere(mask[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]) + lo
-        seeds.append(box[np.argmin(((box - ijk) ** 2).sum(axis=1))] if len(box) else np.array([-1, -1, -1]))
-    return seed_labels(mask, np.array(seeds))
-
-
-def leg_of(points: np.ndarray, labels: np.ndarray, grid: VoxelGrid, share: float) -> int | None:
-    """0 (left) or 1 (right): the leg that ``share`` of a component's voxels ``points`` (N, 3)
-    are connected to (``labels`` of :func:`leg_labels`), None where neither is."""
-    ijk = np.floor((points - np.asarray(grid.origin, float)) / grid.voxel_size).astype(int)
-    ok = np.all((ijk >= 0) & (ijk < labels.shape), axis=1)
-    lab = np.zeros(len(points), np.int8)
-    lab[ok] = labels[tuple(ijk[ok].T)]
-    n = len(lab)
-    for leg in (0, 1):
-        if n and (lab == leg + 1).sum() >= share * n:
-            return leg
-    return None
+def legs_of(occupancy: np.ndarray, grid: VoxelGrid, hips: np.ndarray, voxels: list, share: float) -> list:
+    """Per component (its grid indices (N, 3) int in ``voxels``): 0 (left) or 1 (right), the
+    leg that ``share`` of its voxels are connected to, or None where neither is. The hull below
+    the hips, in the box that holds the hips of ``hips`` (2, 3) metres and the components with
+    4 voxels to spare (the legs run between them), is flooded from both hips at once
+    (:func:`hullmocap.geodesic.seed_votes`: a hip outside the hull seeds from the nearest
+    occupied voxel within 2 voxels of it), each voxel taking the hip it is geodesically
+    nearer."""
+    if not voxels:
+        return []
+    hip_ijk = np.floor((np.asarray(hips, float) - np.asarray(grid.origin, float)) / grid.voxel_size).astype(np.int64)
+    ijk = np.concatenate(voxels)
+    lo = np.maximum(np.minimum(hip_ijk.min(axis=0), ijk.min(axis=0)) - 4, 0)
+    hi = np.minimum(np.maximum(hip_ijk.max(axis=0), ijk.max(axis=0)) + 5, grid.shape)
+    lo[2], hi[2] = 0, int(np.clip(hip_ijk[:, 2].max() + 2, 1, grid.shape[2]))
+    sizes = [len(v) for v in voxels]
+    counts = seed_votes(occupancy, lo, hi, hip_ijk, ijk, np.repeat(np.arange(len(voxels)), sizes), len(voxels))
+    return [0 if n and left >= share * n else 1 if n and right >= share * n else None
+            for n, (_, left, right) in zip(sizes, counts)]
