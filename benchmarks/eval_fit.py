@@ -1,7 +1,7 @@
 """Skeleton-fit accuracy, paper mode against improved mode and each improvement switched off
 (or, for those off by default, on).
 
-    python benchmarks/eval_fit.py [--frames 90] [--motions wave squat ...] [--spine bent]
+    python benchmarks/eval_fit.py [--frames 90] [--motions wave squat ...] [--spine bent] [--clavicles file]
 
 Fitting alone (true features, the hull of the true masks, true body; 4 cameras 320x240 with
 spread viewing axes, 64^3 voxels) and the model floor (perfect inputs, hullmocap.floor), MPJPE
@@ -38,6 +38,8 @@ def main():
     ap.add_argument("--motions", nargs="*", default=None)
     ap.add_argument("--spine", choices=("rigid", "bent"), default="rigid",
                     help="BVH captures: the file's spine bending rendered (docs/synth.md)")
+    ap.add_argument("--clavicles", choices=("rest", "file"), default="rest",
+                    help="BVH captures: the synthetic clavicles (docs/synth.md); 'file': the figures before session 7")
     args = ap.parse_args()
     motions = args.motions or (["wave", "squat", "step", "turn", "reach"]
                                + sorted(str(p) for p in SHARED_BVH.glob("*.bvh")))
@@ -50,7 +52,8 @@ def main():
     print(f"{'motion':30s}" + "".join(f"{k:>21s}" for k in configs) + f"{'floor p/i':>14s}")
     per_joint = {"paper": [], "improved": []}
     for m in motions:
-        d = fit_inputs(SynthConfig(motion=m, frames=args.frames, camera_layout="axes", spine=args.spine))
+        d = fit_inputs(SynthConfig(motion=m, frames=args.frames, camera_layout="axes", spine=args.spine,
+                                   clavicles=args.clavicles))
         errs = {k: mpjpe(d, c) for k, c in configs.items()}
         for k in per_joint:
             per_joint[k].append(errs[k].mean(0))

@@ -8,7 +8,8 @@ here), runs the whole pipeline (silhouettes, hull, trackers, improved fit) and p
 MPJPE, the trackers' mean 3D error per feature, and the MPJPE per quarter of the clip (where
 it goes wrong). ``--set`` changes FitConfig fields (``--set hands_in_reach=false``), ``--track``
 TrackingConfig fields (``--track audit=true``);
-``--spine bent`` renders the file's spine bending (docs/synth.md). ``--cache`` keeps the
+``--spine bent`` renders the file's spine bending, ``--clavicles file`` the files' own
+neck-to-shoulder directions (docs/synth.md). ``--cache`` keeps the
 rendered captures (pickles) between runs.
 """
 
@@ -34,12 +35,12 @@ SHARED_BVH = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"
 MOST_FRAMES = 2000
 
 
-def capture(path: Path, spine: str, cache: Path | None):
-    key = cache / f"{path.stem}_{spine}.pkl" if cache else None
+def capture(path: Path, spine: str, cache: Path | None, clavicles: str = "rest"):
+    key = cache / f"{path.stem}_{spine}_{clavicles}.pkl" if cache else None
     if key and key.exists():
         return pickle.loads(key.read_bytes())
     rec = RenderedCapture(SynthConfig(motion=str(path), frames=MOST_FRAMES, size=(320, 240), cameras=4,
-                                      camera_layout="axes", spine=spine), MOST_FRAMES)
+                                      camera_layout="axes", spine=spine, clavicles=clavicles), MOST_FRAMES)
     if key:
         key.write_bytes(pickle.dumps(rec, protocol=pickle.HIGHEST_PROTOCOL))
     return rec
@@ -50,6 +51,8 @@ def main():
     ap.add_argument("--files", nargs="*", default=None, help="BVH file names in ../shared/data/bvh")
     ap.add_argument("--cache", type=Path, default=None)
     ap.add_argument("--spine", choices=("rigid", "bent"), default="rigid")
+    ap.add_argument("--clavicles", choices=("rest", "file"), default="rest",
+                    help="the synthetic clavicles (docs/synth.md); 'file': the figures before session 7")
     ap.add_argument("--set", nargs="*", default=[], help="FitConfig fields, key=value (JSON values)")
     ap.add_argument("--track", nargs="*", default=[], help="TrackingConfig fields, key=value (JSON values)")
     args = ap.parse_args()
@@ -60,7 +63,7 @@ def main():
     files = [SHARED_BVH / f for f in args.files] if args.files else sorted(SHARED_BVH.glob("*.bvh"))
     print(f"{'capture':32s} {'frames':>6s} {'MPJPE':>6s}  quarters            features' mean error (mm)")
     for path in files:
-        rec = capture(path, args.spine, args.cache)
+        rec = capture(path, args.spine, args.cache, args.clavicles)
         t = time.perf_counter()
         res = process_frames(rec.rig, rec.backgrounds, (rec.images[i] for i in range(len(rec.images))),
                              capture_grid(rec.config), ("cam0", "cam1"), fit=fit, tracking=tracking)

@@ -56,8 +56,8 @@ def test_end_to_end_with_estimated_body(rendered):
 
 #: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm; see
 #: docs/fitting.md); the issue's target, asserted: <= 45 mm on each
-BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 35.0, "bvhtoolbox_walk01.bvh": 30.8,
-              "cmu_12_01_walk.bvh": 30.8, "cmu_131_01.bvh": 42.6}
+BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 35.1, "bvhtoolbox_walk01.bvh": 27.2,
+              "cmu_12_01_walk.bvh": 25.5, "cmu_131_01.bvh": 34.6}
 BVH_TARGET = 45.0
 
 
@@ -92,13 +92,12 @@ def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendere
 
 
 #: improved mode over the shared BVH files' whole clips (151-274 frames; benchmarks/eval_long.py,
-#: docs/fitting.md), mm: the walks meet the issue's target (measured 42.3 and 33.1), asserted;
-#: cmu_131 (54.4) does not, and is held to today's figure with a margin (a guard against
-#: regressions, not the target). mocapbank (65.9) is left to eval_long.py: one wrong decision
-#: in its turned middle cascades, so small changes to the trackers move it between 63 and 116
+#: docs/fitting.md), mm: walk01, cmu_12_01 and cmu_131 meet the issue's target (measured 28.4,
+#: 28.7 and 42.7), asserted. mocapbank (72.3) does not and is left to eval_long.py: one wrong
+#: decision in its kneel cascades, so small changes to the trackers move it between 63 and 116
 #: mm (docs/tracking.md), which would make a limit there flap.
 WHOLE_CLIP_LIMITS = {"bvhtoolbox_walk01.bvh": BVH_TARGET, "cmu_12_01_walk.bvh": BVH_TARGET,
-                     "cmu_131_01.bvh": 60.0}
+                     "cmu_131_01.bvh": BVH_TARGET}
 
 
 @pytest.mark.parametrize("name", sorted(WHOLE_CLIP_LIMITS))

@@ -199,15 +199,15 @@ def test_clavicle_dirs_drop_the_files_rest_geometry_and_keep_its_motion():
 
 
 def test_bvh_clavicles_keep_the_init_poses_geometry(bvh_files):
-    """A BVH capture's clavicles with clavicles="rest" start where the init pose
+    """A BVH capture's clavicles (clavicles="rest", the default) start where the init pose
     has them, along the shoulder line: over each shared clip their elevation stays near 0 on
     average (measured -1.2 to 3.1 degrees; the files' own neck-to-shoulder directions, with
     clavicles="file", lie 6 to 26 degrees off it: the files' skeletons, not motion), and
     cmu_131's shrugs (7.8 degrees sd) are kept."""
     for f in bvh_files:
         cfg = SynthConfig(motion=str(f), frames=200, **SMALL)
-        rest = build_scene(replace(cfg, clavicles="rest")).joints[10 + 15:]    # after init and blend
-        file = build_scene(cfg).joints[10 + 15:]                               # the default
+        rest = build_scene(cfg).joints[10 + 15:]                               # the default
+        file = build_scene(replace(cfg, clavicles="file")).joints[10 + 15:]    # after init and blend
         for side in "lr":
             mean_rest, mean_file = _clavicle_elevation(rest, side).mean(), _clavicle_elevation(file, side).mean()
             assert abs(mean_rest) < 7.0, (f.name, side, mean_rest)
@@ -505,3 +505,18 @@ def test_a_given_body_toml_sets_the_proportions(tmp_path):
     long_arms["segments"]["shank"] = 0.6      # disagrees with the [ankle] table
     with pytest.raises(ValueError, match="synth body: .*shank"):
         build_scene(SynthConfig(motion="wave", frames=20, body=long_arms, **SMALL))
+
+
+def test_synth_toml_version_1_keeps_the_files_clavicles():
+    """synth.toml version 2 writes ``clavicles``; a version-1 file (before it existed) is read
+    with the clavicles its generator made, "file", so that a capture regenerated from its own
+    synth.toml is the same; one without a version is hand-written and gets the default."""
+    d = SynthConfig().to_toml_dict()
+    assert d["format_version"] == 2 and d["clavicles"] == "rest"
+    assert SynthConfig.from_toml_dict(d) == SynthConfig()
+    old = {k: v for k, v in d.items() if k != "clavicles"}
+    assert SynthConfig.from_toml_dict({**old, "format_version": 1}).clavicles == "file"
+    assert SynthConfig.from_toml_dict({**old, "format_version": 1, "clavicles": "rest"}).clavicles == "rest"
+    assert SynthConfig.from_toml_dict({k: v for k, v in old.items() if k != "format_version"}).clavicles == "rest"
+    with pytest.raises(ValueError, match="clavicles"):
+        SynthConfig(clavicles="bent")

@@ -12,7 +12,8 @@ from dataclasses import asdict, dataclass, field, fields
 
 from ..fileio import check_format_version, read_toml
 
-SYNTH_FORMAT_VERSION = 1
+#: 2 (session 7): ``clavicles`` added, default "rest"; a version-1 file without it meant "file"
+SYNTH_FORMAT_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -31,8 +32,8 @@ class SynthConfig:
     bvh_up_axis: str = "y"             # BVH: the file's up axis, "y" (the convention) or "z"
     spine: str = "rigid"               # BVH: "rigid" (one straight bone, pelvis to neck) or
     #                                    "bent" (bends at the chest as the file's spine does)
-    clavicles: str = "file"            # BVH: "file" (the file's neck-to-shoulder directions) or
-    #                                    "rest" (their motion from the file's rest pose)
+    clavicles: str = "rest"            # BVH: "rest" (the clavicles' motion from the file's rest
+    #                                    pose) or "file" (the file's neck-to-shoulder directions)
     body_height: float = 1.74          # metres, floor to the top of the head
     body: dict = field(default_factory=dict)  # body.toml tables giving the proportions (then
     #                                           body_height is ignored: the geometry decides)
@@ -108,6 +109,8 @@ class SynthConfig:
             if k == "format_version":
                 continue
             kwargs[k] = tuple(v) if isinstance(v, list) else v
+        if data.get("format_version") == 1:
+            kwargs.setdefault("clavicles", "file")     # what a version-1 generator did
         try:
             return cls(**kwargs)
         except (TypeError, ValueError) as exc:

@@ -188,19 +188,19 @@ def resample(clip: BvhClip, fps: float) -> BvhClip:
 
 
 def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
-                drift_window_s: float = 1.0, spine: str = "rigid", clavicles: str = "file") -> MotionFrames:
+                drift_window_s: float = 1.0, spine: str = "rigid", clavicles: str = "rest") -> MotionFrames:
     """Retarget ``clip`` onto ``dims`` (see module docstring), turned to face +Y at its start.
 
     ``spine="rigid"``: the spine is one straight bone along the file's pelvis-to-neck
     direction. ``"bent"``: it bends at the chest as the file's spine bends relative to the
     clip's first frame (:func:`spine_bend`); the pelvis-to-neck direction stays the file's.
 
-    ``clavicles="file"``: the file's neck-to-shoulder directions as they are (the synthetic
-    clavicles then leave the init pose's shoulder line for the file's geometry during the
-    blend). ``"rest"``: each clavicle turns as the file's turns away from its direction in the
-    file's rest pose, in the torso's frame (:func:`clavicle_dirs`): a file's neck joint lies
-    above or below its shoulders by its skeleton's convention (-11 to +25 degrees in the
-    shared files), which is not motion (docs/synth.md: not the default yet).
+    ``clavicles="rest"``: each clavicle (neck to shoulder) turns as the file's turns away from
+    its direction in the file's rest pose, in the torso's frame (:func:`clavicle_dirs`): a
+    file's neck joint lies above or below its shoulders by its skeleton's convention (-11 to
+    +25 degrees in the shared files), which is not motion. ``"file"``: the file's neck-to-
+    shoulder directions as they are (the generator before 2026-12-14: the synthetic clavicles
+    then leave the init pose's shoulder line for the file's geometry during the blend).
 
     The pelvis starts above the origin. By default the horizontal drift of the pelvis (a moving
     average over ``drift_window_s``) is removed, as on a treadmill, keeping sway, height and
