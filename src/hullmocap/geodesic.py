@@ -34,12 +34,16 @@ def seed_labels(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     the seed it is geodesically nearest to, 0 where no seed reaches it (or off the mask).
     ``seeds``: (S, 3) int voxel indices (at most 127); a seed off the mask or off the grid
     floods nothing; where two seeds share a voxel the first one has it."""
-    if mask.dtype != np.bool_:
-        mask = mask.astype(np.bool_)             # a view (a slice of the hull) floods as it is
+    if mask.dtype != np.bool_:                   # (a bool view, a slice of the hull, is not copied)
+        mask = mask.astype(np.bool_)
+    return _flood(mask, _checked_seeds(seeds), STEPS)
+
+
+def _checked_seeds(seeds) -> np.ndarray:
     seeds = np.asarray(seeds, np.int64).reshape(-1, 3)
-    if len(seeds) > 127:
+    if len(seeds) > 127:                          # the labels are int8
         raise ValueError(f"seed_labels: at most 127 seeds, got {len(seeds)}")
-    return _flood(mask, seeds, STEPS)
+    return seeds
 
 
 @njit(cache=True)
@@ -76,7 +80,7 @@ def seed_votes(occupancy: np.ndarray, lo, hi, seeds: np.ndarray, points: np.ndar
     ``groups`` (N,) int in [0, n_groups): (n_groups, S + 1) int, column 0 the points unreached
     or outside the box."""
     return _votes(occupancy, np.asarray(lo, np.int64), np.asarray(hi, np.int64),
-                  np.asarray(seeds, np.int64).reshape(-1, 3), np.asarray(points, np.int64).reshape(-1, 3),
+                  _checked_seeds(seeds), np.asarray(points, np.int64).reshape(-1, 3),
                   np.asarray(groups, np.int64), int(n_groups), STEPS)
 
 
@@ -110,8 +114,8 @@ def _votes(occupancy, lo, hi, seeds, points, groups, n_groups, steps):
 
 def seed_labels_slow(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     """The oracle of :func:`seed_labels`: scipy's multi-source Dijkstra on the graph of the
-    voxels and their face neighbours (unit edges). Ties between seeds
-    at the same distance may be broken differently; everything else is the same."""
+    voxels and their face neighbours (unit edges). Ties between seeds at the same distance may
+    be broken differently; everything else is the same."""
     from scipy.sparse.csgraph import dijkstra
 
     graph, index = voxel_graph(mask)

@@ -24,8 +24,8 @@ Per frame (:meth:`HullFeet.correct`):
    this module predicts them (last position + velocity, the distance trusted less the longer
    the prediction has run), plus a penalty for a left foot to the right of the right foot along
    the pelvis's right axis, plus ``leg_weight`` (decisive) for a foot given a component that
-   the hull connects to the other hip. A component's leg (:func:`legs_of`):
-   the hull below the hips flooded from both hip joints at once (where the fit expects them:
+   the hull connects to the other hip. A component's leg (:func:`legs_of`): the hull below
+   the hips flooded from both hip joints at once (where the fit expects them:
    the previous frame's, moved with the head), each voxel taking the hip it is geodesically
    nearer (:mod:`hullmocap.geodesic`); a component three quarters of whose voxels one hip
    has is that leg's. That decides where predictions and lateral order cannot: in a narrow
@@ -33,10 +33,10 @@ Per frame (:meth:`HullFeet.correct`):
    mm of lateral order (cmu_12_01, fitting alone with docs/synth.md's ``clavicles = "rest"``:
    the feet exchanged for the rest of the capture, 20.1 -> 65.7 mm). Seeded at the true hips,
    the leg is right for 98 % of the shared walks' foot components it names (it names 67-97 %:
-   the others are left to the rest of the cost). One component large enough for two feet (``merged`` times the
-   size of one foot in the initialization frame) holds both: its sole is split in two
-   (2-means on the floor plane from the predictions); a smaller one holds the foot predicted
-   nearer, the other foot is raised above the slab.
+   the others are left to the rest of the cost). One component large enough for two feet
+   (``merged`` times the size of one foot in the initialization frame) holds both: its sole
+   is split in two (2-means on the floor plane from the predictions); a smaller one holds the
+   foot predicted nearer, the other foot is raised above the slab.
 3. **What is output**: a tracked foot within ``near`` metres of its component's foot point is
    kept (the colour tracker is finer than the voxels). Otherwise, on a flat foot's component
    (down on the floor, and the foot tracked at a flat foot's height) the foot point replaces it: a tracked centre farther from the sole's
@@ -179,7 +179,7 @@ class HullFeet:
         self.pos, self.vel = feet.copy(), np.zeros((2, 3))
         self.since = np.zeros(2, int)
         if len(comps) >= 2:
-            pair, _ = _assign(feet, comps, np.zeros(2), None, self.settings)
+            pair = _assign(feet, comps, np.zeros(2), None, self.settings)
             if pair is not None:
                 a, b = (comps[k] for k in pair)
                 self.one_foot = 0.5 * (a.size + b.size)
@@ -209,7 +209,7 @@ class HullFeet:
             if hips is not None and np.isfinite(hips).all():
                 for c, leg in zip(comps, legs_of(occupancy, self.grid, hips, [c.voxels for c in comps], s.leg_share)):
                     c.leg = leg
-            pair, _ = _assign(pred, comps, self.since, right, s)
+            pair = _assign(pred, comps, self.since, right, s)
             for k, c in enumerate(pair):
                 measured[k] = comps[c]
         elif len(comps) == 1 and not own:                       # both feet on one component
@@ -279,8 +279,8 @@ def _on(foot: np.ndarray, comp: FootComponent, s: HullFeetSettings, voxel: float
 def _assign(pred: np.ndarray, comps: list[FootComponent], since: np.ndarray, right, s: HullFeetSettings):
     """(left, right) component indices minimizing the predictions' plane distances (each
     weighted down as its prediction ages) plus the lateral-order penalty and, for components
-    whose leg is known, the other leg's penalty; and how much more the next best pair costs."""
-    best, second, pair = math.inf, math.inf, None
+    whose leg is known, the other leg's penalty."""
+    best, pair = math.inf, None
     weights = 1.0 / (1.0 + np.asarray(since, float) / s.horizon)
     for a in range(len(comps)):
         for b in range(len(comps)):
@@ -292,10 +292,8 @@ def _assign(pred: np.ndarray, comps: list[FootComponent], since: np.ndarray, rig
                 cost += s.lateral * max(0.0, -float((pb - pa)[:2] @ np.asarray(right, float)[:2]))
             cost += s.leg_weight * ((comps[a].leg == 1) + (comps[b].leg == 0))
             if cost < best:
-                best, second, pair = cost, best, (a, b)
-            elif cost < second:
-                second = cost
-    return pair, second - best
+                best, pair = cost, (a, b)
+    return pair
 
 
 def _split(comp: FootComponent, pred: np.ndarray, s: HullFeetSettings, centre_height: float) -> np.ndarray:
