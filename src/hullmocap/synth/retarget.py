@@ -273,7 +273,7 @@ def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
 
 
 def _torso_frames(up: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) frames with columns right, forward, up from ``up`` and a rough ``right``."""
+    """(..., 3, 3) frames with columns ``right`` (made orthogonal to ``up``), up x right, up."""
     right = orthogonal_part(right, up)
     return np.stack([right, np.cross(up, right), up], axis=-1)
 
@@ -305,8 +305,7 @@ def spine_bend(chord: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     the first frame's, is split evenly about ``chord`` (the lower half turned back by half,
     the upper on by half), so that the chest-to-chord geometry is symmetric and the synthetic
     pelvis-to-neck direction is the file's."""
-    frame = np.stack([orthogonal_part(hips, chord), np.cross(chord, orthogonal_part(hips, chord)),
-                      chord], axis=-1)                                   # (F, 3, 3) columns
+    frame = _torso_frames(chord, hips)                                   # (F, 3, 3) columns
     axis = np.cross(lower, upper)
     angle = np.arctan2(np.linalg.norm(axis, axis=-1), np.sum(lower * upper, axis=-1))
     vec = normalize(axis) * angle[:, None]                               # world rotation vectors
