@@ -544,10 +544,19 @@ class SkeletonFitter:
         right = vecs[:, k_r] * np.sign(vecs[:, k_r] @ right0)
         if cfg.uses("steady_shoulder_line"):
             k_o = rest[0] if rest[1] == k_r else rest[1]
-            elongation = (variances[k_r] - variances[k_o]) / max(variances[k_r] + variances[k_o], 1e-12)
-            share = (elongation - cfg.elongation_low) / (cfg.elongation_high - cfg.elongation_low)
-            right = _turn_toward(right0, right, up, float(np.clip(share, 0.0, 1.0)))
+            right = self._as_elongated(right0, right, up, variances[k_r], variances[k_o])
         return body_frame(right, up), centre, n
+
+    def _as_elongated(self, prev, new, up, along: float, across: float) -> np.ndarray:
+        """``new`` (3,) taken only as far as the section it is the long axis of is elongated
+        along it (variances ``along`` it and ``across`` it): elongation ``(along - across) /
+        (along + across)`` below ``elongation_low`` keeps ``prev`` (laid onto the plane across
+        ``up``), above ``elongation_high`` takes ``new``, in between turns that share of the way
+        (``steady_shoulder_line``, ``pelvis_yaw_from_hull``)."""
+        cfg = self.config
+        elongation = (along - across) / max(along + across, 1e-12)
+        share = (elongation - cfg.elongation_low) / (cfg.elongation_high - cfg.elongation_low)
+        return _turn_toward(prev, new, up, float(np.clip(share, 0.0, 1.0)))
 
     def _layer2(self, limb, root, target, upper, lower, ref, fb, rho_prev, occ, given, exclude=None):
         """(LimbPose, score, carried) of one limb.
@@ -611,7 +620,7 @@ class SkeletonFitter:
         the pelvis (voxels within ``radii.torso`` of the spine axis, ``pelvis_slab`` metres up
         or down), sign nearest ``right``, taken as far as the section is elongated (as
         ``steady_shoulder_line``); ``right`` where fewer than 10 voxels lie there."""
-        r, half, cfg = self.dims.radii.torso, self.config.pelvis_slab, self.config
+        r, half = self.dims.radii.torso, self.config.pelvis_slab
         reach = np.full(3, r + half)
         pts = occ.points_in_box(pelvis_pos - reach, pelvis_pos + reach)
         rel = pts - pelvis_pos
@@ -631,9 +640,7 @@ class SkeletonFitter:
         line = math.cos(angle) * right + math.sin(angle) * fwd
         if float(line @ right) < 0:
             line = -line
-        elongation = (big - small) / max(big + small, 1e-12)
-        share = (elongation - cfg.elongation_low) / (cfg.elongation_high - cfg.elongation_low)
-        return _turn_toward(right, line, up, float(np.clip(share, 0.0, 1.0)))
+        return self._as_elongated(right, line, up, big, small)
 
     def _flat_foot_ankle(self, foot: np.ndarray, pelvis: np.ndarray) -> np.ndarray:
         """The ankle (3,) of a foot flat on the floor, toes along the pelvis's forward:

@@ -240,12 +240,13 @@ def clip_motion(clip: BvhClip, dims: BodyDims, keep_translation: bool = False,
     dirs[:, B["neck_head"]] = direction("neck", "head")
     if clavicles not in ("rest", "file"):
         raise ValueError(f"clavicles: expected 'rest' or 'file', got {clavicles!r}")
+    hips_right = -dirs[:, B["hip_axis"]]                      # left to right hip
     for side in "lr":
         dirs[:, B[f"{side}_clavicle"]] = direction("neck", f"{side}_shoulder")
         if clavicles == "rest" and clip.rest is not None:
             r = clip.rest
             dirs[:, B[f"{side}_clavicle"]] = clavicle_dirs(
-                dirs[:, B[f"{side}_clavicle"]], chord, direction("l_hip", "r_hip"),
+                dirs[:, B[f"{side}_clavicle"]], chord, hips_right,
                 normalize(r[f"{side}_shoulder"] - r["neck"]),
                 normalize(r["neck"] - (r["l_hip"] + r["r_hip"]) / 2), normalize(r["r_hip"] - r["l_hip"]),
                 -1.0 if side == "l" else 1.0)
