@@ -392,6 +392,25 @@ def test_hands_swapped_in_one_camera_with_the_other_lost_there_are_exchanged(ren
     assert np.isfinite(out.uv[:2, [1, 2]]).all()
 
 
+
+@pytest.mark.parametrize("raised, relabelled", [(0.0, True), (0.35, False)])
+def test_feet_the_wrong_way_round_are_relabelled_unless_one_is_raised(rendered, raised, relabelled):
+    # the right foot 10 cm left of the left foot: both on the floor, the labels are wrong (a
+    # walk's feet passing); the right foot raised 35 cm (a kick across the midline, cmu_131),
+    # its order tells nothing and the labels stay
+    _, _, tracker, truth = _tracker_at_init(rendered)
+    lateral = np.r_[tracker._lateral, 0.0]
+    xyz = truth.copy()
+    xyz[1:3] = np.nan                                    # hands unknown: only the feet's checks
+    mid = truth[3:5].mean(axis=0)
+    xyz[3], xyz[4] = mid + 0.05 * lateral, mid - 0.05 * lateral + [0.0, 0.0, raised]
+    cams = len(tracker.cameras)
+    uv, err = np.arange(cams * 10.0).reshape(cams, 5, 2), np.zeros((cams, 5))
+    predicted = xyz.copy()
+    _, out, _, misses = tracker._fix_feet(uv, xyz.copy(), err, np.zeros(5, int), predicted)
+    assert not misses.any()
+    expected = xyz[[0, 1, 2, 4, 3]] if relabelled else xyz
+    np.testing.assert_array_equal(out[3:], expected[3:])
 @pytest.mark.parametrize("case", ["two trackers on one hand", "a hand's tracker on a foot"])
 def test_the_skin_audit_puts_a_hand_back_on_its_own_blob(rendered, case):
     """States every front-pair check accepts, which the skin audit (every camera's skin blobs

@@ -16,7 +16,7 @@ from test_tracking import SIZE, run
 LIMITS = {
     "bvhtoolbox_walk01.bvh": ([15, 15, 25, 35, 30], [15, 20, 30, 80, 80]),
     "cmu_12_01_walk.bvh": ([15, 20, 30, 30, 25], [15, 40, 55, 50, 50]),
-    "cmu_131_01.bvh": ([20, 15, 20, 30, 45], [20, 30, 30, 75, 90]),
+    "cmu_131_01.bvh": ([20, 15, 20, 25, 40], [20, 30, 30, 45, 55]),
     "bvhtoolbox_test_mocapbank.bvh": ([15, 70, 60, 20, 15], [15, 65, 65, 20, 15]),
 }
 
@@ -39,7 +39,8 @@ def test_feet_passed_back_by_the_fit_keep_the_trackers_on_their_feet(rendered, b
     """In the pipeline (improved fit), a foot the hull check moves by more than a foot's length
     is passed back to the trackers (FeatureTracker.relocate): the trackers' own feet (what
     features.npz holds) then stay on the right foot. Measured mean errors: walk01 30/34 mm
-    (54/58 without), cmu_12_01 29/33 (30/33), cmu_131 41/49 (57/65); before the skin audit
+    (54/58 without), cmu_12_01 29/33 (30/33), cmu_131 33/43 (33/43: since the kick's
+    feet are no longer exchanged by their lateral order, the trackers keep them alone); before the skin audit
     (docs/tracking.md) 45/50, 38/48, 40/52."""
     from test_fit_end_to_end import end_to_end
 

@@ -133,6 +133,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         self._shoulders, self._reach = _arm_reach(xyz, config.reach_margin)
         self._lateral, self._foot_top = _body_axes(xyz, config.foot_max_height)
         self._lateral0 = self._lateral.copy()
+        self._feet_z0 = float(xyz[3:5, 2].mean())
         self._head_offset, self._head_z = xyz[0, :2] - xyz[3:5, :2].mean(axis=0), float(xyz[0, 2])
         self._hand_hist = []          # (frame, hands (2, 3)) of the last triangulated frames
         self._hands_entry = None      # (frame, positions (2, 3), velocities (2, 3)) when they came close

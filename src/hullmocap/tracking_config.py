@@ -36,7 +36,9 @@ class TrackingConfig:
     #                                  close, not crossing: there the window decision decides)
     reach_margin: float = 1.15       # a hand farther than this times its arm from its shoulder ...
     reach_swap_m: float = 0.10       # ... by this much, where exchanged both are within: relabel
-    feet_order_m: float = 0.05       # the left foot this far right of the right one: relabel
+    feet_order_m: float = 0.05       # the left foot this far right of the right one: relabel ...
+    feet_order_raised_m: float = 0.20  # ... unless a foot is this far above its init-pose height
+    #                                  (a raised foot crosses the midline: kicks, crossing steps)
     feet_apart_m: float = 0.06       # feet closer than this: one is on the other's blob
     foot_max_height: float = 0.35    # a foot above this fraction of the init height: wrong blob
     hands_close_m: float = 0.15      # hands closer than this: their labelling is decided ...

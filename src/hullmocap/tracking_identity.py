@@ -49,7 +49,10 @@ class IdentityChecks:
         (counted as a silhouette miss, so that the camera that strays from the prediction is
         re-detected). Feet labelled the wrong way round along the
         body's lateral axis (the init pose's hand-to-hand direction; the person keeps roughly
-        facing the front pair) by more than ``feet_order_m`` are relabelled in every camera.
+        facing the front pair) by more than ``feet_order_m`` are relabelled in every camera,
+        unless one is raised more than ``feet_order_raised_m`` above the init pose's feet: a
+        raised foot crosses the midline (a kick, a crossing step; cmu_131's kick had its feet
+        exchanged for 4 frames by this rule).
         Returns uv, xyz, err, misses; shared with the reference tracker."""
         i, j = PAIRS[1]
         for f in (i, j):
@@ -66,6 +69,9 @@ class IdentityChecks:
         lx, ly = self._lateral
         side = (xyz[j, 0] - xyz[i, 0]) * lx + (xyz[j, 1] - xyz[i, 1]) * ly
         if not side < -self.config.feet_order_m or misses[i] or misses[j]:
+            return uv, xyz, err, misses
+        raised = max(xyz[i, 2], xyz[j, 2]) - getattr(self, "_feet_z0", -math.inf)   # (older checkpoints)
+        if raised > self.config.feet_order_raised_m:    # a raised foot may cross: its order tells nothing
             return uv, xyz, err, misses
         return self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
 
