@@ -19,7 +19,7 @@ from hullmocap.fit import (FitConfig, Occupancy, SkeletonFitter, _Turning, body_
 from hullmocap.floor import model_floor
 from hullmocap.grid import VoxelGrid
 from hullmocap.joints import JOINT_NAMES
-from hullmocap.skeleton import (LIMB_JOINT_INDEX, bend_angle, cylinder_offsets, cylinder_points,
+from hullmocap.skeleton import (LIMB_JOINT_INDEX, bend_angle, cylinder_offsets, limb_samples, normalize,
                                 place_limb, rho_of_middle)
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.skeleton import J as SJ
@@ -71,13 +71,83 @@ def test_bend_angle_by_the_cosine_theorem():
     assert bend_angle(5.0, 0.3, 0.4) == pytest.approx(0.0, abs=1e-6)       # clamped
 
 
-def test_cylinder_samples_fill_the_limb_volume():
-    pattern = cylinder_offsets(64)
-    pts = cylinder_points(np.zeros(3), np.array([0.3, 0.0, 0.0]), 0.05, pattern[:32], np.array([0, 0, 1.0]))
-    assert pts.shape == (32, 3)
-    assert np.all((pts[:, 0] > 0) & (pts[:, 0] < 0.3))
-    r = np.hypot(pts[:, 1], pts[:, 2])
-    assert r.max() <= 0.05 + 1e-12 and r.min() < 0.02 and r.max() > 0.04
+@pytest.mark.parametrize("samples", [64, 7])
+def test_cylinder_samples_fill_both_segments_of_the_limb(samples):
+    """``samples`` per limb structure (paper: 64), half on each segment, each half spread over
+    its whole segment and its cross-section (near the elbow too, where rho moves them most)."""
+    pattern = cylinder_offsets(samples)
+    assert pattern.shape == (samples, 3)
+    pose = place_limb(np.zeros(3), np.array([0.45, 0.0, 0.0]), 0.7, 0.3, 0.33,
+                      np.array([0.0, -1.0, 0.0]), np.array([0, 0, 1.0]))
+    pts = limb_samples(pose, (0.05, 0.04), pattern)
+    assert pts.shape == (samples, 3)
+    half = samples // 2
+    for seg, (a, b, radius) in enumerate(((pose.root, pose.middle, 0.05), (pose.middle, pose.end, 0.04))):
+        mine = pts[:half] if seg == 0 else pts[half:]
+        axis = (b - a) / np.linalg.norm(b - a)
+        t = (mine - a) @ axis / np.linalg.norm(b - a)
+        r = np.linalg.norm((mine - a) - np.outer((mine - a) @ axis, axis), axis=1)
+        assert np.all((t > 0) & (t < 1)) and t.min() < 1 / len(t) and t.max() > 1 - 1 / len(t), np.round(t, 2)
+        assert r.max() <= radius + 1e-12 and r.max() > 0.6 * radius
+        if len(mine) >= 16:
+            assert r.min() < 0.4 * radius
+    with pytest.raises(ValueError, match="at least 2"):
+        cylinder_offsets(1)
+
+
+def _limb_hull(pose, radius):
+    """(grid, occupancy) of a hand-made hull: the voxels within ``radius`` of the two
+    segments of a placed limb."""
+    grid = VoxelGrid.from_bounds([-0.5, -0.5, -0.5], [0.5, 0.5, 0.5], 100)      # 1 cm voxels
+    c = grid.centres().reshape(-1, 3)
+    near = np.zeros(len(c), bool)
+    for a, b in ((pose.root, pose.middle), (pose.middle, pose.end)):
+        ab = b - a
+        t = np.clip((c - a) @ ab / (ab @ ab), 0, 1)
+        near |= np.linalg.norm(c - a - t[:, None] * ab, axis=1) <= radius
+    return grid, near.reshape(grid.shape)
+
+
+@pytest.mark.parametrize("mode", ["paper", "improved"])
+@pytest.mark.parametrize("off_deg, within_deg", [(4.0, 1.0), (20.0, 5.0)])
+def test_rho_search_finds_a_bent_limb_between_its_sampled_angles(mode, off_deg, within_deg):
+    """Section 7.3 on a hand-made hull (the voxels within a sample radius of an arm bent 70
+    degrees at rho = 0.5 rad), searched from rho(t-1) ``off_deg`` away: the sampled angles
+    (every 4 degrees over +-30) fall 2 degrees either side of the truth. The match-weighted
+    mean of n^4 lands within 1 degree of it from 4 degrees off (the argmax: 2 degrees off; a
+    mean weighted by n: 2.6) and within 5 from 20 degrees off (weighted by n: 13, pulled back
+    toward rho(t-1)); the limb is not carried and its samples are all in the hull."""
+    dims = BodyDims()
+    cfg = FitConfig(mode=mode)
+    fitter = SkeletonFitter(dims, VoxelGrid.from_bounds([-0.5, -0.5, -0.5], [0.5, 0.5, 0.5], 100), cfg)
+    upper, lower = fitter.lengths[0]
+    ref, fb = np.array([0.0, -1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    root, truth = np.array([-0.25, 0.0, 0.2]), 0.5
+    d = math.sqrt(upper ** 2 + lower ** 2 - 2 * upper * lower * math.cos(math.radians(110)))
+    target = root + d * normalize(np.array([1.0, 0.3, -0.8]))
+    pose = place_limb(root, target, truth, upper, lower, ref, fb)
+    grid, occ = _limb_hull(pose, fitter.radii[0].max() + 0.005)
+    assert (cfg.angles, cfg.search_deg) == (16, 30.0)       # the sampled angles above
+    prev = truth + math.radians(off_deg)
+    found, score, carried = fitter._layer2(0, root, target, upper, lower, ref, fb, prev, Occupancy(grid, occ), None)
+    assert not carried and score >= 0.95
+    assert abs(math.degrees(found.rho - truth)) < within_deg, math.degrees(found.rho - truth)
+
+
+def test_a_nearly_straight_limb_passes_its_rho_on():
+    """Section 7.3: no search where the layer-1 segment is almost the full limb length
+    (``straight``): rho(t-1) is passed on (and the frame flagged)."""
+    dims = BodyDims()
+    fitter = SkeletonFitter(dims, VoxelGrid.from_bounds([-0.5, -0.5, -0.5], [0.5, 0.5, 0.5], 100),
+                            FitConfig(mode="paper"))
+    upper, lower = fitter.lengths[0]
+    ref, fb = np.array([0.0, -1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    root = np.array([-0.3, 0.0, 0.0])
+    target = root + 0.99 * (upper + lower) * np.array([1.0, 0.0, 0.0])
+    pose = place_limb(root, target, 1.2, upper, lower, ref, fb)
+    grid, occ = _limb_hull(pose, 0.05)
+    found, _, carried = fitter._layer2(0, root, target, upper, lower, ref, fb, -0.4, Occupancy(grid, occ), None)
+    assert carried and found.rho == pytest.approx(-0.4)
 
 
 def test_turned_samples_equal_the_limb_placed_anew(inputs):
@@ -307,10 +377,13 @@ def test_steady_shoulder_line_with_paired_camera_axes():
     assert err[True] < 0.03 and err[False] > 0.06
 
 
-def test_paper_mode_keeps_the_hips_initial_heading(inputs):
+def test_paper_mode_keeps_the_hips_initial_heading_and_the_neck_upright(inputs):
     d = inputs("turn")
     arrays, err = fitted(d, "paper")
     assert np.allclose(arrays["pelvis"], arrays["pelvis"][0], atol=1e-12)
+    # section 7.2: the neck bone upright in the world, whatever the torso does
+    head, neck = (arrays["positions"][:, JOINT_NAMES.index(n)] for n in ("head", "neck"))
+    assert np.allclose(head - neck, [0.0, 0.0, d.scene.dims.segments.head_neck], atol=1e-12)
     arrays_i, err_i = fitted(d, "improved")
     hip = [JOINT_NAMES.index("l_hip"), JOINT_NAMES.index("r_hip")]
     print(f"\nturn: hip error paper {err[:, hip].mean() * 1000:.0f} mm, improved {err_i[:, hip].mean() * 1000:.0f} mm")

@@ -145,7 +145,7 @@ class FitConfig:
     torso_margin: float = 1.25       # torso cylinder radius = radii.torso * this
     min_torso_voxels: int = 20       # fewer torso voxels: keep the previous torso frame
     sample_radius: float = 0.8       # cylinder samples fill this fraction of each limb radius
-    wide_below: float = 0.5          # wide_search: best share of samples inside that triggers it
+    wide_below: float = 0.9          # wide_search: best share of samples inside that triggers it
     wide_margin: float = 0.1         # ... and its result taken only if it matches this share more
     wide_min_radius: float = 0.06    # ... only where the elbow circle is this wide (m): a nearly
     #                                  straight limb's rho hardly moves the samples
@@ -573,11 +573,11 @@ class SkeletonFitter:
         turn = _Turning(place_limb(root, target, 0.0, upper, lower, ref, fb), self.radii[limb], self.pattern)
         xi = rho_prev + self.offsets
         n = turn.counts(xi, occ, exclude)
-        if cfg.uses("wide_search") and n.max() < cfg.wide_below * cfg.samples and \
+        if cfg.uses("wide_search") and n.max() < cfg.wide_below * len(self.pattern) and \
                 elbow_circle(d, upper, lower)[1] >= cfg.wide_min_radius:
             wide = rho_prev + np.linspace(-math.pi, math.pi, 2 * cfg.angles, endpoint=False)
             nw = turn.counts(wide, occ, exclude)
-            if nw.max() >= n.max() + cfg.wide_margin * cfg.samples:
+            if nw.max() >= n.max() + cfg.wide_margin * len(self.pattern):
                 xi = wide[int(np.argmax(nw))] + self.offsets
                 n = turn.counts(xi, occ, exclude)
         match = n.astype(float) ** 4

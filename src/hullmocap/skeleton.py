@@ -159,13 +159,24 @@ def rho_of_middle(root: np.ndarray, end: np.ndarray, middle: np.ndarray,
 
 def cylinder_offsets(samples: int) -> np.ndarray:
     """Unit cylinder sample pattern (samples, 3): columns (t along the segment in (0, 1), radius
-    fraction in (0, 1], angle) for one limb structure (both segments); half the samples on each
-    segment, deterministic and evenly spread (golden-angle spiral over the length, radii at
-    sqrt-spaced fractions so that the samples fill the cross-section evenly)."""
-    per = max(samples // 2, 1)
-    k = np.arange(per)
-    t = (k + 0.5) / per
-    radius = np.sqrt(((k * 7) % per + 0.5) / per)
+    fraction in (0, 1], angle) for one limb structure (both segments): the first
+    ``samples // 2`` rows for the upper segment, the rest for the lower one, each half spread
+    over its whole segment, deterministic and even (golden-angle spiral over the length, radii
+    at sqrt-spaced fractions so that the samples fill the cross-section evenly).
+    :func:`limb_samples` places them. (Before session 8 this returned ``samples // 2`` rows in
+    all, one spiral whose halves covered only the shoulder's half of the upper segment and the
+    hand's half of the lower one: 32 samples, none near the elbow or knee.)"""
+    if samples < 2:
+        raise ValueError(f"cylinder_offsets: expected at least 2 samples (both segments), got {samples}")
+    upper = samples // 2
+    return np.concatenate([_segment_pattern(upper), _segment_pattern(samples - upper)])
+
+
+def _segment_pattern(n: int) -> np.ndarray:
+    """(n, 3) rows of :func:`cylinder_offsets` spread over one segment."""
+    k = np.arange(n)
+    t = (k + 0.5) / n
+    radius = np.sqrt(((k * 7) % n + 0.5) / n)
     angle = (k * 2.399963229728653) % (2 * math.pi)
     return np.stack([t, radius, angle], 1)
 
@@ -185,8 +196,9 @@ def cylinder_points(a: np.ndarray, b: np.ndarray, radius: float, pattern: np.nda
 
 
 def limb_samples(pose: "LimbPose", radii, pattern: np.ndarray) -> np.ndarray:
-    """Cylinder samples (P, 3) of one placed limb: the first half of ``pattern`` around the
-    upper segment (radius ``radii[0]``), the second around the lower one (``radii[1]``)."""
+    """Cylinder samples (P, 3) of one placed limb: the first ``P // 2`` rows of ``pattern``
+    (:func:`cylinder_offsets`) around the upper segment (radius ``radii[0]``), the rest around
+    the lower one (``radii[1]``)."""
     half = len(pattern) // 2
     return np.concatenate([
         cylinder_points(pose.root, pose.middle, radii[0], pattern[:half], pose.hinge),
