@@ -22,7 +22,7 @@ import argparse
 import statistics
 import time
 
-from hullmocap.bench import PAPER_TABLE_1, ScipyBaseline, fit_table
+from hullmocap.bench import PAPER_TABLE_1, fit_baseline, fit_table
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.fitdata import fit_inputs
 
@@ -47,14 +47,10 @@ def main():
     for key in paper:
         print(f"{key:38s} {paper[key]:12.1f} {results['paper'][0][key]:11.3f} {results['improved'][0][key]:9.3f}")
     print(f"{'MPJPE (mm)':38s} {'':12s} {results['paper'][1]:11.1f} {results['improved'][1]:9.1f}")
-    short = fit_inputs(SynthConfig(motion=args.motion, frames=min(args.frames, args.baseline_frames + 10),
-                                   camera_layout="axes"))
-    base_ms, base_err = ScipyBaseline(short).run()
-    ours = results["improved"][0]["whole fit (both layers, four limbs)"]
-    print(f"\nbaseline scipy.optimize (Powell, 7 parameters, {len(short.features) - short.init_frame - 1} frames): "
-          f"{base_ms:.1f} ms/frame, MPJPE {base_err:.1f} mm; ours (improved) {ours:.3f} ms/frame: "
-          f"{base_ms / ours:.0f}x faster; target 1.5 ms/frame")
-
+    b = fit_baseline(d, args.baseline_frames)
+    print(f"\nbaseline {b['name']} (7 parameters), the first {b['frames']} frames: {b['ms']:.1f} ms/frame, "
+          f"MPJPE {b['mpjpe_mm']:.1f} mm; ours (improved) on the same frames {b['ours_ms']:.3f} ms/frame, "
+          f"MPJPE {b['ours_mpjpe_mm']:.1f} mm: {b['ms'] / b['ours_ms']:.0f}x faster; target 1.5 ms/frame")
 
 if __name__ == "__main__":
     main()

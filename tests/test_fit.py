@@ -14,13 +14,13 @@ import pytest
 
 from hullmocap.body import BodyDims
 from hullmocap.body_estimate import estimate_body
-from hullmocap.fit import (FitConfig, Occupancy, SkeletonFitter, _Turning, body_frame, fit_sequence,
+from hullmocap.fit import (FitConfig, Occupancy, SkeletonFitter, _Cylinder, _Turning, body_frame, fit_sequence,
                           stack_fits)
 from hullmocap.floor import model_floor
 from hullmocap.grid import VoxelGrid
 from hullmocap.joints import JOINT_NAMES
-from hullmocap.skeleton import (LIMB_JOINT_INDEX, bend_angle, cylinder_offsets, limb_samples, normalize,
-                                place_limb, rho_of_middle)
+from hullmocap.skeleton import (LIMB_JOINT_INDEX, bend_angle, cylinder_offsets, limb_samples, limb_samples_numpy,
+                                normalize, place_limb, rho_of_middle)
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.skeleton import J as SJ
 
@@ -159,6 +159,7 @@ def test_turned_samples_equal_the_limb_placed_anew(inputs):
     occ = Occupancy(d.grid, d.hulls[f])
     torso, pelvis = np.eye(3), np.eye(3)
     xi = np.linspace(-math.pi, math.pi, 33)
+    took = []
     for limb, (r, m, e) in enumerate(LIMB_JOINT_INDEX):
         root, target = d.joints[f, r], d.joints[f, e]
         upper, lower = fitter.lengths[limb]
@@ -167,6 +168,20 @@ def test_turned_samples_equal_the_limb_placed_anew(inputs):
         slow = fitter._counts_slow(limb, root, target, upper, lower, ref, fb, xi, occ)
         assert np.array_equal(turn.counts(xi, occ), slow)
         assert slow.max() > 0
+        # the compiled counts (hullmocap.sample_counts) against their numpy form, the torso's
+        # cylinder excluded too (it takes samples away from the arms)
+        torso_volume = _Cylinder(d.joints[f, 1], d.joints[f, 6], d.scene.dims.radii.torso)
+        assert np.array_equal(turn.counts(xi, occ), turn.counts_numpy(xi, occ))
+        excluded = turn.counts(xi, occ, torso_volume)
+        assert np.array_equal(excluded, turn.counts_numpy(xi, occ, torso_volume))
+        pose = place_limb(root, target, 0.4, upper, lower, ref, fb)
+        pts = limb_samples(pose, fitter.radii[limb], fitter.pattern)
+        np.testing.assert_allclose(pts, limb_samples_numpy(pose, fitter.radii[limb], fitter.pattern), atol=1e-14)
+        inside = occ.inside(pts) & ~torso_volume.contains(pts)
+        assert fitter._placed(limb, root, target, 0.4, upper, lower, ref, fb, occ, torso_volume)[1] == \
+            inside.sum() / len(pts)
+        took.append(slow.sum() - excluded.sum())
+    assert took[0] + took[1] > 0          # the torso takes some of the arms' samples at some angles
 
 
 def test_fit_config_is_checked():

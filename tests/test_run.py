@@ -136,6 +136,23 @@ def test_eval_needs_a_synthetic_capture(results, tmp_path):
     assert res.exit_code != 0 and "no truth/ folder" in res.output
 
 
+def test_eval_refuses_results_it_cannot_read_and_names_the_file(results, capture, tmp_path):
+    out, _ = results
+    bad = tmp_path / "bad"
+    shutil.copytree(out, bad)
+    text = (bad / "config.toml").read_text()
+    (bad / "config.toml").write_text(text.replace("[fit]\n", "[fit]\nsmoothness = 3\n", 1))
+    res = CliRunner().invoke(main, ["eval", str(bad), str(capture)])
+    assert res.exit_code != 0 and "config.toml" in res.output and "smoothness" in res.output, res.output
+    (bad / "config.toml").write_text(text)
+    with np.load(bad / "joints.npz") as f:
+        arrays = dict(f)
+    arrays["frames"] = arrays["frames"][:-3]                     # not one per fitted frame
+    np.savez_compressed(bad / "joints.npz", **arrays)
+    res = CliRunner().invoke(main, ["eval", str(bad), str(capture)])
+    assert res.exit_code != 0 and "joints.npz" in res.output and "frames" in res.output, res.output
+
+
 def test_demo(tmp_path):
     res = CliRunner().invoke(main, ["demo", str(tmp_path / "demo"), "--frames", "24"])
     assert res.exit_code == 0, res.output

@@ -14,6 +14,7 @@ are shared and noisy, so compare ratios, not absolutes.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -33,7 +34,7 @@ GOALS_FPS = {(4, (320, 240), 64): 150.0, (8, (640, 480), 128): 20.0}
 
 
 def fit_table(d, mode: str) -> tuple[dict[str, float], float]:
-    """Median ms per frame of each Table-1 row, and the whole fit's MPJPE (mm)."""
+    """Mean ms per frame of each Table-1 row, and the whole fit's MPJPE (mm)."""
     i0 = d.init_frame
     cfg = FitConfig(mode=mode)
     fitter = SkeletonFitter(d.scene.dims, d.grid, cfg)
@@ -45,29 +46,18 @@ def fit_table(d, mode: str) -> tuple[dict[str, float], float]:
         fits.append(fitter.fit(d.features[f], d.hulls[f]))
     whole = (time.perf_counter() - t) / len(fits) * 1000
     err = np.linalg.norm(np.array([x.positions for x in fits]) - d.joints[i0 + 1:], axis=-1).mean() * 1000
-    seg = d.scene.dims.segments
     rows = {"PCA computation": 0.0, "torso segmentation": 0.0, "layer-1 fitting": 0.0,
             "one layer-2 segment": 0.0}
     n = len(fits)
     for k, f in enumerate(range(i0 + 1, len(d.features))):
         fitter.state = states[k]
         occ = Occupancy(d.grid, d.hulls[f])
-        t0 = time.perf_counter()
-        _, _, _ = fitter._torso_pca(occ)
+        # the fitter's own two steps of 7.1: the cylinder's voxels, then their principal frame
         t1 = time.perf_counter()
-        # segmentation alone: the cylinder selection of _torso_pca without the PCA
-        st = fitter.state
-        up0, top = st.torso[:, 2], st.neck
-        bottom = top - seg.neck_pelvis * up0
-        radius = d.scene.dims.radii.torso * cfg.torso_margin
-        pts = occ.points_in_box(np.minimum(top, bottom) - radius, np.maximum(top, bottom) + radius)
-        rel = pts - top
-        along = rel @ (-up0)
-        perp = rel + along[:, None] * up0
-        keep = (along >= 0) & (along <= seg.neck_pelvis) & (np.einsum("ij,ij->i", perp, perp) <= radius * radius)
-        c = pts[keep].mean(axis=0)
+        pts = fitter._torso_voxels(occ)
         t2 = time.perf_counter()
-        np.linalg.eigh(np.cov((pts[keep] - c).T))
+        if len(pts) >= cfg.min_torso_voxels:
+            fitter._torso_frame(pts)
         t3 = time.perf_counter()
         # one layer-2 segment: the left arm's search at this frame's geometry
         x = fits[k]
@@ -80,7 +70,6 @@ def fit_table(d, mode: str) -> tuple[dict[str, float], float]:
         rows["torso segmentation"] += (t2 - t1) * 1000
         rows["PCA computation"] += (t3 - t2) * 1000
         rows["one layer-2 segment"] += (tb - ta) * 1000
-        del t0
     for key in rows:
         rows[key] /= n
     # layer 1: the whole fit with every limb given its rho (no search), less the torso PCA
@@ -244,9 +233,24 @@ def run_bench(quick: bool = False) -> dict:
     setups = [(4, (320, 240), 64, 30)] + ([] if quick else [(8, (640, 480), 128, 12)])
     results = {"setups": [bench_setup(c, s, v, f) for c, s, v, f in setups]}
     d = fit_inputs(SynthConfig(motion="squat", frames=40, camera_layout="axes"))
-    results["fit_table_ms"] = {mode: fit_table(d, mode)[0] for mode in ("paper", "improved")}
+    tables = {mode: fit_table(d, mode) for mode in ("paper", "improved")}
+    results["fit_table_ms"] = {mode: t[0] for mode, t in tables.items()}
+    results["fit_mpjpe_mm"] = {mode: t[1] for mode, t in tables.items()}
+    results["fit_baseline"] = fit_baseline(d, 6 if quick else 15)
     results["paper_table_1_ms"] = dict(PAPER_TABLE_1)
     return results
+
+
+def fit_baseline(d, frames: int) -> dict:
+    """The generic optimizer (:class:`ScipyBaseline`) and our improved fit on the same first
+    ``frames`` frames after the init pose of fit inputs ``d`` (fitting alone): ms per frame and
+    MPJPE (mm) of each."""
+    short = replace(d, joints=d.joints[:d.init_frame + frames + 1],
+                    features=d.features[:d.init_frame + frames + 1], hulls=d.hulls[:d.init_frame + frames + 1])
+    ms, err = ScipyBaseline(short).run()
+    ours_ms, ours_err = fit_table(short, "improved")
+    return {"name": "scipy.optimize Powell", "frames": frames, "ms": ms, "mpjpe_mm": err,
+            "ours_ms": ours_ms["whole fit (both layers, four limbs)"], "ours_mpjpe_mm": ours_err}
 
 
 def format_bench(r: dict) -> str:
@@ -273,4 +277,13 @@ def format_bench(r: dict) -> str:
                                                     + 3 * PAPER_TABLE_1["one layer-2 segment"])
     for k in t["paper"]:
         lines.append(f"  {k:38s} {paper.get(k, float('nan')):10.1f} {t['paper'][k]:11.3f} {t['improved'][k]:9.3f}")
+    if "fit_mpjpe_mm" in r:
+        m = r["fit_mpjpe_mm"]
+        lines.append(f"  {'MPJPE (mm), fitting alone':38s} {'':10s} {m['paper']:11.1f} {m['improved']:9.1f}")
+    b = r.get("fit_baseline")
+    if b:
+        lines.append(f"  baseline {b['name']} over the same model's free parameters, first {b['frames']} "
+                     f"frames: {b['ms']:.1f} ms/frame, MPJPE {b['mpjpe_mm']:.1f} mm; ours (improved) "
+                     f"{b['ours_ms']:.3f} ms/frame, MPJPE {b['ours_mpjpe_mm']:.1f} mm: "
+                     f"{b['ms'] / b['ours_ms']:.0f}x faster; target 1.5 ms/frame")
     return "\n".join(lines)

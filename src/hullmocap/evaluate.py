@@ -20,6 +20,7 @@ import numpy as np
 from .export import read_joints
 from .fileio import read_toml
 from .fit import FitConfig
+from .runconfig import RunConfig
 from .floor import model_floor
 from .grid import VoxelGrid
 from .joints import FEATURE_NAMES, JOINT_NAMES, LIMB_NAMES
@@ -95,12 +96,17 @@ def evaluate_results(out: str | os.PathLike, capture: str | os.PathLike, sample:
     if frames is None:
         raise ValueError(f"{out / 'joints.npz'}: no 'frames' array (not written by hullmocap run?)")
     frames = np.asarray(frames, int)
-    if frames.max() >= truth.n_frames:
-        raise ValueError(f"{out}: frames up to {frames.max()} but {truth_dir} has {truth.n_frames}")
+    if frames.ndim != 1 or len(frames) != len(res.positions):
+        raise ValueError(f"{out / 'joints.npz'}: 'frames' has shape {frames.shape}, expected one capture "
+                         f"frame index per fitted frame ({len(res.positions)},)")
+    if len(frames) == 0:
+        raise ValueError(f"{out / 'joints.npz'}: no fitted frames")
+    if frames.min() < 0 or frames.max() >= truth.n_frames:
+        raise ValueError(f"{out}: frames {frames.min()}..{frames.max()} but {truth_dir} has "
+                         f"frames 0..{truth.n_frames - 1}")
     metrics: dict = {"format_version": EVAL_FORMAT_VERSION, "frames": int(len(frames))}
-    cfg = read_toml(out / "config.toml") if (out / "config.toml").is_file() else {}
-    mode = cfg.get("fit", {}).get("mode", "improved")
-    fit_cfg = FitConfig(**{k: v for k, v in cfg.get("fit", {}).items()}) if cfg.get("fit") else FitConfig(mode=mode)
+    # the fit configuration the results were made with (refused, naming the file, if it is not one)
+    fit_cfg = RunConfig.load(out / "config.toml").fit if (out / "config.toml").is_file() else FitConfig()
     metrics["mode"] = fit_cfg.mode
     # joints
     tpos = truth.positions[frames]

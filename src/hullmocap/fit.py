@@ -110,6 +110,7 @@ from .joints import FEATURE_INDEX, JOINT_INDEX as JI
 from .skeleton import (ARMS, LEGS, LIMB_JOINT_INDEX, UP, LimbPose, cross, cylinder_offsets,
                        elbow_circle, limb_lengths, limb_radii, limb_reference, limb_samples,
                        normalize, place_limb, rho_of_middle)
+from .sample_counts import NO_EXCLUSION, points_inside, turned_counts, turning_parts
 from .smoothing import OneEuroFilter
 
 MODES = ("paper", "improved")
@@ -289,14 +290,16 @@ class _Turning:
 
     def __init__(self, pose: LimbPose, radii, pattern: np.ndarray):
         self.root = pose.root
-        v = limb_samples(pose, radii, pattern) - pose.root          # (P, 3)
-        d = pose.end - pose.root
-        a = d / np.linalg.norm(d)
-        self.along = (v @ a)[:, None] * a
-        self.perp = v - self.along
-        self.side = cross(np.broadcast_to(a, v.shape), self.perp)
+        self.along, self.perp, self.side = turning_parts(limb_samples(pose, radii, pattern), pose.root, pose.end)
 
     def counts(self, xi: np.ndarray, occ: "Occupancy", exclude: "_Cylinder | None" = None) -> np.ndarray:
+        """(A,) int (one compiled pass, :mod:`hullmocap.sample_counts`; the numpy form is
+        :meth:`counts_numpy`)."""
+        return turned_counts(self.root, self.along, self.perp, self.side, xi, occ.flat, occ.origin,
+                             occ.size, occ.shape, NO_EXCLUSION if exclude is None else exclude.packed)
+
+    def counts_numpy(self, xi: np.ndarray, occ: "Occupancy", exclude: "_Cylinder | None" = None) -> np.ndarray:
+        """:meth:`counts` in numpy (the tests' reference)."""
         c, s = np.cos(xi)[:, None, None], np.sin(xi)[:, None, None]
         pts = self.root + self.along + c * self.perp + s * self.side      # (A, P, 3)
         inside = occ.inside(pts)
@@ -326,6 +329,7 @@ class _Cylinder:
         axis = bottom - top
         self.length = float(np.linalg.norm(axis))
         self.top, self.axis, self.r2 = top, axis / self.length, radius * radius
+        self.packed = np.array([*top, *self.axis, self.length, self.r2])     # for sample_counts
 
     def contains(self, pts: np.ndarray) -> np.ndarray:
         rel = pts - self.top
@@ -515,6 +519,17 @@ class SkeletonFitter:
 
     def _torso_pca(self, occ: Occupancy):
         """(frame, axis point, voxel count) of the torso voxels, or (None, None, n)."""
+        pts = self._torso_voxels(occ)
+        n = len(pts)
+        if n < self.config.min_torso_voxels:
+            return None, None, n
+        frame, centre = self._torso_frame(pts)
+        return frame, centre, n
+
+    def _torso_voxels(self, occ: Occupancy) -> np.ndarray:
+        """Torso segmentation (7.1): the occupied voxels' centres (N, 3) inside the cylinder
+        about the spine as the previous frame placed it (radius ``radii.torso`` times
+        ``torso_margin``)."""
         st, seg, cfg = self.state, self.dims.segments, self.config
         up0, top = st.torso[:, 2], st.neck
         bottom = top - seg.neck_pelvis * up0
@@ -528,9 +543,13 @@ class SkeletonFitter:
             perp = rel + along[:, None] * up0
             keep = (along >= 0) & (along <= seg.neck_pelvis) & (np.einsum("ij,ij->i", perp, perp) <= radius * radius)
             pts = pts[keep]
-        n = len(pts)
-        if n < cfg.min_torso_voxels:
-            return None, None, n
+        return pts
+
+    def _torso_frame(self, pts: np.ndarray):
+        """(frame (3, 3), centroid (3,)) of torso voxels ``pts`` (N, 3): their principal
+        components, up and right matched in order and sign to the previous frame's (7.1)."""
+        st, cfg = self.state, self.config
+        n, up0 = len(pts), st.torso[:, 2]
         centre = pts.mean(axis=0)
         rel = pts - centre
         cov = rel.T @ rel / (n - 1)                                 # np.cov, without its overhead
@@ -545,7 +564,7 @@ class SkeletonFitter:
         if cfg.uses("steady_shoulder_line"):
             k_o = rest[0] if rest[1] == k_r else rest[1]
             right = self._as_elongated(right0, right, up, variances[k_r], variances[k_o])
-        return body_frame(right, up), centre, n
+        return body_frame(right, up), centre
 
     def _as_elongated(self, prev, new, up, along: float, across: float) -> np.ndarray:
         """``new`` (3,) taken only as far as the section it is the long axis of is elongated
@@ -590,10 +609,9 @@ class SkeletonFitter:
     def _placed(self, limb, root, target, rho, upper, lower, ref, fb, occ, exclude=None):
         pose = place_limb(root, target, rho, upper, lower, ref, fb)
         pts = limb_samples(pose, self.radii[limb], self.pattern)
-        inside = occ.inside(pts)
-        if exclude is not None:
-            inside &= ~exclude.contains(pts)
-        return pose, float(inside.sum()) / len(self.pattern)
+        n = points_inside(pts, occ.flat, occ.origin, occ.size, occ.shape,
+                          NO_EXCLUSION if exclude is None else exclude.packed)
+        return pose, float(n) / len(self.pattern)
 
     def _counts_slow(self, limb, root, target, upper, lower, ref, fb, xi, occ) -> np.ndarray:
         """Oracle of the rho search's counts (len(xi),): the limb placed anew at each angle."""

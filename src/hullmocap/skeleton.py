@@ -37,6 +37,7 @@ import numpy as np
 
 from .body import BodyDims
 from .joints import JOINT_INDEX
+from .sample_counts import limb_points
 
 #: limb index -> (standard-joint indices of root, middle, end)
 LIMB_JOINT_INDEX = tuple((JOINT_INDEX[f"{s}_shoulder"], JOINT_INDEX[f"{s}_elbow"], JOINT_INDEX[f"{s}_hand"])
@@ -198,7 +199,12 @@ def cylinder_points(a: np.ndarray, b: np.ndarray, radius: float, pattern: np.nda
 def limb_samples(pose: "LimbPose", radii, pattern: np.ndarray) -> np.ndarray:
     """Cylinder samples (P, 3) of one placed limb: the first ``P // 2`` rows of ``pattern``
     (:func:`cylinder_offsets`) around the upper segment (radius ``radii[0]``), the rest around
-    the lower one (``radii[1]``)."""
+    the lower one (``radii[1]``); compiled (:func:`hullmocap.sample_counts.limb_points`)."""
+    return limb_points(pose.root, pose.middle, pose.end, pose.hinge, radii, pattern)
+
+
+def limb_samples_numpy(pose: "LimbPose", radii, pattern: np.ndarray) -> np.ndarray:
+    """:func:`limb_samples` from :func:`cylinder_points` (the compiled one's reference)."""
     half = len(pattern) // 2
     return np.concatenate([
         cylinder_points(pose.root, pose.middle, radii[0], pattern[:half], pose.hinge),
