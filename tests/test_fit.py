@@ -437,6 +437,27 @@ def test_body_dimensions_estimated_from_the_init_frame(inputs):
         estimate_body(d.features[d.init_frame], np.zeros(d.grid.shape, bool), d.grid)
     with pytest.raises(ValueError, match="initialization"):
         estimate_body(d.features[40], d.hulls[40], d.grid)
+    # the same person facing another way (features turned 90 degrees about the vertical; the
+    # hull gives only the height): the same body, the legs' spread measured hand to hand
+    turned = d.features[d.init_frame] @ np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    est90 = estimate_body(turned, d.hulls[d.init_frame], d.grid)
+    assert est90.segments.thigh == pytest.approx(est.segments.thigh, abs=1e-9)
+    assert est90.segments.shank == pytest.approx(est.segments.shank, abs=1e-9)
+
+
+def test_the_neck_on_the_torso_axis_keeps_the_head_neck_length():
+    """neck_on_axis: the neck is the axis point at head_neck below the head; an axis passing
+    farther from the head than that (a torso PCA thrown off) gives the point at head_neck
+    toward it, not a longer or shorter bone."""
+    from hullmocap.fit import _sphere_line
+
+    head, down = np.array([0.0, 0.0, 1.6]), np.array([0.0, 0.0, 1.0])
+    near = _sphere_line(head, 0.21, np.array([0.05, 0.0, 1.0]), down)
+    assert np.linalg.norm(near - head) == pytest.approx(0.21) and near[0] == pytest.approx(0.05)
+    assert near[2] < head[2]
+    far = _sphere_line(head, 0.21, np.array([0.5, 0.0, 1.0]), down)
+    assert np.linalg.norm(far - head) == pytest.approx(0.21)
+    np.testing.assert_allclose(far, head + [0.21, 0.0, 0.0])
 
 
 def test_body_frame_is_a_rotation():

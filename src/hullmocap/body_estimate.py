@@ -63,8 +63,11 @@ def estimate_body(features: np.ndarray, occupancy: np.ndarray, grid: VoxelGrid) 
     if arm <= 0.2 * height or leg <= 0.2 * height:
         raise ValueError(f"estimate_body: arm {arm:.2f} m and leg {leg:.2f} m are implausible "
                          f"for a {height:.2f} m person; is the first frame the initialization pose?")
-    # legs slightly apart: the hip-to-foot line leans out; its vertical extent is what we know
-    lateral = abs(float(feet[0, 0] - feet[1, 0])) / 2 - s.pelvis_hip
+    # legs slightly apart: the hip-to-foot line leans out; its vertical extent is what we know.
+    # Apart along the body's lateral axis (hand to hand, horizontal), whichever way the person faces
+    across = hands[1, :2] - hands[0, :2]
+    across = across / max(float(np.linalg.norm(across)), 1e-9)
+    lateral = abs(float((feet[0, :2] - feet[1, :2]) @ across)) / 2 - s.pelvis_hip
     leg = math.hypot(leg, max(lateral, 0.0))
     ua = arm * base.segments.upper_arm / (base.segments.upper_arm + base.segments.forearm)
     th = leg * base.segments.thigh / (base.segments.thigh + base.segments.shank)

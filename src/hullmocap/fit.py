@@ -681,12 +681,16 @@ def _toward(root: np.ndarray, target: np.ndarray, length: float, most: float) ->
 
 def _sphere_line(centre: np.ndarray, radius: float, point: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """The point of the line ``point + s * direction`` at ``radius`` from ``centre`` on the
-    side opposite ``direction`` (below the head along the spine); the nearest line point where
-    the line passes further away."""
+    side opposite ``direction`` (below the head along the spine). Where the line passes
+    further away than ``radius``: the point at ``radius`` from ``centre`` toward the line's
+    nearest point (the head-to-neck bone keeps its length: the skeleton stays rigid and
+    motion.bvh, whose offsets are constant, agrees with joints.npz)."""
     w = centre - point
     s = float(w @ direction)
     disc = radius * radius - (float(w @ w) - s * s)
-    return point + (s - math.sqrt(max(disc, 0.0))) * direction
+    if disc >= 0.0:
+        return point + (s - math.sqrt(disc)) * direction
+    return centre + radius * normalize(point + s * direction - centre)
 
 
 def fit_sequence(dims: BodyDims, grid: VoxelGrid, features, hulls, config: FitConfig = FitConfig()) -> list[FrameFit]:
