@@ -42,6 +42,20 @@ def test_run_writes_every_result(results, capture):
     assert np.array_equal(j.extra["frames"], np.arange(36))
     assert len(list((out / "volumes" / "hull").glob("*.rle"))) == 36
     assert "frames/s" in text and "per frame" in text
+    # the paper's per-frame report: layer 1 as joint frames, which give the joints back
+    from hullmocap.body import BodyDims
+    from hullmocap.two_layer import TwoLayerPose, forward_kinematics, from_fit
+
+    dims = BodyDims.load(out / "body.toml")
+    x = j.extra
+    assert x["layer1_rotations"].shape == (36, 7, 3, 3) and x["layer1_translations"].shape == (36, 7, 3)
+    for f in (0, 20, 35):
+        class _Fit:                                  # what from_fit reads of a FrameFit
+            positions, torso, pelvis = j.positions[f], x["torso"][f], x["pelvis_frame"][f]
+        rho = from_fit(_Fit, dims).rho
+        pose = TwoLayerPose(x["layer1_rotations"][f], x["layer1_translations"][f], x["layer1_lengths"][f],
+                            j.phi[f], rho)
+        np.testing.assert_allclose(forward_kinematics(pose, dims), j.positions[f], atol=1e-6)
 
 
 def test_run_is_accurate(results, capture):

@@ -123,7 +123,7 @@ def test_fk_of_rotations_reproduces_positions(seed):
     # head, hands and feet: identity local
     for joint in ENDS:
         np.testing.assert_allclose(loc[:, JB[joint]], np.broadcast_to(np.eye(3), (len(root), 3, 3)),
-                                   atol=1e-15)
+                                   atol=1e-12)       # (1e-15 failed by one ulp with numpy 2.4 / scipy 1.17)
 
 
 def test_local_global_and_fk_modes_agree():

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import standard_skeleton as ss
+from .. import two_layer
 from ..body import BodyDims
 from ..fit import FrameFit, stack_fits
 from .bvh import write_bvh
@@ -32,6 +33,10 @@ def write_results(out: str | os.PathLike, fits: list[FrameFit], dims: BodyDims, 
     paths = {"joints": out / "joints.npz", "bvh": out / "motion.bvh", "trc": out / "joints.trc",
              "body": out / "body.toml"}
     more = {"hinges": a["hinges"], "torso": a["torso"], "pelvis_frame": a["pelvis"]}
+    poses = [two_layer.from_fit(f, dims) for f in fits]       # the paper's report (section 7.3)
+    more.update(layer1_rotations=np.array([q.rotations for q in poses]),
+                layer1_translations=np.array([q.translations for q in poses]),
+                layer1_lengths=np.array([q.lengths for q in poses]))
     more.update(extra or {})
     write_joints(paths["joints"], a["positions"], fps, a["phi"], a["rho"], a["score"], a["flags"],
                  rotations=rotations, extra=more)
