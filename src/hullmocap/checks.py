@@ -32,7 +32,9 @@ def as_array(value, name: str, shape: Sequence[int | None], dtype=np.float64,
     if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
         raise ValueError(f"{name}: expected shape {_fmt(shape)}, got {arr.shape}")
     if finite and arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: expected finite numbers, got non-finite values")
+        first = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0]) if arr.ndim else ()
+        where = f" (the first at index {first}{', frame ' + str(first[0]) if len(first) > 1 else ''})" if first else ""
+        raise ValueError(f"{name}: expected finite numbers, got non-finite values{where}")
     return arr
 
 

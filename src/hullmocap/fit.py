@@ -693,12 +693,14 @@ def _sphere_line(centre: np.ndarray, radius: float, point: np.ndarray, direction
     return centre + radius * normalize(point + s * direction - centre)
 
 
-def fit_sequence(dims: BodyDims, grid: VoxelGrid, features, hulls, config: FitConfig = FitConfig()) -> list[FrameFit]:
+def fit_sequence(dims: BodyDims, grid: VoxelGrid, features, hulls, config: FitConfig = FitConfig(),
+                 rate: float = 30.0) -> list[FrameFit]:
     """Fit a whole sequence whose first frame is the initialization pose.
 
     ``features``: iterable of (5, 3) metres per frame; ``hulls``: iterable of (X, Y, Z) bool
-    per frame (the same length; both may be generators: frames are streamed)."""
-    fitter = SkeletonFitter(dims, grid, config)
+    per frame (the same length; both may be generators: frames are streamed); ``rate``: frames
+    per second (the feature filter, ``smooth_features``, works in time)."""
+    fitter = SkeletonFitter(dims, grid, config, rate=rate)
     out = []
     for i, (f, occ) in enumerate(zip(features, hulls)):
         out.append(fitter.start(f, occ) if i == 0 else fitter.fit(f, occ))
