@@ -98,6 +98,7 @@ class FramePipeline:
         self.features: list[FrameFeatures] = []
         self.hull_voxels: list[int] = []
         self.held: list = []
+        self.held_masks: list = []      # the held frames' silhouettes: the body's limbs are measured there
         self.groups = camera_groups(rig, hull_groups)
         self._carver = self._partials = None
 
@@ -155,6 +156,7 @@ class FramePipeline:
         self.hull_voxels.append(int(hull.sum()))
         if self.fitter is None and self.dims is None and i <= self.body_frames:
             self.held.append((ff, hull))
+            self.__dict__.setdefault("held_masks", []).append(masks)    # (a checkpoint from before: none)
             if i < self.body_frames:
                 return
         if self.fitter is None:
@@ -190,7 +192,9 @@ class FramePipeline:
 
     def _start_fitter(self) -> None:
         if self.dims is None:
-            self.dims = _body_from(self.held, self.grid)
+            masks = getattr(self, "held_masks", [])
+            self.dims = _body_from(self.held, self.grid, self.rig, masks if len(masks) == len(self.held) else None)
+        self.held_masks = []
         self.fitter = SkeletonFitter(self.dims, self.grid, self.fit_config, rate=self.fps)
 
     def _fit(self, ff: FrameFeatures, hull: np.ndarray) -> None:
@@ -222,9 +226,13 @@ def camera_groups(rig: Rig, groups) -> list[tuple[str, ...]] | None:
     return [tuple(g) for g in groups]
 
 
-def _body_from(held, grid: VoxelGrid) -> BodyDims:
-    """Body dimensions from the held initialization frames (see :func:`process_frames`)."""
+def _body_from(held, grid: VoxelGrid, rig: Rig | None = None, masks=None) -> BodyDims:
+    """Body dimensions from the held initialization frames (see :func:`process_frames`) and,
+    given, their silhouettes ``masks`` (per held frame, one per camera of ``rig``): the limbs'
+    thickness and the hip width are measured there (:mod:`hullmocap.body_measure`)."""
     settled = held[1:] or held
     xyz = np.nanmedian(np.stack([ff.xyz for ff, _ in settled]), axis=0)
     tallest = max((h for _, h in settled), key=lambda h: np.flatnonzero(h.any(axis=(0, 1))).max(initial=-1))
-    return estimate_body(xyz, tallest, grid)
+    if masks is None:
+        return estimate_body(xyz, tallest, grid)
+    return estimate_body(xyz, tallest, grid, rig, masks[1:] if len(held) > 1 else masks)
