@@ -93,7 +93,7 @@ def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendere
 
 #: improved mode over the shared BVH files' whole clips (151-274 frames; benchmarks/eval_long.py,
 #: docs/fitting.md), mm: walk01, cmu_12_01 and cmu_131 meet the issue's target (measured 25.6,
-#: 34.3 and 39.2), asserted. mocapbank (71.2) does not and is left to eval_long.py: one wrong
+#: 26.3 and 39.2), asserted. mocapbank (71.2) does not and is left to eval_long.py: one wrong
 #: decision in its kneel cascades, so small changes to the trackers move it between 63 and 116
 #: mm (docs/tracking.md), which would make a limit there flap.
 WHOLE_CLIP_LIMITS = {"bvhtoolbox_walk01.bvh": BVH_TARGET, "cmu_12_01_walk.bvh": BVH_TARGET,

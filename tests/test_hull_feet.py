@@ -171,3 +171,23 @@ def test_each_foot_is_given_its_own_legs_component():
     assert np.linalg.norm(results[True][0, :2] - r_foot) < GRID.voxel_size       # exchanged
     assert np.linalg.norm(results[False][0, :2] - l_foot) < GRID.voxel_size
     assert np.linalg.norm(results[False][1, :2] - r_foot) < GRID.voxel_size
+
+
+def test_the_lateral_cue_keeps_the_initial_axis_until_the_pelvis_turns():
+    """A walk's fitted pelvis yaws with the torso, which counter-rotates against the hips: the
+    left/right cue keeps the pelvis's first right axis until the pelvis has turned 50 degrees
+    (and back within 40), so 10 degrees of yaw over a stride do not turn it."""
+    feet = HullFeet(VoxelGrid((0.0, 0.0, 0.0), 0.02, (10, 10, 10)), 1.75)
+
+    def yawed(deg):
+        a = np.radians(deg)
+        return np.array([np.cos(a), np.sin(a), 0.1])       # (a little tilt: only the plane counts)
+
+    first = feet._lateral_axis(yawed(0))
+    np.testing.assert_allclose(first, [1.0, 0.0, 0.0])
+    np.testing.assert_allclose(feet._lateral_axis(yawed(-10)), first)
+    np.testing.assert_allclose(feet._lateral_axis(yawed(60)), [np.cos(np.radians(60)), np.sin(np.radians(60)), 0.0])
+    assert feet.turned
+    np.testing.assert_allclose(feet._lateral_axis(yawed(45)), [np.cos(np.radians(45)), np.sin(np.radians(45)), 0.0])
+    np.testing.assert_allclose(feet._lateral_axis(yawed(30)), first)
+    assert not feet.turned and feet._lateral_axis(None) is None
