@@ -29,6 +29,7 @@ from .body import Ankle, BodyDims, Radii
 from .body_measure import limb_radius, outer_radius, thigh_point
 from .grid import VoxelGrid
 from .joints import FEATURE_INDEX
+from .skeleton import normalize
 
 
 def estimate_body(features: np.ndarray, occupancy: np.ndarray, grid: VoxelGrid, rig=None,
@@ -108,10 +109,10 @@ def _measured(f: np.ndarray, dims: BodyDims, rig, masks, across: np.ndarray, nec
         hips = []
         for side, sign in ((0, -1.0), (1, 1.0)):
             shoulder = neck + sign * s.neck_shoulder * across
-            elbow = shoulder + ua_share * arm * _unit(hands[side] - shoulder)
-            wrist = elbow + (1 - ua_share) * arm * _unit(hands[side] - shoulder)
+            elbow = shoulder + ua_share * arm * normalize(hands[side] - shoulder)
+            wrist = elbow + (1 - ua_share) * arm * normalize(hands[side] - shoulder)
             hip = pelvis + sign * s.pelvis_hip * across
-            down = _unit(feet[side] - hip)
+            down = normalize(feet[side] - hip)
             knee = hip + th_share * leg * down
             for name, a, b, default in (("upper_arm", shoulder, elbow, r.upper_arm),
                                         ("forearm", elbow, wrist, r.forearm),
@@ -126,7 +127,7 @@ def _measured(f: np.ndarray, dims: BodyDims, rig, masks, across: np.ndarray, nec
                 if point is not None and feet[side][2] + 0.05 < point[2] < pelvis[2]:
                     v = point - feet[side]
                     on_line.append(feet[side] + v * (pelvis[2] - feet[side][2]) / v[2])
-                    found["thigh_outer"] += outer_radius(views, point, _unit(v), sign * across, 3 * r.thigh)
+                    found["thigh_outer"] += outer_radius(views, point, normalize(v), sign * across, 3 * r.thigh)
             if on_line:
                 hips.append(np.median(on_line, axis=0))
         if len(hips) == 2:
@@ -142,6 +143,3 @@ def _measured(f: np.ndarray, dims: BodyDims, rig, masks, across: np.ndarray, nec
                     shank=value["shank"])
     return radii, value["pelvis_hip"]
 
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / max(float(np.linalg.norm(v)), 1e-9)
