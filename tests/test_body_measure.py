@@ -74,3 +74,21 @@ def truth_features(rec, k: int) -> np.ndarray:
     from hullmocap.joints import FEATURE_JOINTS
 
     return rec.scene.joints[rec.frame_indices[k]][list(FEATURE_JOINTS)]
+
+
+def test_one_frames_masks_of_cameras_of_different_sizes(init_pose_captures):
+    """One frame's masks (not a list of frames), cameras of different image sizes: measured,
+    no stacking of the masks into one array."""
+    rec, masks = init_pose_captures["thick limbs, wide hips"]
+    grid = capture_grid(rec.config)
+    frame = [m if k else np.pad(m, ((0, 4), (0, 6))) for k, m in enumerate(masks[3])]     # cam0 larger
+    dims = estimate_body(truth_features(rec, 3), HullCarver(rec.rig, grid).carve(masks[3]), grid, rec.rig, frame)
+    assert abs(dims.radii.upper_arm - rec.scene.dims.radii.upper_arm) <= 0.006
+
+
+def test_turning_parts_of_a_limb_folded_onto_its_root():
+    from hullmocap.sample_counts import turning_parts
+
+    pts = np.array([[0.1, 0.0, 0.0], [0.0, 0.2, 0.0]])
+    along, perp, side = turning_parts(pts, np.zeros(3), np.zeros(3))
+    assert np.all(np.isfinite(along)) and np.all(np.isfinite(perp)) and np.all(np.isfinite(side))

@@ -173,21 +173,30 @@ def test_each_foot_is_given_its_own_legs_component():
     assert np.linalg.norm(results[False][1, :2] - r_foot) < GRID.voxel_size
 
 
-def test_the_lateral_cue_keeps_the_initial_axis_until_the_pelvis_turns():
-    """A walk's fitted pelvis yaws with the torso, which counter-rotates against the hips: the
-    left/right cue keeps the pelvis's first right axis until the pelvis has turned 50 degrees
-    (and back within 40), so 10 degrees of yaw over a stride do not turn it."""
-    feet = HullFeet(VoxelGrid((0.0, 0.0, 0.0), 0.02, (10, 10, 10)), 1.75)
+def test_the_lateral_cue_follows_the_heading_not_the_torsos_swing():
+    """A walk's fitted pelvis yaws with the torso, which counter-rotates against the hips at
+    every stride: the left/right cue follows the pelvis's right axis averaged over about 20
+    frames (a 10-degree swing moves it by half a degree), settles on a walk's own heading (20
+    degrees off the first), takes a quick turn of more than 40 degrees at once, and starts
+    anew with the sequence."""
+    grid = VoxelGrid((0.0, 0.0, 0.0), 0.02, (10, 10, 10))
+    feet = HullFeet(grid, 1.75)
 
     def yawed(deg):
         a = np.radians(deg)
         return np.array([np.cos(a), np.sin(a), 0.1])       # (a little tilt: only the plane counts)
 
+    def angle(v):
+        return np.degrees(np.arctan2(v[1], v[0]))
+
     first = feet._lateral_axis(yawed(0))
     np.testing.assert_allclose(first, [1.0, 0.0, 0.0])
-    np.testing.assert_allclose(feet._lateral_axis(yawed(-10)), first)
-    np.testing.assert_allclose(feet._lateral_axis(yawed(60)), [np.cos(np.radians(60)), np.sin(np.radians(60)), 0.0])
-    assert feet.turned
-    np.testing.assert_allclose(feet._lateral_axis(yawed(45)), [np.cos(np.radians(45)), np.sin(np.radians(45)), 0.0])
-    np.testing.assert_allclose(feet._lateral_axis(yawed(30)), first)
-    assert not feet.turned and feet._lateral_axis(None) is None
+    assert abs(angle(feet._lateral_axis(yawed(-10)))) < 1.0
+    for k in range(150):                                   # a walk heading 20 degrees off, swinging
+        cue = feet._lateral_axis(yawed(20 + 10 * np.sin(2 * np.pi * k / 30)))
+    assert abs(angle(cue) - 20) < 3.0 and cue[2] == 0.0
+    assert abs(angle(feet._lateral_axis(yawed(80))) - 80) < 1e-9      # a quick turn: at once
+    assert feet._lateral_axis(None) is None
+    occupancy = np.zeros(grid.shape, bool)
+    feet.start(np.array([[0.05, 0.1, 0.03], [0.15, 0.1, 0.03]]), occupancy)
+    np.testing.assert_allclose(feet._lateral_axis(yawed(-30)), yawed(-30) * [1, 1, 0] / np.linalg.norm(yawed(-30)[:2]))

@@ -44,17 +44,14 @@ def test_run_writes_every_result(results, capture):
     assert "frames/s" in text and "per frame" in text
     # the paper's per-frame report: layer 1 as joint frames, which give the joints back
     from hullmocap.body import BodyDims
-    from hullmocap.two_layer import TwoLayerPose, forward_kinematics, from_fit
+    from hullmocap.two_layer import TwoLayerPose, forward_kinematics
 
     dims = BodyDims.load(out / "body.toml")
     x = j.extra
     assert x["layer1_rotations"].shape == (36, 7, 3, 3) and x["layer1_translations"].shape == (36, 7, 3)
-    for f in (0, 20, 35):
-        class _Fit:                                  # what from_fit reads of a FrameFit
-            positions, torso, pelvis = j.positions[f], x["torso"][f], x["pelvis_frame"][f]
-        rho = from_fit(_Fit, dims).rho
+    for f in (0, 20, 35):                            # the file alone replays the joints
         pose = TwoLayerPose(x["layer1_rotations"][f], x["layer1_translations"][f], x["layer1_lengths"][f],
-                            j.phi[f], rho)
+                            x["layer1_phi"][f], x["layer1_rho"][f])
         np.testing.assert_allclose(forward_kinematics(pose, dims), j.positions[f], atol=1e-6)
 
 

@@ -95,7 +95,8 @@ def _measured(f: np.ndarray, dims: BodyDims, rig, masks, across: np.ndarray, nec
     the joints placed from the features ``f`` (5, 3), the lateral axis ``across`` (3,), the
     neck height and the arm and (vertical) leg lengths; the scaled default ``dims`` where a
     measure cannot be made, each measure clamped to half and twice it."""
-    frames = [masks] if len(masks) and np.asarray(masks[0]).ndim == 2 else list(masks)
+    one_frame = len(masks) and isinstance(masks[0], np.ndarray) and masks[0].ndim == 2
+    frames = [masks] if one_frame else list(masks)        # (cameras may differ in size: no stacking)
     s, r = dims.segments, dims.radii
     head, hands, feet = f[0], f[1:3], f[3:5]
     neck = np.array([head[0], head[1], neck_z])

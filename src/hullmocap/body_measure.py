@@ -132,7 +132,7 @@ def outer_radius(views, point: np.ndarray, direction: np.ndarray, outward: np.nd
 def thigh_point(rig, views, point: np.ndarray, direction: np.ndarray, radius: float) -> np.ndarray | None:
     """The thigh's axis point (3,) near ``point``: the band centres of the views where the band
     is no wider than 1.3 thigh diameters, triangulated; None with fewer than two."""
-    uv = np.full((len(rig), 1, 2), np.nan)
+    uv = np.full((len(views), 1, 2), np.nan)
     seen = 0
     for k, (camera, mask) in enumerate(views):
         got = band(camera, mask, point, direction, 2.5 * 2 * radius)
@@ -145,5 +145,5 @@ def thigh_point(rig, views, point: np.ndarray, direction: np.ndarray, radius: fl
         seen += 1
     if seen < 2:
         return None
-    x = rig.triangulate(uv)[0]
+    x = rig.triangulate(uv, cameras=[camera.name for camera, _ in views])[0]
     return x if np.all(np.isfinite(x)) else None

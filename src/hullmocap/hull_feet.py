@@ -23,8 +23,8 @@ Per frame (:meth:`HullFeet.correct`):
    the pair of components that minimizes the feet's distances (on the floor plane) to where
    this module predicts them (last position + velocity, the distance trusted less the longer
    the prediction has run), plus a penalty for a left foot to the right of the right foot along
-   the pelvis's right axis (its first one, until the pelvis has turned 50 degrees away:
-   :meth:`HullFeet._lateral_axis`), plus ``leg_weight`` (decisive) for a foot given a component that
+   the pelvis's right axis (slowly averaged, so that the torso's counter-rotation in a walk
+   does not turn it: :meth:`HullFeet._lateral_axis`), plus ``leg_weight`` (decisive) for a foot given a component that
    the hull connects to the other hip. A component's leg (:func:`legs_of`): the hull below
    the hips flooded from both hip joints at once (where the fit expects them:
    the previous frame's, moved with the head), each voxel taking the hip it is geodesically
@@ -84,9 +84,9 @@ class HullFeetSettings:
     ``hand_sole`` m: a component with a tracked hand this close to its foot point is a hand's;
     ``leg_share``: a component this share of whose voxels the hull connects to one hip
     (:func:`legs_of`) hangs from that leg; ``leg_weight`` m: what giving a foot the other leg's
-    component costs in the assignment (more than any distance: decisive); ``turn_on`` /
-    ``turn_off`` degrees: the lateral cue follows the pelvis's right axis once it has turned
-    this far from its first one / until it is back within this. (Looking at the legs
+    component costs in the assignment (more than any distance: decisive); ``heading_frames``:
+    the lateral cue follows the pelvis's right axis averaged over about this many frames,
+    ``turn_on`` degrees: or at once where it has turned this far from that average. (Looking at the legs
     only in doubt, a foot not measured in the last frame or a close call, saves 0.1 ms a frame
     but loses cmu_12_01's whole clip, 28.7 -> 37.3 mm: the feet were exchanged where the
     predictions looked sure.)"""
@@ -103,8 +103,8 @@ class HullFeetSettings:
     hand_sole: float = 0.10
     leg_share: float = 0.75
     leg_weight: float = 1.0
-    turn_on: float = 50.0
-    turn_off: float = 40.0
+    turn_on: float = 40.0
+    heading_frames: float = 20.0
 
 
 @dataclass
@@ -176,14 +176,14 @@ class HullFeet:
         self.pos = self.vel = None
         self.since = 0                  # frames since the state was measured, per foot
         self.one_foot = None            # voxels of one foot's component in the init frame
-        self.right0 = None              # the pelvis's right axis (horizontal) when the checks began
-        self.turned = False             # the pelvis turned away from it (the lateral cue follows it)
+        self.heading = None             # the lateral cue's axis (_lateral_axis)
         self.centre_height = 0.03       # the foot centre above a component's bottom (measured at start)
 
     def start(self, feet: np.ndarray, occupancy: np.ndarray) -> None:
         feet = np.asarray(feet, float)
         comps = foot_components(occupancy, self.grid, self.slab_m, self.settings, self.centre_height)
         self.pos, self.vel = feet.copy(), np.zeros((2, 3))
+        self.heading = None
         self.since = np.zeros(2, int)
         if len(comps) >= 2:
             pair = _assign(feet, comps, np.zeros(2), None, self.settings)
@@ -243,11 +243,13 @@ class HullFeet:
 
     def _lateral_axis(self, right):
         """The axis (3,) along which a left foot should lie left of the right one: the pelvis's
-        right axis when the checks began, until the pelvis has turned ``turn_on`` degrees away
-        from it (and back within ``turn_off``). The fitted pelvis yaws with the torso, and in a
-        walk the torso counter-rotates against the hips: 10 degrees of yaw over a 35 cm stride
-        moved the lateral cue by 6 cm, more than the 5 cm between the feet of a narrow gait
-        (cmu_12_01). (The trackers' feet check does the same: docs/tracking.md.)"""
+        right axis (horizontal), slowly followed (an exponential average over ``heading_frames``
+        frames), and taken at once where it has turned ``turn_on`` degrees away from that
+        average (a quick turn). The fitted pelvis yaws with the torso, and in a walk the torso
+        counter-rotates against the hips, 10 degrees each way at every stride: over a 35 cm
+        stride that moved the cue by 6 cm, more than the 5 cm between the feet of a narrow gait
+        (cmu_12_01). The average keeps the walk's heading, whatever it is (a frozen first axis
+        swapped the feet of a walk heading 20 degrees off it)."""
         if right is None:
             return None
         flat = np.array([right[0], right[1], 0.0])
@@ -255,12 +257,14 @@ class HullFeet:
         if n < 1e-9:
             return right
         flat /= n
-        if getattr(self, "right0", None) is None:            # (a state pickled before: none)
-            self.right0, self.turned = flat, False
-        angle = math.degrees(math.acos(float(np.clip(flat @ self.right0, -1.0, 1.0))))
+        heading = getattr(self, "heading", None)            # (a state pickled before: none)
         s = self.settings
-        self.turned = angle > (s.turn_off if getattr(self, "turned", False) else s.turn_on)
-        return flat if self.turned else self.right0
+        if heading is None or math.degrees(math.acos(float(np.clip(flat @ heading, -1.0, 1.0)))) > s.turn_on:
+            self.heading = flat
+        else:
+            mixed = heading + (flat - heading) / s.heading_frames
+            self.heading = mixed / float(np.linalg.norm(mixed))
+        return self.heading
 
     def _without_hands(self, comps: list[FootComponent], hands: np.ndarray) -> list[FootComponent]:
         """``comps`` less those that are a hand's: a tracked hand of ``hands`` (2, 3) (NaN rows

@@ -130,7 +130,8 @@ def turning_parts(points, root, end):
 def _turning_parts(points, root, end, along, perp, side):
     ax, ay, az = end[0] - root[0], end[1] - root[1], end[2] - root[2]
     length = np.sqrt(ax * ax + ay * ay + az * az)
-    ax, ay, az = ax / length, ay / length, az / length
+    if length > 0:                         # (a limb folded onto its root: nothing to turn about)
+        ax, ay, az = ax / length, ay / length, az / length
     for p in range(points.shape[0]):
         vx, vy, vz = points[p, 0] - root[0], points[p, 1] - root[1], points[p, 2] - root[2]
         t = vx * ax + vy * ay + vz * az

@@ -36,7 +36,8 @@ def write_results(out: str | os.PathLike, fits: list[FrameFit], dims: BodyDims, 
     poses = [two_layer.from_fit(f, dims) for f in fits]       # the paper's report (section 7.3)
     more.update(layer1_rotations=np.array([q.rotations for q in poses]),
                 layer1_translations=np.array([q.translations for q in poses]),
-                layer1_lengths=np.array([q.lengths for q in poses]))
+                layer1_lengths=np.array([q.lengths for q in poses]),
+                layer1_phi=np.array([q.phi for q in poses]), layer1_rho=np.array([q.rho for q in poses]))
     more.update(extra or {})
     write_joints(paths["joints"], a["positions"], fps, a["phi"], a["rho"], a["score"], a["flags"],
                  rotations=rotations, extra=more)
