@@ -4,6 +4,7 @@ ranges, and that a failed or interrupted run loses nothing (issue 6, section 1).
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -189,6 +190,65 @@ def test_fit_refits_from_the_saved_volumes(results, tmp_path):
     assert res.exit_code != 0 and "volumes/grid.toml" in res.output
 
 
+def _files(folder):
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_fit_redraws_what_showed_the_previous_fit(results, capture, tmp_path):
+    """A refit leaves no picture or score of the old fit: report.html is redrawn (overlays from
+    the capture run.json names), eval.json re-scored; where the capture is gone, the report is
+    redrawn without overlays and the overlay video and scores are removed."""
+    import json
+
+    from hullmocap.evaluate import evaluate_results
+
+    out = tmp_path / "out"
+    shutil.copytree(results[0], out)
+    assert json.loads((out / "run.json").read_text())["capture"] == str(capture.resolve())
+    (out / "eval.json").write_text(json.dumps(evaluate_results(out, capture)))
+    before = _files(out)
+    assert (out / "overlay.mp4").is_file() and (out / "report.html").is_file()
+    res = CliRunner().invoke(main, ["fit", str(out), "--mode", "paper"])
+    assert res.exit_code == 0, res.output
+    assert "report.html in a browser" in res.output and "note:" not in res.output
+    after = _files(out)
+    for name in ("report.html", "overlay.mp4", "pictures/limb_angles.png", "eval.json"):
+        assert after[Path(name)] != before[Path(name)], name
+    assert json.loads((out / "eval.json").read_text()) == evaluate_results(out, capture)
+    # the capture gone: no overlays, no scores, said
+    meta = json.loads((out / "run.json").read_text())
+    (out / "run.json").write_text(json.dumps({**meta, "capture": str(tmp_path / "moved")}))
+    res = CliRunner().invoke(main, ["fit", str(out), "--mode", "improved"])
+    assert res.exit_code == 0, res.output
+    assert "redrawn without overlays" in res.output and "overlay.mp4 removed" in res.output
+    assert "eval.json removed" in res.output
+    assert (out / "report.html").is_file() and not (out / "overlay.mp4").exists()
+    assert not (out / "eval.json").exists() and not list((out / "pictures").glob("overlay_*"))
+    res = CliRunner().invoke(main, ["fit", str(out), "--no-report"])
+    assert res.exit_code == 0, res.output
+    assert "report.html removed" in res.output and not (out / "report.html").exists()
+    assert not (out / "pictures").exists()
+    res = CliRunner().invoke(main, ["fit", str(out), "--capture", str(tmp_path)])
+    assert res.exit_code != 0 and "no capture.toml" in res.output
+
+
+def test_an_interrupted_fit_leaves_the_results_as_they_were(results, tmp_path, monkeypatch):
+    import hullmocap.runner as runner
+
+    out = tmp_path / "out"
+    shutil.copytree(results[0], out)
+    before = _files(out)
+
+    def half_written(folder, fits, dims, fps, extra=None):      # joints.npz, then Ctrl-C
+        (Path(folder) / "joints.npz").write_bytes(b"half")
+        raise KeyboardInterrupt
+    monkeypatch.setattr(runner, "write_results", half_written)
+    with pytest.raises(KeyboardInterrupt):
+        runner.refit(out, RunConfig().fit)
+    assert _files(out) == before
+    assert not list(out.glob(".refit.*"))
+
+
 def test_check_says_what_to_fix(capture, tmp_path):
     res = CliRunner().invoke(main, ["check", str(capture)])
     assert res.exit_code == 0, res.output
@@ -251,12 +311,12 @@ def test_memory_stays_flat_over_a_long_capture(capture):
         frames = [images for _, images in cap.frames()]
         pipe = FramePipeline(cap.rig, [cap.background_frames(c, 10) for c in cap.camera_names],
                              capture_grid(cap), cap.front_cameras)
-    for images in frames[:10]:
+    for images in frames:  # a whole pass first: every compiled part is compiled before measuring
         pipe.push(images)
     tracemalloc.start()
     base = tracemalloc.get_traced_memory()[0]
     for i in range(70):
-        pipe.push(frames[10 + i % 26])
+        pipe.push(frames[i % len(frames)])
     grown = tracemalloc.get_traced_memory()[0] - base
     tracemalloc.stop()
     print(f"\nmemory held after 70 more frames: {grown / 1e3:.0f} KB ({grown / 70 / 1e3:.1f} KB per frame)")

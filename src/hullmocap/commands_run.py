@@ -168,9 +168,17 @@ def demo(out: Path, motion: str, frames: int, overwrite: bool) -> None:
               help="A config.toml whose [fit] table to use (the other tables are ignored).")
 @click.option("--mode", "fit_mode", type=click.Choice(["paper", "improved"]), default=None,
               help="Skeleton fit mode.")
-def refit_command(out: Path, config_file: Path | None, fit_mode: str | None) -> None:
+@click.option("--capture", "capture", type=click.Path(file_okay=False, exists=True, path_type=Path),
+              default=None, help="The capture folder OUT was made from, for the report's overlays "
+                                 "and eval.json. [the one run.json names]")
+@click.option("--report/--no-report", default=True, show_default=True,
+              help="Redraw OUT/report.html if there is one (--no-report removes it: it would show "
+                   "the previous fit).")
+def refit_command(out: Path, config_file: Path | None, fit_mode: str | None, capture: Path | None,
+                  report: bool) -> None:
     """Fit the skeleton again in the results folder OUT from its saved features and volumes,
-    with other fit settings (rewrites joints.npz, motion.bvh, joints.trc, config.toml)."""
+    with other fit settings (rewrites joints.npz, motion.bvh, joints.trc, body.toml,
+    config.toml, and redraws report.html)."""
     from dataclasses import replace
 
     from .fit import IMPROVEMENTS
@@ -181,10 +189,13 @@ def refit_command(out: Path, config_file: Path | None, fit_mode: str | None) -> 
         if fit_mode is not None:
             fit = replace(fit, mode=fit_mode, **dict.fromkeys(IMPROVEMENTS))
         t0 = time.perf_counter()
-        config = refit(out, fit)
+        result = refit(out, fit, capture=capture, report=report)
     except (FileNotFoundError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
-    click.echo(f"refitted {out} (fit mode {config.fit.mode}) in {time.perf_counter() - t0:.1f} s")
+    for note in result.notes:
+        click.echo(f"note: {note}", err=True)
+    click.echo(f"refitted {out} (fit mode {result.config.fit.mode}) in {time.perf_counter() - t0:.1f} s"
+               + (f"; open {result.report} in a browser" if result.report else ""))
 
 
 @click.command("check")

@@ -42,7 +42,8 @@ RESULTS_FORMAT_VERSION = 1
 class RunSummary:
     """What a run did: ``frames`` fitted (capture frame indices ``first .. stop-1``),
     ``init_frame``, ``seconds`` per stage (STAGES) and ``wall`` in all, ``warnings`` (text),
-    ``reinitialized`` tracker re-initializations, ``empty_hull`` frames, ``out`` folder."""
+    ``reinitialized`` tracker re-initializations, ``empty_hull`` frames, ``out`` folder,
+    ``capture`` the capture folder's absolute path (``hullmocap fit`` redraws the report from it)."""
 
     out: Path
     first: int
@@ -53,6 +54,7 @@ class RunSummary:
     reinitialized: int = 0
     empty_hull: int = 0
     warnings: list[str] = field(default_factory=list)
+    capture: str = ""
 
     @property
     def frames(self) -> int:
@@ -65,7 +67,7 @@ class RunSummary:
                             "wall": round(self.wall, 4)},
                 "fps": round(self.frames / self.wall, 3) if self.wall > 0 else 0.0,
                 "reinitialized": self.reinitialized, "empty_hull_frames": self.empty_hull,
-                "warnings": list(self.warnings)}
+                "warnings": list(self.warnings), "capture": self.capture}
 
 
 def capture_grid(capture: Capture, voxels: int | None = None) -> VoxelGrid:
@@ -169,7 +171,8 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
             if reinit:
                 warnings_.append(f"trackers were re-initialized {reinit} times")
             summary = RunSummary(out, init, init + len(result.fits), init, dict(result.seconds),
-                                 time.perf_counter() - t_wall, reinit, empty, warnings_)
+                                 time.perf_counter() - t_wall, reinit, empty, warnings_,
+                                 str(Path(capture_path).resolve()))
             atomic_write_text(partial / "run.json", json.dumps(summary.to_dict(), indent=2) + "\n")
             if effective.report:
                 _report(partial, capture, effective, warnings_)
@@ -319,12 +322,32 @@ def _write_features(out: Path, features, cameras, frames: np.ndarray) -> None:
     atomic_write_text(out / "features.csv", "\n".join(lines) + "\n")
 
 
-def refit(out: str | os.PathLike, fit=None) -> RunConfig:
+@dataclass
+class Refit:
+    """What :func:`refit` did: ``config`` written, ``report`` (report.html redrawn, or None),
+    ``notes`` (what it left out or removed, and why)."""
+
+    config: RunConfig
+    report: Path | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = None,
+          report: bool = True) -> Refit:
     """Fit the skeleton again from a results folder's saved features and volumes, with
     ``fit`` (a FitConfig; None: the folder's config.toml's), and rewrite joints.npz,
-    motion.bvh, joints.trc and config.toml. Returns the configuration written. The other
-    stages are not recomputed: the results are those ``hullmocap run`` would give with that
-    fit configuration (tested bitwise)."""
+    motion.bvh, joints.trc, body.toml and config.toml. The other stages are not recomputed:
+    the results are those ``hullmocap run`` would give with that fit configuration (tested
+    bitwise).
+
+    The new files are written beside the old ones first and moved into place together once
+    all are complete, so an error or an interruption while fitting or writing leaves the
+    folder as it was. What showed the previous fit is not left behind: with ``report`` and a
+    report.html there, the report is redrawn (overlays from ``capture``, or the capture folder
+    run.json names, where it still opens); eval.json is re-scored against that capture's
+    truth. What cannot be redrawn is removed, and the returned notes say so."""
+    import tempfile
+
     from .fit import SkeletonFitter
     from .flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
     from .fileio import read_toml
@@ -337,6 +360,7 @@ def refit(out: str | os.PathLike, fit=None) -> RunConfig:
     config = RunConfig.load(out / "config.toml")
     if fit is not None:
         config = replace(config, fit=fit)
+    capture = _refit_capture(out, capture)
     dims = BodyDims.load(out / "body.toml")
     g = read_toml(out / "volumes" / "grid.toml")
     grid = VoxelGrid(tuple(g["origin"]), float(g["voxel_size"]), tuple(g["shape"]))
@@ -360,6 +384,78 @@ def refit(out: str | os.PathLike, fit=None) -> RunConfig:
         if predicted[i].any():
             fr.flags |= FLAG_FEATURE_MISSING
         fits.append(fr)
-    write_results(out, fits, dims, fps, extra={"frames": np.asarray(frames)})
-    config.dump(out / "config.toml")
-    return config
+    stage = Path(tempfile.mkdtemp(prefix=".refit.", suffix=".tmp", dir=out))
+    try:
+        write_results(stage, fits, dims, fps, extra={"frames": np.asarray(frames)})
+        config.dump(stage / "config.toml")
+        for new in sorted(stage.iterdir()):
+            os.replace(new, out / new.name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return _redraw_fit_views(out, Refit(config), capture, report)
+
+
+def _refit_capture(out: Path, capture) -> Path | None:
+    """The capture folder of a refit's report: ``capture`` (which must exist), else the one
+    run.json names if it is still there, else None."""
+    if capture is not None:
+        capture = Path(capture)
+        if not (capture / "capture.toml").is_file():
+            raise FileNotFoundError(f"{capture}: no capture.toml (--capture names the capture folder "
+                                    f"{out} was made from)")
+        return capture
+    try:
+        named = json.loads((out / "run.json").read_text(encoding="utf-8")).get("capture") or ""
+    except (OSError, ValueError, AttributeError):
+        return None
+    return Path(named) if named and (Path(named) / "capture.toml").is_file() else None
+
+
+def _redraw_fit_views(out: Path, result: Refit, capture: Path | None, report: bool) -> Refit:
+    """After a refit: redraw report.html (if there was one and ``report``), re-score eval.json,
+    remove what still shows the previous fit; the reasons go to ``result.notes``."""
+    videos: list[Path] = []
+    had_report = (out / "report.html").is_file()
+    if had_report and report:
+        from .viz.report import write_report
+
+        try:
+            drawn = write_report(out, capture, video=result.config.report_video)
+            result.report, videos = drawn.path, drawn.videos
+            if capture is None:
+                result.notes.append("report.html redrawn without overlays: the capture folder is not "
+                                    "known or not there (--capture CAPTURE draws them)")
+        except Exception as exc:                    # noqa: BLE001 - the refit itself is complete
+            result.notes.append(f"report.html not redrawn ({exc})")
+    if had_report and result.report is None:
+        (out / "report.html").unlink(missing_ok=True)
+        shutil.rmtree(out / "pictures", ignore_errors=True)
+        result.notes.append("report.html removed: it showed the previous fit (hullmocap report "
+                            "OUT --capture CAPTURE draws it again)")
+    stale = [name for name in ("overlay.mp4", "overlays") if out / name not in videos]
+    if (out / "eval.json").is_file() and not _rescore(out, capture, result):
+        stale.append("eval.json")
+    for name in stale:
+        path = out / name
+        if path.exists():
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+            result.notes.append(f"{name} removed: it showed the previous fit")
+    return result
+
+
+def _rescore(out: Path, capture: Path | None, result: Refit) -> bool:
+    """Score eval.json again against ``capture``'s truth; False where it cannot be."""
+    from .evaluate import evaluate_results
+
+    if capture is None:
+        return False
+    try:
+        m = evaluate_results(out, capture)
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        result.notes.append(f"eval.json not re-scored ({exc})")
+        return False
+    atomic_write_text(out / "eval.json", json.dumps(m, indent=2) + "\n")
+    return True

@@ -149,7 +149,8 @@ class RigGeometry:
         xy = self._normalized(uv)
         X, err, miss = _check(xy, uv, self._Rt, self._R_all, self._t_all, self._f_all,
                               self._c_all, self._dist_all, self._distorted, self._tracked_arr,
-                              tuple(masks) if masks is not None else (_NO_MASK,), masks is not None)
+                              tuple(masks) if masks is not None else (_NO_MASK,) * len(self._R_all),
+                              masks is not None)   # one mask per camera either way: one compile
         return X, err, (miss if masks is not None else None)
 
     def _normalized(self, uv: np.ndarray) -> np.ndarray:
