@@ -215,6 +215,10 @@ def test_fit_redraws_what_showed_the_previous_fit(results, capture, tmp_path):
     for name in ("report.html", "overlay.mp4", "pictures/limb_angles.png", "eval.json"):
         assert after[Path(name)] != before[Path(name)], name
     assert json.loads((out / "eval.json").read_text()) == evaluate_results(out, capture)
+    run_before, run_after = json.loads(before[Path("run.json")]), json.loads(after[Path("run.json")])
+    assert run_after["seconds"] == run_before["seconds"]            # the run's own, as measured
+    assert run_after["refit"]["fit_mode"] == "paper" and run_after["refit"]["fit_seconds"] > 0
+    assert "fit again by hullmocap fit (paper mode)" in (out / "report.html").read_text()
     # the capture gone: no overlays, no scores, said
     meta = json.loads((out / "run.json").read_text())
     (out / "run.json").write_text(json.dumps({**meta, "capture": str(tmp_path / "moved")}))

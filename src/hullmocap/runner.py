@@ -371,6 +371,7 @@ def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = 
         fps = float(j["fps"])
     fitter = SkeletonFitter(dims, grid, config.fit, rate=fps)
     fits = []
+    t0 = time.perf_counter()
     for i, k in enumerate(frames):
         path = out / "volumes" / "hull" / f"{int(k):06d}.rle"
         if not path.is_file():
@@ -384,15 +385,31 @@ def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = 
         if predicted[i].any():
             fr.flags |= FLAG_FEATURE_MISSING
         fits.append(fr)
+    seconds = time.perf_counter() - t0
     stage = Path(tempfile.mkdtemp(prefix=".refit.", suffix=".tmp", dir=out))
     try:
         write_results(stage, fits, dims, fps, extra={"frames": np.asarray(frames)})
         config.dump(stage / "config.toml")
+        _record_refit(out / "run.json", stage / "run.json", config.fit.mode, seconds)
         for new in sorted(stage.iterdir()):
             os.replace(new, out / new.name)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     return _redraw_fit_views(out, Refit(config), capture, report)
+
+
+def _record_refit(run_json: Path, staged: Path, mode: str, seconds: float) -> None:
+    """Stage ``run_json`` with a ``refit`` entry: the fit mode and the seconds the refit's
+    fitting took (``seconds.fit`` stays the run's own, measured with the other stages). A
+    run.json that is missing or unreadable is left as it is."""
+    try:
+        summary = json.loads(run_json.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return
+    if not isinstance(summary, dict):
+        return
+    summary["refit"] = {"fit_mode": mode, "fit_seconds": round(seconds, 4)}
+    staged.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
 
 
 def _refit_capture(out: Path, capture) -> Path | None:

@@ -93,7 +93,8 @@ def _num(v, digits: int = 1) -> str:
 
 
 def timing_section(run: dict | None) -> str:
-    """The 'Timing' table of run.json's seconds per stage; '' without them."""
+    """The 'Timing' table of run.json's seconds per stage (and of a refit's fitting, where
+    ``hullmocap fit`` recorded one); '' without them."""
     if not run or not isinstance(run.get("seconds"), dict):
         return ""
     frames = run.get("frames") or 0
@@ -106,6 +107,11 @@ def timing_section(run: dict | None) -> str:
         w = seconds["wall"]
         rows.append(("whole run (wall, with decoding and writing)", f"{w:.3f}",
                      f"{w / frames * 1000:.2f}" if frames else "n/a", ""))
+    refit = run.get("refit")
+    if isinstance(refit, dict) and "fit_seconds" in refit:
+        r = float(refit["fit_seconds"])
+        rows.append((f"fit again by hullmocap fit ({refit.get('fit_mode', '?')} mode): the "
+                     "joints shown", f"{r:.3f}", f"{r / frames * 1000:.2f}" if frames else "n/a", ""))
     return section("Timing", table(("stage", "seconds", "ms per frame", "share of stages"), rows))
 
 
