@@ -14,9 +14,9 @@ from test_tracking import SIZE, run
 #: per shared file: per feature (head, l_hand, r_hand, l_foot, r_foot) the limits in mm of the
 #: median and the mean 3D error, paper mode (measured: docs/tracking.md)
 LIMITS = {
-    "bvhtoolbox_walk01.bvh": ([15, 15, 25, 35, 30], [15, 20, 30, 80, 80]),
-    "cmu_12_01_walk.bvh": ([15, 20, 30, 30, 25], [15, 40, 55, 50, 50]),
-    "cmu_131_01.bvh": ([20, 15, 20, 25, 40], [20, 30, 30, 45, 55]),
+    "bvhtoolbox_walk01.bvh": ([15, 15, 25, 30, 25], [15, 20, 30, 55, 45]),
+    "cmu_12_01_walk.bvh": ([15, 20, 30, 25, 25], [15, 25, 25, 32, 34]),
+    "cmu_131_01.bvh": ([20, 15, 20, 25, 40], [20, 30, 30, 42, 50]),
     "bvhtoolbox_test_mocapbank.bvh": ([15, 70, 60, 20, 15], [15, 65, 65, 20, 15]),
 }
 
@@ -38,10 +38,10 @@ def test_feature_errors_on_captures_from_each_bvh_file(rendered, bvh_files, name
 def test_feet_passed_back_by_the_fit_keep_the_trackers_on_their_feet(rendered, bvh_files, name):
     """In the pipeline (improved fit), a foot the hull check moves by more than a foot's length
     is passed back to the trackers (FeatureTracker.relocate): the trackers' own feet (what
-    features.npz holds) then stay on the right foot. Measured mean errors: walk01 30/34 mm
-    (54/58 without), cmu_12_01 29/33 (30/33), cmu_131 33/43 (33/43: since the kick's
-    feet are no longer exchanged by their lateral order, the trackers keep them alone); before the skin audit
-    (docs/tracking.md) 45/50, 38/48, 40/52."""
+    features.npz holds) then stay on the right foot. Measured mean errors: walk01 42/35 mm,
+    cmu_12_01 22/24, cmu_131 32/40, as the trackers alone since session 11 (their lateral
+    order checked again after a re-detection; before it 30/34 (54/58 without), 29/33
+    (30/33), 33/43 (33/43)); before the skin audit (docs/tracking.md) 45/50, 38/48, 40/52."""
     from test_fit_end_to_end import end_to_end
 
     from hullmocap.joints import FEATURE_JOINTS

@@ -249,6 +249,9 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         if lost_any or dropped:
             uv = self._uv()
             xyz, err, _ = self._triangulate_and_check(uv, silhouettes=False)
+            if reinit[list(PAIRS[1])].any():            # a re-detected foot: its order again
+                uv, xyz, err, _ = self._order_feet(uv, xyz, err, np.zeros(len(FEATURE_NAMES), int),
+                                                   predicted_xyz)
         if self.config.audit:
             uv, xyz, err = self._audit(images, masks, uv, xyz, err, reinit)
         return self._finish(uv, xyz, err, reinit, predicted_xyz)

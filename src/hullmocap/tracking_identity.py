@@ -66,6 +66,17 @@ class IdentityChecks:
                 and math.dist(xyz[i].tolist(), xyz[j].tolist()) < self.config.feet_apart_m):
             near = [math.dist(xyz[f].tolist(), predicted_xyz[f].tolist()) for f in (i, j)]
             misses[(i, j)[int(near[1] > near[0])]] += 1     # one foot's trackers on the other
+        return self._order_feet(uv, xyz, err, misses, predicted_xyz)
+
+    def _order_feet(self, uv, xyz, err, misses, predicted_xyz):
+        """Relabel the feet (every camera) when they lie the wrong way round along the lateral
+        axis by more than ``feet_order_m``, neither misses a silhouette and neither is raised
+        more than ``feet_order_raised_m`` (:meth:`_fix_feet`). Also applied once more after a
+        foot's re-detection, whose pairing of blobs across the cameras can exchange them.
+        Returns uv, xyz, err, misses."""
+        i, j = PAIRS[1]
+        if not np.isfinite(xyz[[i, j]]).all():
+            return uv, xyz, err, misses
         lx, ly = self._lateral
         side = (xyz[j, 0] - xyz[i, 0]) * lx + (xyz[j, 1] - xyz[i, 1]) * ly
         if not side < -self.config.feet_order_m or misses[i] or misses[j]:

@@ -19,6 +19,7 @@ import numpy as np
 
 from .joints import FEATURE_NAMES
 from .tracking import FeatureTracker, FrameFeatures, _Track
+from .tracking_common import PAIRS
 
 _DILATE = np.ones((5, 5), np.uint8)
 _TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)
@@ -67,6 +68,9 @@ class ReferenceTracker(FeatureTracker):
             uv = self._uv()
             xyz = self.sub.triangulate(uv, refine=False)
             err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
+            if reinit[list(PAIRS[1])].any():                                       # shared
+                uv, xyz, err, _ = self._order_feet(uv, xyz, err, np.zeros(len(FEATURE_NAMES), int),
+                                                   predicted_xyz)
         if self.config.audit:
             uv, xyz, err = self._audit(images, masks, uv, xyz, err, reinit)             # shared
         return self._finish(uv, xyz, err, reinit, predicted_xyz)   # shared with the fast one
