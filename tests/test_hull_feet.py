@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hullmocap.grid import VoxelGrid
-from hullmocap.hull_feet import HullFeet, foot_components
+from hullmocap.hull_feet import HullFeet, foot_components, low_box, low_box_reference
 
 GRID = VoxelGrid((-1.0, -1.0, 0.0), 0.03, (67, 67, 67))
 RIGHT = np.array([1.0, 0.0, 0.0])
@@ -35,6 +35,23 @@ def started():
     hf = HullFeet(GRID, height=1.75)
     hf.start(feet_at((-0.15, 0.0), (0.15, 0.0)), occupancy((-0.15, 0.0), (0.15, 0.0)))
     return hf
+
+
+def test_the_compiled_low_box_equals_numpys():
+    """low_box (one compiled pass) against the numpy footprint, on sparse random occupancies,
+    an empty slab, a voxel in each corner, and the feet boxes at every slab height."""
+    rng = np.random.default_rng(3)
+    cases = [rng.random((20, 17, 12)) < p for p in (0.001, 0.01, 0.2)]
+    corners = np.zeros((9, 8, 5), bool)
+    corners[0, 0, 4] = corners[8, 7, 0] = True
+    cases += [np.zeros((6, 5, 4), bool), corners]
+    for occ in cases:
+        for nz in range(1, occ.shape[2] + 1):
+            assert low_box(occ, nz) == low_box_reference(occ, nz), (occ.shape, nz)
+    feet = occupancy((-0.15, 0.0), (0.15, 0.1))
+    for nz in (1, 3, 8, 20, 67):
+        assert low_box(feet, nz) == low_box_reference(feet, nz) is not None
+    assert low_box(np.zeros((4, 4, 4), bool), 4) is None
 
 
 def test_components_and_foot_points():

@@ -54,7 +54,9 @@ component of its own: during a merge the prediction runs from the last such fram
 planted foot and the swinging foot keep their identities through the 2-3 frames they pass.
 
 Written by hand: scipy's ``ndimage.label`` finds the components; the assignment of two feet to
-a handful of components is enumerated (at most a few dozen pairs).
+a handful of components is enumerated (at most a few dozen pairs); the box of the low hull's
+occupied voxels is one compiled pass (:func:`low_box`, numpy oracle :func:`low_box_reference`:
+numpy took three passes over the slab, the largest single cost of the feet's check).
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 
 from .geodesic import seed_votes
@@ -130,22 +133,18 @@ def foot_components(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float, setti
     """The components of ``occupancy`` (X, Y, Z) bool below ``slab_m`` metres (world z up, the
     floor at 0), largest first, each with its foot point ``centre_height`` above its bottom."""
     size = grid.voxel_size
-    origin = np.asarray(grid.origin, float)
-    nz = int(np.clip(math.ceil((slab_m - origin[2]) / size), 0, grid.shape[2]))
+    nz = min(max(math.ceil((slab_m - grid.origin[2]) / size), 0), grid.shape[2])
     if nz == 0:
         return []
-    footprint = occupancy[:, :, 0].copy()           # layer by layer: 3x faster than any(axis=2)
-    for k in range(1, nz):
-        footprint |= occupancy[:, :, k]
-    xs, ys = np.flatnonzero(footprint.any(axis=1)), np.flatnonzero(footprint.any(axis=0))
-    if len(xs) == 0:
+    box_range = low_box(occupancy, nz)
+    if box_range is None:
         return []
-    x0, y0 = int(xs[0]), int(ys[0])                # label the occupied box only (4x faster)
-    box = np.ascontiguousarray(occupancy[x0:xs[-1] + 1, y0:ys[-1] + 1, :nz])
+    x0, x1, y0, y1 = box_range                     # label the occupied box only (4x faster)
+    box = np.ascontiguousarray(occupancy[x0:x1, y0:y1, :nz])
     labels, n = ndimage.label(box, structure=_NEIGHBOURS)
     if n == 0:
         return []
-    origin = origin + np.array([x0, y0, 0]) * size
+    origin = np.array([grid.origin[0] + x0 * size, grid.origin[1] + y0 * size, grid.origin[2]])
     counts = np.bincount(labels.ravel(), minlength=n + 1)
     keep = [c for c in range(1, n + 1) if counts[c] * size ** 3 >= settings.min_volume]
     out = []
@@ -159,9 +158,44 @@ def foot_components(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float, setti
         zmin = float(pts[:, 2].min())
         sole = pts[pts[:, 2] <= zmin + settings.sole]
         bottom = zmin - size / 2
-        out.append(FootComponent(pts, sole, np.array([*sole[:, :2].mean(axis=0), bottom + centre_height]), bottom,
-                                 voxels=sel + np.array([x0, y0, 0])))
+        foot = np.empty(3)
+        foot[:2] = sole[:, :2].sum(axis=0) / len(sole)
+        foot[2] = bottom + centre_height
+        sel[:, 0] += x0
+        sel[:, 1] += y0
+        out.append(FootComponent(pts, sole, foot, bottom, voxels=sel))
     return out
+
+
+def low_box(occupancy: np.ndarray, nz: int) -> tuple[int, int, int, int] | None:
+    """The box ``(x0, x1, y0, y1)`` (end exclusive, voxel indices) of the occupied voxels of
+    ``occupancy`` (X, Y, Z) bool in its lowest ``nz`` layers; None where there are none.
+    Compiled (:func:`_low_box`); :func:`low_box_reference` is the numpy oracle."""
+    x0, x1, y0, y1 = _low_box(occupancy, nz)
+    return None if x1 < 0 else (x0, x1, y0, y1)
+
+
+def low_box_reference(occupancy: np.ndarray, nz: int) -> tuple[int, int, int, int] | None:
+    """:func:`low_box` in numpy (the footprint of the lowest ``nz`` layers, then its extent)."""
+    footprint = occupancy[:, :, :nz].any(axis=2)
+    xs, ys = np.flatnonzero(footprint.any(axis=1)), np.flatnonzero(footprint.any(axis=0))
+    if len(xs) == 0:
+        return None
+    return int(xs[0]), int(xs[-1]) + 1, int(ys[0]), int(ys[-1]) + 1
+
+
+@njit(cache=True)
+def _low_box(occupancy, nz):
+    X, Y = occupancy.shape[0], occupancy.shape[1]
+    x0, x1, y0, y1 = X, -1, Y, -1
+    for x in range(X):
+        for y in range(Y):
+            for z in range(nz):
+                if occupancy[x, y, z]:
+                    x0, x1 = min(x0, x), max(x1, x + 1)
+                    y0, y1 = min(y0, y), max(y1, y + 1)
+                    break
+    return x0, x1, y0, y1
 
 
 class HullFeet:
