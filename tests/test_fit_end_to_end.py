@@ -56,8 +56,8 @@ def test_end_to_end_with_estimated_body(rendered):
 
 #: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm; see
 #: docs/fitting.md); the issue's target, asserted: <= 45 mm on each
-BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 34.5, "bvhtoolbox_walk01.bvh": 24.8,
-              "cmu_12_01_walk.bvh": 24.6, "cmu_131_01.bvh": 33.6}
+BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 34.5, "bvhtoolbox_walk01.bvh": 23.7,
+              "cmu_12_01_walk.bvh": 24.6, "cmu_131_01.bvh": 31.4}
 BVH_TARGET = 45.0
 
 
@@ -92,8 +92,8 @@ def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendere
 
 
 #: improved mode over the shared BVH files' whole clips (151-274 frames; benchmarks/eval_long.py,
-#: docs/fitting.md), mm: walk01, cmu_12_01 and cmu_131 meet the issue's target (measured 25.8,
-#: 26.1 and 39.5), asserted. mocapbank (78.2) does not and is left to eval_long.py: one wrong
+#: docs/fitting.md), mm: walk01, cmu_12_01 and cmu_131 meet the issue's target (measured 25.0,
+#: 26.1 and 38.8), asserted. mocapbank (78.1) does not and is left to eval_long.py: one wrong
 #: decision in its kneel cascades, so small changes to the trackers move it between 63 and 116
 #: mm (docs/tracking.md), which would make a limit there flap.
 WHOLE_CLIP_LIMITS = {"bvhtoolbox_walk01.bvh": BVH_TARGET, "cmu_12_01_walk.bvh": BVH_TARGET,

@@ -99,6 +99,25 @@ def test_merged_feet_split_and_a_raised_foot(started):
     assert np.allclose(out[1], raised[0]) and np.linalg.norm(out[0, :2] - [-0.15, 0.0]) < GRID.voxel_size
 
 
+def test_merged_feet_a_flat_foot_tracked_off_its_half_takes_the_half(started):
+    """On a merged component, a flat foot tracked on the component and nearer its own half
+    but more than ``near`` from it (a tracker on the pair's merged blob, walk01's frames
+    20-28: 40-100 mm off, the halves 2-30 mm) takes its half's point; a raised tracked foot
+    there keeps its position (a swinging foot is not in the merged sole: the halves there were
+    100-180 mm off in cmu_12_01)."""
+    merged = occupancy((-0.045, 0.0), (0.045, 0.0))
+    assert len(foot_components(merged, GRID, started.slab_m, started.settings, 0.04)) == 1
+    off = feet_at((-0.045, 0.08), (0.045, 0.0))              # the left one 8 cm ahead, flat
+    out, replaced = started.correct(off, merged, RIGHT)
+    assert replaced.tolist() == [True, False]
+    assert np.linalg.norm(out[0, :2] - [-0.045, 0.0]) < GRID.voxel_size
+    assert np.array_equal(out[1], off[1])
+    raised = off.copy()
+    raised[0, 2] = 0.10                                      # the same, heel up: kept
+    out, replaced = started.correct(raised, merged, RIGHT)
+    assert not replaced[0] and np.array_equal(out[0], raised[0])
+
+
 def test_correct_needs_start():
     with pytest.raises(RuntimeError, match="start"):
         HullFeet(GRID, 1.75).correct(feet_at((0, 0), (0, 0)), np.zeros(GRID.shape, bool), RIGHT)

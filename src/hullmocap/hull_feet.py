@@ -44,7 +44,10 @@ Per frame (:meth:`HullFeet.correct`):
    centroid is a tracker lagging or on a merged blob. On a component raised off the floor (a
    tilted foot's centre is not above its sole's centroid) a tracked foot next to one of its
    voxels is kept. On a merged component, a tracked foot is kept when it lies next to it and
-   nearer its own half than the other's (else its half's centroid replaces it). A raised foot
+   nearer its own half than the other's and, tracked at a flat foot's height, within ``near``
+   of its half's point (else that point replaces it: a flat foot farther off is a tracker on
+   the pair's merged blob, walk01's 40-100 mm against the halves' 2-30; a raised foot is not
+   in the merged sole, whose halves were then 100-180 mm off in cmu_12_01). A raised foot
    keeps its tracked position, unless the trackers are exchanged (the raised foot's tracker
    on the component, the other's off it). Given the true feet (fitting alone, the three
    shared walks, 3 x 90 frames), it moves a true foot in 3 frames, by 4 cm each.
@@ -257,8 +260,10 @@ class HullFeet:
         elif len(comps) == 1 and not own:                       # both feet on one component
             halves = _split(comps[0], pred, s, self.centre_height)
             for k in range(2):
-                if not (_on(feet[k], comps[0], s, self.grid.voxel_size, own=False)
-                        and _plane_dist(feet[k], halves[k]) < _plane_dist(feet[k], halves[1 - k])):
+                gap = _plane_dist(feet[k], halves[k])
+                flat_off = feet[k, 2] <= halves[k, 2] + s.near and gap > s.near     # (as _on's flat foot)
+                if flat_off or not (_on(feet[k], comps[0], s, self.grid.voxel_size, own=False)
+                                    and gap < _plane_dist(feet[k], halves[1 - k])):
                     out[k], replaced[k] = halves[k], True
         elif len(comps) == 1:                                   # one foot down, one raised
             k = int(np.argmin([_plane_dist(pred[j], comps[0].foot) for j in range(2)]))
