@@ -3,11 +3,14 @@ for the feet, the cases the colour trackers get wrong in walks."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from hullmocap.grid import VoxelGrid
-from hullmocap.hull_feet import HullFeet, foot_components, low_box, low_box_reference
+from hullmocap.hull_feet import (HullFeet, foot_components, foot_components_reference, low_box,
+                                 low_box_reference)
 
 GRID = VoxelGrid((-1.0, -1.0, 0.0), 0.03, (67, 67, 67))
 RIGHT = np.array([1.0, 0.0, 0.0])
@@ -52,6 +55,28 @@ def test_the_compiled_low_box_equals_numpys():
     for nz in (1, 3, 8, 20, 67):
         assert low_box(feet, nz) == low_box_reference(feet, nz) is not None
     assert low_box(np.zeros((4, 4, 4), bool), 4) is None
+
+
+def test_the_compiled_components_equal_numpys():
+    """foot_components (one compiled gathering pass) against the numpy oracle, field by field
+    and to the bit: the feet boxes (apart, merged, with a hand) and random clutter with many
+    components, ties in size among them."""
+    rng = np.random.default_rng(5)
+    hf = HullFeet(GRID, height=1.75)
+    clutter = np.zeros(GRID.shape, bool)
+    clutter[20:47, 20:47, :9] = rng.random((27, 27, 9)) < 0.08
+    cases = [occupancy((-0.15, 0.0), (0.15, 0.1)), occupancy((-0.045, 0.0), (0.045, 0.0)),
+             hand_box(occupancy((-0.15, 0.0)), -0.45, 0.3), clutter, np.zeros(GRID.shape, bool)]
+    for occ in cases:
+        for settings in (hf.settings, replace(hf.settings, min_volume=0.0)):
+            fast = foot_components(occ, GRID, hf.slab_m, settings, 0.04)
+            slow = foot_components_reference(occ, GRID, hf.slab_m, settings, 0.04)
+            assert len(fast) == len(slow)
+            for a, b in zip(fast, slow):
+                assert a.bottom == b.bottom and a.leg is b.leg is None
+                for name in ("points", "sole", "foot", "voxels"):
+                    assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert len(foot_components(clutter, GRID, hf.slab_m, replace(hf.settings, min_volume=0.0), 0.04)) > 20
 
 
 def test_components_and_foot_points():

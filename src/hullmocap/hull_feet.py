@@ -59,7 +59,10 @@ planted foot and the swinging foot keep their identities through the 2-3 frames 
 Written by hand: scipy's ``ndimage.label`` finds the components; the assignment of two feet to
 a handful of components is enumerated (at most a few dozen pairs); the box of the low hull's
 occupied voxels is one compiled pass (:func:`low_box`, numpy oracle :func:`low_box_reference`:
-numpy took three passes over the slab, the largest single cost of the feet's check).
+numpy took three passes over the slab, the largest single cost of the feet's check), and so is
+the gathering of each component's voxels, sole and foot point (:func:`_gather`, numpy oracle
+:func:`foot_components_reference`: component by component, a dozen small array operations
+each).
 """
 
 from __future__ import annotations
@@ -134,40 +137,125 @@ class FootComponent:
 def foot_components(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float, settings: HullFeetSettings,
                     centre_height: float) -> list[FootComponent]:
     """The components of ``occupancy`` (X, Y, Z) bool below ``slab_m`` metres (world z up, the
-    floor at 0), largest first, each with its foot point ``centre_height`` above its bottom."""
+    floor at 0), largest first, each with its foot point ``centre_height`` above its bottom.
+    The voxels are gathered in one compiled pass (:func:`_gather`); equal to the bit to
+    :func:`foot_components_reference` (numpy; tested)."""
+    low = _low_labels(occupancy, grid, slab_m)
+    if low is None:
+        return []
+    labels, n, origin, x0, y0 = low
     size = grid.voxel_size
-    nz = min(max(math.ceil((slab_m - grid.origin[2]) / size), 0), grid.shape[2])
-    if nz == 0:
+    counts, start, pts, vox, sole, sole_start, zmin, foot_xy = _gather(
+        labels, n, origin[0], origin[1], origin[2], size, settings.sole, x0, y0)
+    out = []
+    for c in sorted((c for c in range(1, n + 1) if counts[c] * size ** 3 >= settings.min_volume),
+                    key=lambda c: -counts[c]):
+        bottom = zmin[c] - size / 2
+        foot = np.array([foot_xy[c, 0], foot_xy[c, 1], bottom + centre_height])
+        out.append(FootComponent(pts[start[c]:start[c + 1]], sole[sole_start[c]:sole_start[c + 1]], foot,
+                                 bottom, voxels=vox[start[c]:start[c + 1]]))
+    return out
+
+
+def foot_components_reference(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float,
+                              settings: HullFeetSettings, centre_height: float) -> list[FootComponent]:
+    """:func:`foot_components` in numpy, component by component (the tests' oracle)."""
+    low = _low_labels(occupancy, grid, slab_m)
+    if low is None:
         return []
-    box_range = low_box(occupancy, nz)
-    if box_range is None:
-        return []
-    x0, x1, y0, y1 = box_range                     # label the occupied box only (4x faster)
-    box = np.ascontiguousarray(occupancy[x0:x1, y0:y1, :nz])
-    labels, n = ndimage.label(box, structure=_NEIGHBOURS)
-    if n == 0:
-        return []
-    origin = np.array([grid.origin[0] + x0 * size, grid.origin[1] + y0 * size, grid.origin[2]])
+    labels, n, origin, x0, y0 = low
+    size = grid.voxel_size
     counts = np.bincount(labels.ravel(), minlength=n + 1)
     keep = [c for c in range(1, n + 1) if counts[c] * size ** 3 >= settings.min_volume]
-    out = []
-    if not keep:
-        return out
     ijk = np.argwhere(labels > 0)
     lab = labels[tuple(ijk.T)]
+    out = []
     for c in sorted(keep, key=lambda c: -counts[c]):
         sel = ijk[lab == c]
         pts = origin + (sel + 0.5) * size
         zmin = float(pts[:, 2].min())
         sole = pts[pts[:, 2] <= zmin + settings.sole]
         bottom = zmin - size / 2
-        foot = np.empty(3)
-        foot[:2] = sole[:, :2].sum(axis=0) / len(sole)
-        foot[2] = bottom + centre_height
-        sel[:, 0] += x0
-        sel[:, 1] += y0
-        out.append(FootComponent(pts, sole, foot, bottom, voxels=sel))
+        foot = np.array([*sole[:, :2].sum(axis=0) / len(sole), bottom + centre_height])
+        out.append(FootComponent(pts, sole, foot, bottom, voxels=sel + np.array([x0, y0, 0])))
     return out
+
+
+def _low_labels(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float):
+    """The 26-connected labels (scipy) of ``occupancy`` below ``slab_m`` in the box of its
+    occupied voxels there: (labels, n, the box's origin (3,) metres, x0, y0), or None where
+    nothing is occupied."""
+    size = grid.voxel_size
+    nz = min(max(math.ceil((slab_m - grid.origin[2]) / size), 0), grid.shape[2])
+    if nz == 0:
+        return None
+    box_range = low_box(occupancy, nz)
+    if box_range is None:
+        return None
+    x0, x1, y0, y1 = box_range                     # label the occupied box only (4x faster)
+    labels, n = ndimage.label(np.ascontiguousarray(occupancy[x0:x1, y0:y1, :nz]), structure=_NEIGHBOURS)
+    if n == 0:
+        return None
+    origin = np.array([grid.origin[0] + x0 * size, grid.origin[1] + y0 * size, grid.origin[2]])
+    return labels, n, origin, x0, y0
+
+
+@njit(cache=True)
+def _gather(labels, n, ox, oy, oz, size, sole_m, x0, y0):
+    """Per label 1..n of ``labels`` (X, Y, Z): voxel count (n + 1,); the voxel centres (N, 3)
+    metres and grid indices (N, 3) (the box offset by ``x0``, ``y0``), grouped by label
+    (label c at ``start[c]:start[c + 1]``, raster order within); the sole, the centres within
+    ``sole_m`` of the label's lowest (grouped the same way, ``sole_start``); the lowest centre's
+    height (n + 1,); the sole's mean x, y (n + 1, 2). The arithmetic is numpy's, in its order."""
+    X, Y, Z = labels.shape
+    counts = np.zeros(n + 1, np.int64)
+    kmin = np.full(n + 1, Z, np.int64)
+    for x in range(X):
+        for y in range(Y):
+            for z in range(Z):
+                c = labels[x, y, z]
+                if c:
+                    counts[c] += 1
+                    if z < kmin[c]:
+                        kmin[c] = z
+    start = np.zeros(n + 2, np.int64)
+    for c in range(1, n + 1):
+        start[c + 1] = start[c] + counts[c]
+    zmin = np.empty(n + 1)
+    for c in range(1, n + 1):
+        zmin[c] = oz + (kmin[c] + 0.5) * size
+    pts = np.empty((start[n + 1], 3))
+    vox = np.empty((start[n + 1], 3), np.int64)
+    fill = start.copy()
+    sole_count = np.zeros(n + 1, np.int64)
+    for x in range(X):
+        for y in range(Y):
+            for z in range(Z):
+                c = labels[x, y, z]
+                if c:
+                    i = fill[c]
+                    fill[c] += 1
+                    pts[i, 0], pts[i, 1], pts[i, 2] = ox + (x + 0.5) * size, oy + (y + 0.5) * size, oz + (z + 0.5) * size
+                    vox[i, 0], vox[i, 1], vox[i, 2] = x + x0, y + y0, z
+                    if pts[i, 2] <= zmin[c] + sole_m:
+                        sole_count[c] += 1
+    sole_start = np.zeros(n + 2, np.int64)
+    for c in range(1, n + 1):
+        sole_start[c + 1] = sole_start[c] + sole_count[c]
+    sole = np.empty((sole_start[n + 1], 3))
+    foot_xy = np.zeros((n + 1, 2))
+    for c in range(1, n + 1):
+        j = sole_start[c]
+        sx, sy = 0.0, 0.0
+        for i in range(start[c], start[c + 1]):
+            if pts[i, 2] <= zmin[c] + sole_m:
+                sole[j, 0], sole[j, 1], sole[j, 2] = pts[i, 0], pts[i, 1], pts[i, 2]
+                sx += pts[i, 0]
+                sy += pts[i, 1]
+                j += 1
+        if sole_count[c]:
+            foot_xy[c, 0], foot_xy[c, 1] = sx / sole_count[c], sy / sole_count[c]
+    return counts, start, pts, vox, sole, sole_start, zmin, foot_xy
 
 
 def low_box(occupancy: np.ndarray, nz: int) -> tuple[int, int, int, int] | None:
