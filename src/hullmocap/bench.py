@@ -143,13 +143,14 @@ class ScipyBaseline:
 
 
 def _ms(fn, items) -> float:
-    """Median milliseconds of ``fn(item)`` over ``items``."""
-    times = []
+    """Mean milliseconds of ``fn(item)`` over ``items``: as ours, a stage's total time over the
+    frames (a median would leave out what a baseline does only in some frames, the tracker's
+    periodic skin audit: 4-14 ms every 10th frame, half the reference tracker's mean)."""
+    items = list(items)
+    t = time.perf_counter()
     for it in items:
-        t = time.perf_counter()
         fn(it)
-        times.append(time.perf_counter() - t)
-    return 1000 * float(np.median(times))
+    return 1000 * (time.perf_counter() - t) / max(len(items), 1)
 
 
 def bench_setup(cameras: int, size: tuple[int, int], voxels: int, frames: int = 30,
