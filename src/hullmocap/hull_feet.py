@@ -145,14 +145,14 @@ def foot_components(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float, setti
         return []
     labels, n, origin, x0, y0 = low
     size = grid.voxel_size
-    counts, start, pts, vox, sole, sole_start, zmin, foot_xy = _gather(
+    counts, start, pts, vox, sole, sole_count, zmin, foot_xy = _gather(
         labels, n, origin[0], origin[1], origin[2], size, settings.sole, x0, y0)
     out = []
     for c in sorted((c for c in range(1, n + 1) if counts[c] * size ** 3 >= settings.min_volume),
                     key=lambda c: -counts[c]):
         bottom = zmin[c] - size / 2
         foot = np.array([foot_xy[c, 0], foot_xy[c, 1], bottom + centre_height])
-        out.append(FootComponent(pts[start[c]:start[c + 1]], sole[sole_start[c]:sole_start[c + 1]], foot,
+        out.append(FootComponent(pts[start[c]:start[c + 1]], sole[start[c]:start[c] + sole_count[c]], foot,
                                  bottom, voxels=vox[start[c]:start[c + 1]]))
     return out
 
@@ -204,9 +204,10 @@ def _low_labels(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float):
 def _gather(labels, n, ox, oy, oz, size, sole_m, x0, y0):
     """Per label 1..n of ``labels`` (X, Y, Z): voxel count (n + 1,); the voxel centres (N, 3)
     metres and grid indices (N, 3) (the box offset by ``x0``, ``y0``), grouped by label
-    (label c at ``start[c]:start[c + 1]``, raster order within); the sole, the centres within
-    ``sole_m`` of the label's lowest (grouped the same way, ``sole_start``); the lowest centre's
-    height (n + 1,); the sole's mean x, y (n + 1, 2). The arithmetic is numpy's, in its order."""
+    (label c at ``start[c]:start[c + 1]``, raster order within); its sole, the centres within
+    ``sole_m`` of its lowest, at ``sole[start[c]:start[c] + sole_count[c]]``; the lowest
+    centre's height (n + 1,); the sole's mean x, y (n + 1, 2). The arithmetic is numpy's, in
+    its order."""
     X, Y, Z = labels.shape
     counts = np.zeros(n + 1, np.int64)
     kmin = np.full(n + 1, Z, np.int64)
@@ -216,18 +217,13 @@ def _gather(labels, n, ox, oy, oz, size, sole_m, x0, y0):
                 c = labels[x, y, z]
                 if c:
                     counts[c] += 1
-                    if z < kmin[c]:
-                        kmin[c] = z
+                    kmin[c] = min(kmin[c], z)
     start = np.zeros(n + 2, np.int64)
     for c in range(1, n + 1):
         start[c + 1] = start[c] + counts[c]
-    zmin = np.empty(n + 1)
-    for c in range(1, n + 1):
-        zmin[c] = oz + (kmin[c] + 0.5) * size
     pts = np.empty((start[n + 1], 3))
     vox = np.empty((start[n + 1], 3), np.int64)
     fill = start.copy()
-    sole_count = np.zeros(n + 1, np.int64)
     for x in range(X):
         for y in range(Y):
             for z in range(Z):
@@ -237,25 +233,23 @@ def _gather(labels, n, ox, oy, oz, size, sole_m, x0, y0):
                     fill[c] += 1
                     pts[i, 0], pts[i, 1], pts[i, 2] = ox + (x + 0.5) * size, oy + (y + 0.5) * size, oz + (z + 0.5) * size
                     vox[i, 0], vox[i, 1], vox[i, 2] = x + x0, y + y0, z
-                    if pts[i, 2] <= zmin[c] + sole_m:
-                        sole_count[c] += 1
-    sole_start = np.zeros(n + 2, np.int64)
-    for c in range(1, n + 1):
-        sole_start[c + 1] = sole_start[c] + sole_count[c]
-    sole = np.empty((sole_start[n + 1], 3))
+    zmin = np.empty(n + 1)
+    sole = np.empty_like(pts)
+    sole_count = np.zeros(n + 1, np.int64)
     foot_xy = np.zeros((n + 1, 2))
     for c in range(1, n + 1):
-        j = sole_start[c]
-        sx, sy = 0.0, 0.0
+        zmin[c] = oz + (kmin[c] + 0.5) * size
+        j, sx, sy = start[c], 0.0, 0.0
         for i in range(start[c], start[c + 1]):
             if pts[i, 2] <= zmin[c] + sole_m:
-                sole[j, 0], sole[j, 1], sole[j, 2] = pts[i, 0], pts[i, 1], pts[i, 2]
+                sole[j] = pts[i]
                 sx += pts[i, 0]
                 sy += pts[i, 1]
                 j += 1
+        sole_count[c] = j - start[c]
         if sole_count[c]:
             foot_xy[c, 0], foot_xy[c, 1] = sx / sole_count[c], sy / sole_count[c]
-    return counts, start, pts, vox, sole, sole_start, zmin, foot_xy
+    return counts, start, pts, vox, sole, sole_count, zmin, foot_xy
 
 
 def low_box(occupancy: np.ndarray, nz: int) -> tuple[int, int, int, int] | None:
@@ -349,7 +343,7 @@ class HullFeet:
             halves = _split(comps[0], pred, s, self.centre_height)
             for k in range(2):
                 gap = _plane_dist(feet[k], halves[k])
-                flat_off = feet[k, 2] <= halves[k, 2] + s.near and gap > s.near     # (as _on's flat foot)
+                flat_off = feet[k, 2] <= halves[k, 2] + s.near and gap > s.near     # tracked flat, off its half
                 if flat_off or not (_on(feet[k], comps[0], s, self.grid.voxel_size, own=False)
                                     and gap < _plane_dist(feet[k], halves[1 - k])):
                     out[k], replaced[k] = halves[k], True

@@ -15,6 +15,7 @@ import logging
 import os
 import pickle
 import shutil
+import tempfile
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -346,8 +347,6 @@ def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = 
     report.html there, the report is redrawn (overlays from ``capture``, or the capture folder
     run.json names, where it still opens); eval.json is re-scored against that capture's
     truth. What cannot be redrawn is removed, and the returned notes say so."""
-    import tempfile
-
     from .fit import SkeletonFitter
     from .flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
     from .fileio import read_toml
