@@ -22,7 +22,7 @@ import argparse
 import statistics
 import time
 
-from hullmocap.bench import PAPER_TABLE_1, fit_baseline, fit_table
+from hullmocap.evaluation.bench import PAPER_TABLE_1, fit_baseline, fit_table
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.fitdata import fit_inputs
 

@@ -19,9 +19,9 @@ import time
 import cv2
 import numpy as np
 
-from hullmocap.grid import VoxelGrid
-from hullmocap.hull import HullCarver, carve_naive
-from hullmocap.silhouette import BackgroundModel
+from hullmocap.hull.carve import HullCarver, carve_naive
+from hullmocap.hull.grid import VoxelGrid
+from hullmocap.silhouette.model import BackgroundModel
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.inmemory import RenderedCapture
 

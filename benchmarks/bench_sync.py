@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hullmocap.sync import estimate_offsets
+from hullmocap.capture.sync import estimate_offsets
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.generate import generate_capture
 from hullmocap.synth.unsync import unsynced_copy

@@ -3,8 +3,8 @@
     python benchmarks/bench_tracking.py [--motion wave] [--mode paper|all] [--repeats 7] [--profile]
                                         [--no-head-fix] [--no-audit]
 
-Times the tracker (:class:`hullmocap.tracking.FeatureTracker`) against the baseline, the
-straightforward per-frame code it replaced (:class:`hullmocap.tracking_reference.ReferenceTracker`:
+Times the tracker (:class:`hullmocap.tracking.tracker.FeatureTracker`) against the baseline, the
+straightforward per-frame code it replaced (:class:`hullmocap.tracking.reference.ReferenceTracker`:
 whole-image HSV, OpenCV's CamShift chain per feature, dilated masks, the rig's checked
 projection and triangulation), in one run: both trackers step through the same frames side by
 side (the order alternating), ``--repeats`` passes; printed are the median wall and CPU ms per
@@ -22,12 +22,12 @@ import time
 
 import numpy as np
 
-from hullmocap.features import start_tracking
-from hullmocap.silhouette import fit_rig, segment_frame
+from hullmocap.silhouette.model import fit_rig, segment_frame
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.inmemory import RenderedCapture
-from hullmocap.tracking import FeatureTracker, TrackingConfig
-from hullmocap.tracking_reference import ReferenceTracker
+from hullmocap.tracking.reference import ReferenceTracker
+from hullmocap.tracking.start import start_tracking
+from hullmocap.tracking.tracker import FeatureTracker, TrackingConfig
 
 
 def main() -> None:

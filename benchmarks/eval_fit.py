@@ -4,7 +4,7 @@
     python benchmarks/eval_fit.py [--frames 90] [--motions wave squat ...] [--spine bent] [--clavicles file]
 
 Fitting alone (true features, the hull of the true masks, true body; 4 cameras 320x240 with
-spread viewing axes, 64^3 voxels) and the model floor (perfect inputs, hullmocap.floor), MPJPE
+spread viewing axes, 64^3 voxels) and the model floor (perfect inputs, hullmocap.fit.model_floor), MPJPE
 in mm, on the built-in motions and on captures made from each BVH file in ../shared/data/bvh.
 The tables of docs/fitting.md come from this script.
 """
@@ -17,9 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from hullmocap.fit import IMPROVED_DEFAULTS, IMPROVEMENTS, FitConfig, fit_sequence, stack_fits
-from hullmocap.floor import model_floor
-from hullmocap.joints import JOINT_NAMES
+from hullmocap.fit.fitter import (
+    IMPROVED_DEFAULTS,
+    IMPROVEMENTS,
+    FitConfig,
+    fit_sequence,
+    stack_fits,
+)
+from hullmocap.fit.model_floor import model_floor
+from hullmocap.skeleton.joints import JOINT_NAMES
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.fitdata import fit_inputs
 

@@ -23,13 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
-from hullmocap.fit import FitConfig, stack_fits
-from hullmocap.joints import FEATURE_JOINTS
-from hullmocap.pipeline import process_frames
+from hullmocap.fit.fitter import FitConfig, stack_fits
+from hullmocap.pipeline.frame import process_frames
+from hullmocap.skeleton.joints import FEATURE_JOINTS
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.fitdata import capture_grid
 from hullmocap.synth.inmemory import RenderedCapture
-from hullmocap.tracking import TrackingConfig
+from hullmocap.tracking.tracker import TrackingConfig
 
 SHARED_BVH = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"
 MOST_FRAMES = 2000

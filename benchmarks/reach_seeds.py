@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hullmocap.evaluate import swap_and_recovery
-from hullmocap.features import InitPoseRecovery, stack, start_tracking, track_sequence
-from hullmocap.joints import FEATURE_JOINTS
-from hullmocap.tracking import TrackingConfig
+from hullmocap.evaluation.evaluate import swap_and_recovery
+from hullmocap.skeleton.joints import FEATURE_JOINTS
+from hullmocap.tracking.start import InitPoseRecovery, stack, start_tracking, track_sequence
+from hullmocap.tracking.tracker import TrackingConfig
 
 FRAMES = 130
 # reach's phases (tracked frames, 1-based, at 130 frames): the hands cross in front of the
@@ -34,7 +34,7 @@ def capture(seed: int, cache: Path | None):
     path = cache / f"reach_{seed}.pkl" if cache else None
     if path and path.exists():
         return pickle.loads(path.read_bytes())
-    from hullmocap.silhouette import fit_rig, segment_frame
+    from hullmocap.silhouette.model import fit_rig, segment_frame
     from hullmocap.synth.config import SynthConfig
     from hullmocap.synth.inmemory import RenderedCapture
     rec = RenderedCapture(SynthConfig(motion="reach", frames=FRAMES, seed=seed, cameras=4,
@@ -52,7 +52,7 @@ def capture(seed: int, cache: Path | None):
 
 def score(out, truth, visible):
     """Longest identity swap (frames), recovery after each occlusion (frames; 99: never),
-    median 3D error (m): the test's definitions (hullmocap.evaluate.swap_and_recovery); and the
+    median 3D error (m): the test's definitions (hullmocap.evaluation.evaluate.swap_and_recovery); and the
     mean 3D error (m) of head and hands per phase of :data:`PHASES` (where it goes wrong)."""
     longest, recovery = swap_and_recovery(out["xyz"], out["predicted"], truth, visible[:, :2].all(axis=1))
     err = np.linalg.norm(out["xyz"] - truth, axis=2)

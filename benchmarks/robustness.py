@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hullmocap.fit import stack_fits
-from hullmocap.pipeline import process_frames
-from hullmocap.silhouette import SilhouetteConfig
+from hullmocap.fit.fitter import stack_fits
+from hullmocap.pipeline.frame import process_frames
+from hullmocap.silhouette.model import SilhouetteConfig
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.fitdata import capture_grid
 from hullmocap.synth.inmemory import RenderedCapture

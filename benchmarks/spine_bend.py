@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hullmocap.fit import FitConfig, Occupancy
-from hullmocap.joints import JOINT_INDEX as JI
+from hullmocap.fit.fitter import FitConfig, Occupancy
+from hullmocap.skeleton.joints import JOINT_INDEX as JI
+from hullmocap.synth.bones import SYNTH_JOINTS
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.fitdata import fit_inputs
-from hullmocap.synth.skeleton import SYNTH_JOINTS
 
 SHARED_BVH = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"
 CHEST = SYNTH_JOINTS.index("chest")

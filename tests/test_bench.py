@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from hullmocap.bench import PAPER_TABLE_1, bench_setup, format_bench
+from hullmocap.evaluation.bench import PAPER_TABLE_1, bench_setup, format_bench
 
 
 def test_bench_setup_reports_every_stage_and_baseline():
@@ -22,7 +22,7 @@ def test_bench_setup_reports_every_stage_and_baseline():
 def test_fit_baseline_times_both_fits_on_the_same_frames(inputs):
     """The issue's baseline: the generic optimizer and our fit on the same frames, both times
     and both errors (here 3 frames; the figures are printed by ``hullmocap bench``)."""
-    from hullmocap.bench import fit_baseline
+    from hullmocap.evaluation.bench import fit_baseline
 
     d = inputs("squat")
     b = fit_baseline(d, 3)

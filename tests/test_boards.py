@@ -9,8 +9,15 @@ import numpy as np
 import pytest
 
 from conftest import shared_path
-from hullmocap.boards import (Board, Detection, detect, detect_explained, diagnose, parse_board,
-                              to_gray)
+from hullmocap.calibrate.boards import (
+    Board,
+    Detection,
+    detect,
+    detect_explained,
+    diagnose,
+    parse_board,
+    to_gray,
+)
 
 CHESS = "checkerboard:9x6:0.025"
 CHARUCO = "charuco:7x5:0.04:0.03:DICT_4X4_50"

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from hullmocap.body import Ankle, BodyDims
+from hullmocap.skeleton.body import Ankle, BodyDims
 
 
 def test_round_trip_is_exact(tmp_path):

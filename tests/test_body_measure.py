@@ -1,5 +1,5 @@
 """Limb thickness and hip width measured in the initialization frames' silhouettes
-(hullmocap.body_measure, through estimate_body and the pipeline) against the synthetic truth,
+(hullmocap.skeleton.body_measure, through estimate_body and the pipeline) against the synthetic truth,
 on people whose proportions are not the default body's (whose scaled defaults would be exact)."""
 
 from __future__ import annotations
@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hullmocap.body_estimate import estimate_body
-from hullmocap.hull import HullCarver
-from hullmocap.pipeline import process_frames
-from hullmocap.silhouette import fit_rig, segment_frame
+from hullmocap.hull.carve import HullCarver
+from hullmocap.pipeline.frame import process_frames
+from hullmocap.silhouette.model import fit_rig, segment_frame
+from hullmocap.skeleton.body_estimate import estimate_body
 from hullmocap.synth.fitdata import capture_grid
 
 BODIES = {
@@ -71,7 +71,7 @@ def test_the_pipeline_measures_the_body_it_estimates(init_pose_captures):
 
 
 def truth_features(rec, k: int) -> np.ndarray:
-    from hullmocap.joints import FEATURE_JOINTS
+    from hullmocap.skeleton.joints import FEATURE_JOINTS
 
     return rec.scene.joints[rec.frame_indices[k]][list(FEATURE_JOINTS)]
 
@@ -87,7 +87,7 @@ def test_one_frames_masks_of_cameras_of_different_sizes(init_pose_captures):
 
 
 def test_turning_parts_of_a_limb_folded_onto_its_root():
-    from hullmocap.sample_counts import turning_parts
+    from hullmocap.skeleton.sample_counts import turning_parts
 
     pts = np.array([[0.1, 0.0, 0.0], [0.0, 0.2, 0.0]])
     along, perp, side = turning_parts(pts, np.zeros(3), np.zeros(3))

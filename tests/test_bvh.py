@@ -1,4 +1,4 @@
-"""Tests of hullmocap.bvh: real files from ../shared/data/bvh, synthetic strings, error cases.
+"""Tests of hullmocap.synth.bvh_reader: real files from ../shared/data/bvh, synthetic strings, error cases.
 
 Positions are checked against a separate, naive oracle: numbers read straight from the file
 text with a regular expression, rotations built with scipy's ``Rotation.from_euler`` (intrinsic
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hullmocap.bvh import BvhMotion, parse_bvh, read_bvh
+from hullmocap.synth.bvh_reader import BvhMotion, parse_bvh, read_bvh
 
 # file, joints (incl. end sites), frames, fps, chains root -> ... checked against the oracle
 FILES = {

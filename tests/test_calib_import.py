@@ -12,9 +12,9 @@ import pytest
 from click.testing import CliRunner
 
 from conftest import shared_path
-from hullmocap.calib_import import import_calibration, parse_units, read_opencv
-from hullmocap.camera import Camera, Rig
-from hullmocap.cli import main
+from hullmocap.camera.importers import import_calibration, parse_units, read_opencv
+from hullmocap.camera.model import Camera, Rig
+from hullmocap.cli.main import main
 
 K = np.array([[812.5, 0.0, 319.25], [0.0, 810.0, 241.5], [0.0, 0.0, 1.0]])
 D = np.array([-0.21, 0.07, 0.001, -0.002, 0.01])
@@ -114,7 +114,7 @@ def test_toml_with_units_and_middlebury_dispatch(tmp_path):
 
 
 def test_middlebury_par_txt_through_import():
-    from hullmocap.calib_import import read_middlebury
+    from hullmocap.camera.importers import read_middlebury
     par = shared_path("middlebury_dino", "dinoSR_par.txt")
     rig = import_calibration(par)
     assert rig == read_middlebury(par)

@@ -12,11 +12,17 @@ import pytest
 from scipy.optimize._numdiff import approx_derivative
 
 from conftest import shared_path
-from hullmocap import boards
-from hullmocap.bundle import BundleProblem
-from hullmocap.calib_rig import (FLOOR_FROM_BOARD, RigCalibrationError, calibrate_rig,
-                                 draw_rig_view, transform_rig, write_rig_views)
-from hullmocap.camera import Camera, Rig
+from hullmocap.calibrate import boards
+from hullmocap.calibrate.bundle import BundleProblem
+from hullmocap.calibrate.rig import (
+    FLOOR_FROM_BOARD,
+    RigCalibrationError,
+    calibrate_rig,
+    draw_rig_view,
+    transform_rig,
+    write_rig_views,
+)
+from hullmocap.camera.model import Camera, Rig
 from hullmocap.synth.board import BoardSynthConfig, board_poses, render_board_capture
 
 #: 4-camera ring, 640x480 (at 320x240 the corners' detection error alone moves the cameras by
@@ -398,7 +404,8 @@ def board_folder(tmp_path_factory):
 
 def test_cli_calibrates_the_rig_and_draws_the_pictures(board_folder, monkeypatch, tmp_path):
     from click.testing import CliRunner
-    from hullmocap.cli import main
+
+    from hullmocap.cli.main import main
 
     folder, cap = board_folder
     out = tmp_path / "calibration.toml"
@@ -418,7 +425,8 @@ def test_cli_calibrates_the_rig_and_draws_the_pictures(board_folder, monkeypatch
 
 def test_cli_errors_are_one_clear_line(board_folder, monkeypatch, tmp_path):
     from click.testing import CliRunner
-    from hullmocap.cli import main
+
+    from hullmocap.cli.main import main
 
     folder, _ = board_folder
     out = tmp_path / "calibration.toml"
@@ -434,7 +442,8 @@ def test_cli_errors_are_one_clear_line(board_folder, monkeypatch, tmp_path):
 
 def test_detect_in_folder_uses_the_frames_common_to_all_cameras(board_folder, tmp_path, caplog):
     import shutil
-    from hullmocap.calib_rig import detect_in_folder
+
+    from hullmocap.calibrate.rig import detect_in_folder
 
     folder, cap = board_folder
     videos = tmp_path / "videos"

@@ -1,4 +1,4 @@
-"""Tests for hullmocap.camera: projection, undistortion, triangulation, calibration.toml I/O."""
+"""Tests for hullmocap.camera.model: projection, undistortion, triangulation, calibration.toml I/O."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from hullmocap.camera import Camera, Rig
+from hullmocap.camera.model import Camera, Rig
 
 SIZE = (640, 480)
 

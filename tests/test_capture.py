@@ -1,4 +1,4 @@
-"""Tests of hullmocap.capture and hullmocap.video on tiny captures written here."""
+"""Tests of hullmocap.capture.folder and hullmocap.capture.sources on tiny captures written here."""
 
 from __future__ import annotations
 
@@ -11,10 +11,16 @@ import cv2
 import numpy as np
 import pytest
 
-from hullmocap.camera import Camera, Rig
-from hullmocap.capture import (DEFAULT_VOLUME_MAX, DEFAULT_VOLUME_MIN, DEFAULT_VOXELS,
-                               IMAGE_FOLDER_FPS, Capture, CaptureConfig)
-from hullmocap.video import ImageFolderSource, VideoFileSource, open_source
+from hullmocap.camera.model import Camera, Rig
+from hullmocap.capture.folder import (
+    DEFAULT_VOLUME_MAX,
+    DEFAULT_VOLUME_MIN,
+    DEFAULT_VOXELS,
+    IMAGE_FOLDER_FPS,
+    Capture,
+    CaptureConfig,
+)
+from hullmocap.capture.sources import ImageFolderSource, VideoFileSource, open_source
 
 SIZE = (32, 24)  # width, height
 
@@ -493,7 +499,7 @@ def test_many_bad_frames_listed_briefly(tmp_path):
     assert "(frame 12): empty" in msg and "(frame 13)" not in msg and msg.endswith("17 more")
 
 
-# -- video.py ----------------------------------------------------------------------------------
+# -- capture/sources.py ----------------------------------------------------------------------------------
 
 def test_image_folder_source_details(tmp_path):
     folder = tmp_path / "seq"

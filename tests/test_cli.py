@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from click.testing import CliRunner
 
-from hullmocap.capture import Capture
-from hullmocap.cli import main
+from hullmocap.capture.folder import Capture
+from hullmocap.cli.main import main
 
 
 def test_help_lists_the_subcommands():
@@ -34,7 +34,7 @@ def test_synth_from_a_bvh_file_writes_a_capture_that_opens(tmp_path, bvh_dir):
 
 
 def test_synth_with_a_body_file(tmp_path):
-    from hullmocap.body import BodyDims
+    from hullmocap.skeleton.body import BodyDims
     body = BodyDims().scaled(0.9)
     body.dump(tmp_path / "body.toml")
     out = tmp_path / "small"

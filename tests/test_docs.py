@@ -5,8 +5,8 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from hullmocap.cli import main
-from hullmocap.runconfig import STAGE_TABLES, RunConfig
+from hullmocap.cli.main import main
+from hullmocap.pipeline.config import STAGE_TABLES, RunConfig
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 

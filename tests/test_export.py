@@ -1,7 +1,7 @@
 """Tests of hullmocap.export: motion.bvh, joints.trc, joints.npz.
 
 motion.bvh is read back three ways and compared with the positions it was written from:
-our own reader (hullmocap.bvh, within 1e-6 m), an independent reader from PyPI (bvhio, which
+our own reader (hullmocap.synth.bvh_reader, within 1e-6 m), an independent reader from PyPI (bvhio, which
 computes in float32: within 1 mm) and Blender itself (bpy, its importer with default settings,
 in a subprocess: within 5 mm). bvhio and bpy tests skip where the package is absent, but fail
 when ``CI=true`` (CI installs both, so a broken install must not turn into a green run).
@@ -22,13 +22,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hullmocap import standard_skeleton as ss
-from hullmocap.body import BodyDims
-from hullmocap.bvh import read_bvh
-from hullmocap.export import read_joints, write_bvh, write_joints, write_trc
 from hullmocap.export import npz as npzmod
+from hullmocap.export import read_joints, write_bvh, write_joints, write_trc
 from hullmocap.export.bvh import BVH_FROM_WORLD, euler_zxy, matrix_zxy
-from hullmocap.joints import JOINT_NAMES
+from hullmocap.skeleton import standard as ss
+from hullmocap.skeleton.body import BodyDims
+from hullmocap.skeleton.joints import JOINT_NAMES
+from hullmocap.synth.bvh_reader import read_bvh
 
 DIMS = BodyDims()
 JB = {name: i for i, name in enumerate(ss.BVH_JOINTS)}
@@ -210,7 +210,7 @@ def test_bvh_bad_input_writes_nothing(tmp_path):
         (dict(global_rotations=g[:3]), r"global_rotations: expected shape \(4, 18, 3, 3\)"),
         (dict(global_rotations=g * 1.1), r"global_rotations: expected rotation matrices.*frame 0, joint 0"),
         (dict(fps=0.0), "fps: expected a positive number"),
-        (dict(dims=None), "dims: expected a hullmocap.body.BodyDims"),
+        (dict(dims=None), "dims: expected a hullmocap.skeleton.body.BodyDims"),
     ]
     nan = root.copy()
     nan[1, 2] = np.nan

@@ -1,7 +1,7 @@
 """The two-layer skeleton and its fit (paper section 7) against synthetic ground truth.
 
 Fitting alone: true features and the visual hull of the true masks (4 cameras, 320x240, 64^3
-voxels); the model floor: perfect inputs (hullmocap.floor). End to end (our silhouettes, hull
+voxels); the model floor: perfect inputs (hullmocap.fit.model_floor). End to end (our silhouettes, hull
 and trackers): tests/test_fit_end_to_end.py.
 """
 
@@ -12,17 +12,33 @@ import math
 import numpy as np
 import pytest
 
-from hullmocap.body import BodyDims
-from hullmocap.body_estimate import estimate_body
-from hullmocap.fit import (FitConfig, Occupancy, SkeletonFitter, _Cylinder, _Turning, body_frame, fit_sequence,
-                          stack_fits)
-from hullmocap.floor import model_floor
-from hullmocap.grid import VoxelGrid
-from hullmocap.joints import JOINT_NAMES
-from hullmocap.skeleton import (LIMB_JOINT_INDEX, bend_angle, cylinder_offsets, limb_samples, limb_samples_numpy,
-                                normalize, place_limb, rho_of_middle)
+from hullmocap.fit.fitter import (
+    FitConfig,
+    Occupancy,
+    SkeletonFitter,
+    _Cylinder,
+    _Turning,
+    body_frame,
+    fit_sequence,
+    stack_fits,
+)
+from hullmocap.fit.model_floor import model_floor
+from hullmocap.hull.grid import VoxelGrid
+from hullmocap.skeleton.body import BodyDims
+from hullmocap.skeleton.body_estimate import estimate_body
+from hullmocap.skeleton.joints import JOINT_NAMES
+from hullmocap.skeleton.model import (
+    LIMB_JOINT_INDEX,
+    bend_angle,
+    cylinder_offsets,
+    limb_samples,
+    limb_samples_numpy,
+    normalize,
+    place_limb,
+    rho_of_middle,
+)
+from hullmocap.synth.bones import J as SJ
 from hullmocap.synth.config import SynthConfig
-from hullmocap.synth.skeleton import J as SJ
 
 MOTIONS = ("wave", "squat", "step")
 
@@ -168,7 +184,7 @@ def test_turned_samples_equal_the_limb_placed_anew(inputs):
         slow = fitter._counts_slow(limb, root, target, upper, lower, ref, fb, xi, occ)
         assert np.array_equal(turn.counts(xi, occ), slow)
         assert slow.max() > 0
-        # the compiled counts (hullmocap.sample_counts) against their numpy form, the torso's
+        # the compiled counts (hullmocap.skeleton.sample_counts) against their numpy form, the torso's
         # cylinder excluded too (it takes samples away from the arms)
         torso_volume = _Cylinder(d.joints[f, 1], d.joints[f, 6], d.scene.dims.radii.torso)
         assert np.array_equal(turn.counts(xi, occ), turn.counts_numpy(xi, occ))
@@ -345,7 +361,7 @@ def test_turn_toward_turns_about_up_by_the_share():
     """steady_shoulder_line's turn: ``share`` of the signed angle from the previous line (laid
     onto the plane across up) to the new one, a unit vector across up; the new line where the
     previous one is parallel to up."""
-    from hullmocap.fit import _turn_toward
+    from hullmocap.fit.fitter import _turn_toward
     up = np.array([0.0, 0.0, 1.0])
     prev = np.array([1.0, 0.0, 0.3])                          # off the plane: laid onto it
     for deg in (-60.0, -10.0, 25.0, 80.0):
@@ -449,7 +465,7 @@ def test_the_neck_on_the_torso_axis_keeps_the_head_neck_length():
     """neck_on_axis: the neck is the axis point at head_neck below the head; an axis passing
     farther from the head than that (a torso PCA thrown off) gives the point at head_neck
     toward it, not a longer or shorter bone."""
-    from hullmocap.fit import _sphere_line
+    from hullmocap.fit.fitter import _sphere_line
 
     head, down = np.array([0.0, 0.0, 1.6]), np.array([0.0, 0.0, 1.0])
     near = _sphere_line(head, 0.21, np.array([0.05, 0.0, 1.0]), down)
@@ -513,7 +529,7 @@ def test_a_hand_out_of_reach_is_carried_with_its_shoulder_and_passed_back(inputs
     waving arm moves on: holding is all the fit can do without the hand),
     the frames are flagged hand_out_of_reach, and the point is offered back to the trackers
     (``relocated``)."""
-    from hullmocap.flags import FLAG_HAND_OUT_OF_REACH
+    from hullmocap.fit.flags import FLAG_HAND_OUT_OF_REACH
     d = inputs("wave")
     i = d.init_frame
     feats = d.features[i:].copy()

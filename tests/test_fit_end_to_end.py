@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hullmocap.fit import FitConfig, stack_fits
-from hullmocap.floor import model_floor
-from hullmocap.joints import JOINT_NAMES
-from hullmocap.pipeline import process_frames
+from hullmocap.fit.fitter import FitConfig, stack_fits
+from hullmocap.fit.model_floor import model_floor
+from hullmocap.pipeline.frame import process_frames
+from hullmocap.skeleton.joints import JOINT_NAMES
 from hullmocap.synth.fitdata import capture_grid
 
 SIZE = dict(size=(320, 240), cameras=4)          # the default camera_layout, "axes"
@@ -76,7 +76,7 @@ def test_end_to_end_on_captures_from_the_bvh_files(rendered, bvh_files, name):
 def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendered):
     """smooth_features (One Euro on the features): the joints' acceleration error drops, the
     MPJPE stays (docs/fitting.md; measured on wave 15.5 -> 11.1 mm/frame^2, 16.8 -> 17.3 mm)."""
-    from hullmocap.evaluate import jitter
+    from hullmocap.evaluation.evaluate import jitter
 
     rec = rendered("wave", frames=90, sample=90, **SIZE)
     truth = rec.scene.joints[rec.frame_indices, :15]

@@ -11,12 +11,12 @@ import sys
 import numpy as np
 import pytest
 
-from hullmocap import standard_skeleton as ss
-from hullmocap.body import BodyDims
-from hullmocap.bvh import read_bvh
 from hullmocap.export import read_joints
-from hullmocap.export.results import write_results
-from hullmocap.fit import FitConfig, fit_sequence
+from hullmocap.export.writer import write_results
+from hullmocap.fit.fitter import FitConfig, fit_sequence
+from hullmocap.skeleton import standard as ss
+from hullmocap.skeleton.body import BodyDims
+from hullmocap.synth.bvh_reader import read_bvh
 from test_export import _BLENDER_SCRIPT, ENDS, _required, _world
 
 

@@ -1,4 +1,4 @@
-"""Floor alignment (hullmocap.floor_align, `hullmocap calibrate align`): synthetic rigs whose
+"""Floor alignment (hullmocap.calibrate.floor_align, `hullmocap calibrate align`): synthetic rigs whose
 world was moved to camera 1's frame come back Z up with the floor at z = 0."""
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from hullmocap.calib_rig import FLOOR_FROM_BOARD, transform_rig
-from hullmocap.camera import Camera, Rig
-from hullmocap.cli import main
-from hullmocap.floor_align import align_floor_from_board, align_floor_from_cameras
+from hullmocap.calibrate.floor_align import align_floor_from_board, align_floor_from_cameras
+from hullmocap.calibrate.rig import FLOOR_FROM_BOARD, transform_rig
+from hullmocap.camera.model import Camera, Rig
+from hullmocap.cli.main import main
 from hullmocap.synth.board import BoardSynthConfig, render_board_capture
 from hullmocap.synth.cameras import ring_rig
 
@@ -45,7 +45,7 @@ def _rot_deg(a: Camera, b: Camera) -> float:
 
 @pytest.fixture(scope="module")
 def floor_views():
-    from hullmocap import boards
+    from hullmocap.calibrate import boards
     cap = render_board_capture(FLOOR)
     board = boards.parse_board(FLOOR.board)
     dets = {n: boards.detect(board, cap.images[c][0]) for c, n in enumerate(cap.rig.names)}

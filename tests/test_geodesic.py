@@ -1,4 +1,4 @@
-"""Geodesic nearest-seed labels (hullmocap.geodesic) against scipy's Dijkstra, and the case
+"""Geodesic nearest-seed labels (hullmocap.fit.geodesic) against scipy's Dijkstra, and the case
 they are for: two legs that touch."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import dijkstra
 
-from hullmocap.geodesic import seed_labels, seed_labels_slow, voxel_graph
+from hullmocap.fit.geodesic import seed_labels, seed_labels_slow, voxel_graph
 
 
 def _distances(mask, seed):
@@ -66,7 +66,7 @@ def test_touching_legs_keep_their_hips_labels():
 def test_seed_votes_count_the_labels_of_a_box():
     """seed_votes: the labels of a box of the mask (seed_labels on that box), counted per group
     of points; a seed one voxel off the mask moves onto it; points outside the box count as 0."""
-    from hullmocap.geodesic import seed_votes
+    from hullmocap.fit.geodesic import seed_votes
     rng = np.random.default_rng(5)
     mask = rng.random((16, 14, 12)) < 0.6
     lo, hi = np.array([2, 1, 0]), np.array([15, 13, 10])

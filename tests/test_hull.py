@@ -7,13 +7,13 @@ import cv2
 import numpy as np
 import pytest
 
-from hullmocap import rle
-from hullmocap.calib_import import read_middlebury
-from hullmocap.grid import VoxelGrid
-from hullmocap.hull import HullCarver, carve_naive, hull_silhouette, intersect_partial_hulls
-from hullmocap.ply import write_ply
-from hullmocap.synth.truth import body_occupancy
 from conftest import shared_path
+from hullmocap.camera.importers import read_middlebury
+from hullmocap.export.ply import write_ply
+from hullmocap.hull import rle
+from hullmocap.hull.carve import HullCarver, carve_naive, hull_silhouette, intersect_partial_hulls
+from hullmocap.hull.grid import VoxelGrid
+from hullmocap.synth.truth import body_occupancy
 
 SIZE = dict(size=(320, 240))
 

@@ -1,4 +1,4 @@
-"""The feet checked against the hull (hullmocap.hull_feet) on hand-made occupancies: two boxes
+"""The feet checked against the hull (hullmocap.fit.hull_feet) on hand-made occupancies: two boxes
 for the feet, the cases the colour trackers get wrong in walks."""
 
 from __future__ import annotations
@@ -8,9 +8,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hullmocap.grid import VoxelGrid
-from hullmocap.hull_feet import (HullFeet, foot_components, foot_components_reference, low_box,
-                                 low_box_reference)
+from hullmocap.fit.hull_feet import (
+    HullFeet,
+    foot_components,
+    foot_components_reference,
+    low_box,
+    low_box_reference,
+)
+from hullmocap.hull.grid import VoxelGrid
 
 GRID = VoxelGrid((-1.0, -1.0, 0.0), 0.03, (67, 67, 67))
 RIGHT = np.array([1.0, 0.0, 0.0])

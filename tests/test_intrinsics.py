@@ -10,12 +10,19 @@ import pytest
 from click.testing import CliRunner
 
 from conftest import shared_path
-from hullmocap.boards import Detection, parse_board
-from hullmocap.calib_import import read_opencv
-from hullmocap.camera import Rig
-from hullmocap.cli import main
-from hullmocap.intrinsics import (PARAMETER_NAMES, View, calibrate_intrinsics, calibrate_views,
-                                  collect_views, coverage_grid, select_views)
+from hullmocap.calibrate.boards import Detection, parse_board
+from hullmocap.calibrate.intrinsics import (
+    PARAMETER_NAMES,
+    View,
+    calibrate_intrinsics,
+    calibrate_views,
+    collect_views,
+    coverage_grid,
+    select_views,
+)
+from hullmocap.camera.importers import read_opencv
+from hullmocap.camera.model import Rig
+from hullmocap.cli.main import main
 
 CHESS = "checkerboard:9x6:0.025"
 

@@ -1,4 +1,4 @@
-"""Tests for hullmocap.rle: the HMRL v1 run-length format of masks and hulls.
+"""Tests for hullmocap.hull.rle: the HMRL v1 run-length format of masks and hulls.
 
 Round trips, the exact bytes of documented examples (so the format cannot drift silently),
 canonical encoding, every decode error on a hand-written buffer, and hypothesis properties:
@@ -19,8 +19,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import array_shapes, arrays
 
-from hullmocap import rle
-from hullmocap.rle import decode, decoded_shape, encode, intersect, intersect_encoded
+from hullmocap.hull import rle
+from hullmocap.hull.rle import decode, decoded_shape, encode, intersect, intersect_encoded
 
 
 def ellipsoid(n: int = 64) -> np.ndarray:

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from hullmocap.cli import main
+from hullmocap.cli.main import main
 from hullmocap.export import read_joints
-from hullmocap.runconfig import RunConfig
-from hullmocap.runner import run_capture
+from hullmocap.pipeline.config import RunConfig
+from hullmocap.pipeline.offline import run_capture
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.generate import generate_capture
 
@@ -44,8 +44,8 @@ def test_run_writes_every_result(results, capture):
     assert len(list((out / "volumes" / "hull").glob("*.rle"))) == 36
     assert "frames/s" in text and "per frame" in text
     # the paper's per-frame report: layer 1 as joint frames, which give the joints back
-    from hullmocap.body import BodyDims
-    from hullmocap.two_layer import TwoLayerPose, forward_kinematics
+    from hullmocap.skeleton.body import BodyDims
+    from hullmocap.skeleton.two_layer import TwoLayerPose, forward_kinematics
 
     dims = BodyDims.load(out / "body.toml")
     x = j.extra
@@ -200,7 +200,7 @@ def test_fit_redraws_what_showed_the_previous_fit(results, capture, tmp_path):
     redrawn without overlays and the overlay video and scores are removed."""
     import json
 
-    from hullmocap.evaluate import evaluate_results
+    from hullmocap.evaluation.evaluate import evaluate_results
 
     out = tmp_path / "out"
     shutil.copytree(results[0], out)
@@ -237,7 +237,7 @@ def test_fit_redraws_what_showed_the_previous_fit(results, capture, tmp_path):
 
 
 def test_an_interrupted_fit_leaves_the_results_as_they_were(results, tmp_path, monkeypatch):
-    import hullmocap.runner as runner
+    import hullmocap.pipeline.offline as runner
 
     out = tmp_path / "out"
     shutil.copytree(results[0], out)
@@ -268,7 +268,7 @@ def test_check_says_what_to_fix(capture, tmp_path):
 
 
 def test_check_warns_of_cameras_on_one_axis(tmp_path):
-    from hullmocap.check import check_capture
+    from hullmocap.capture.check import check_capture
 
     path = tmp_path / "ring"
     generate_capture(path, SynthConfig(motion="init", frames=3, init_frames=3, size=(160, 120),
@@ -307,9 +307,9 @@ def test_memory_stays_flat_over_a_long_capture(capture):
     images, masks or hulls."""
     import tracemalloc
 
-    from hullmocap.capture import Capture
-    from hullmocap.pipeline import FramePipeline
-    from hullmocap.runner import capture_grid
+    from hullmocap.capture.folder import Capture
+    from hullmocap.pipeline.frame import FramePipeline
+    from hullmocap.pipeline.offline import capture_grid
 
     with Capture.open(capture) as cap:
         frames = [images for _, images in cap.frames()]

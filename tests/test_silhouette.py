@@ -6,8 +6,16 @@ import cv2
 import numpy as np
 import pytest
 
-from hullmocap.silhouette import (BACKGROUND, FOREGROUND, HIGHLIGHT, SHADOW, BackgroundModel,
-                                  SilhouetteConfig, fit_rig, segment_frame)
+from hullmocap.silhouette.model import (
+    BACKGROUND,
+    FOREGROUND,
+    HIGHLIGHT,
+    SHADOW,
+    BackgroundModel,
+    SilhouetteConfig,
+    fit_rig,
+    segment_frame,
+)
 from hullmocap.synth.motions import MOTIONS
 
 SIZE = dict(size=(320, 240), cameras=4)

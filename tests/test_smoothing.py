@@ -1,4 +1,4 @@
-"""The One Euro filter (hullmocap.smoothing): smooths a still point, follows a moving one with
+"""The One Euro filter (hullmocap.fit.smoothing): smooths a still point, follows a moving one with
 little lag, restarts after a gap."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hullmocap.smoothing import OneEuroFilter
+from hullmocap.fit.smoothing import OneEuroFilter
 
 
 def run(points, **kw):

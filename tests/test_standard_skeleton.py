@@ -1,4 +1,4 @@
-"""Tests of hullmocap.standard_skeleton: the BVH skeleton's rest pose, rotations from fitted
+"""Tests of hullmocap.skeleton.standard: the BVH skeleton's rest pose, rotations from fitted
 joint positions, forward kinematics, degenerate cases and input checks.
 
 The contract under test: forward kinematics of ``standard_rotations`` reproduces the joint
@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hullmocap import standard_skeleton as ss
-from hullmocap.body import BodyDims
-from hullmocap.joints import JOINT_INDEX, JOINT_NAMES, LIMB_JOINTS, LIMB_NAMES
+from hullmocap.skeleton import standard as ss
+from hullmocap.skeleton.body import BodyDims
+from hullmocap.skeleton.joints import JOINT_INDEX, JOINT_NAMES, LIMB_JOINTS, LIMB_NAMES
+from hullmocap.synth.bones import positions as synth_positions
 from hullmocap.synth.motions import procedural_motion
-from hullmocap.synth.skeleton import positions as synth_positions
 
 DIMS = BodyDims()
 JB = {name: i for i, name in enumerate(ss.BVH_JOINTS)}
@@ -309,7 +309,7 @@ def test_input_checks():
     call(3, reflect, r"pelvis: expected rotation matrices.*frame 1.*determinant -1")
     call(4, args[4][:, :3], r"hinges: expected shape \(3, 4, 3\)")
     call(4, args[4] * 1.1, r"hinges: expected unit vectors.*frame 0, limb l_arm")
-    with pytest.raises(ValueError, match="dims: expected a hullmocap.body.BodyDims"):
+    with pytest.raises(ValueError, match="dims: expected a hullmocap.skeleton.body.BodyDims"):
         ss.standard_rotations(*args, dims={"height": 1.7})
     with pytest.raises(ValueError, match=r"rotations: expected shape \(3, 18, 3, 3\)"):
         ss.forward_kinematics(root, g[:, :17], DIMS)

@@ -1,4 +1,4 @@
-"""Temporal synchronization (hullmocap.sync, `hullmocap sync`) on unsynchronized copies of
+"""Temporal synchronization (hullmocap.capture.sync, `hullmocap sync`) on unsynchronized copies of
 synthetic captures: each camera's image sequence is cut from a synchronized capture at a known
 start, so its offset is known exactly."""
 
@@ -12,13 +12,22 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from hullmocap.capture import Capture
-from hullmocap.cli import main
+from hullmocap.capture.folder import Capture
+from hullmocap.capture.sync import (
+    LOW_CONFIDENCE,
+    SyncConfig,
+    _frame_loss,
+    _periodicity,
+    estimate_offsets,
+    motion_energy,
+    ncc_curve,
+    open_for_sync,
+    peak_margin,
+    write_offsets,
+)
+from hullmocap.cli.main import main
 from hullmocap.fileio import read_toml, write_toml
 from hullmocap.synth.unsync import unsynced_copy
-from hullmocap.sync import (LOW_CONFIDENCE, SyncConfig, estimate_offsets, motion_energy,
-                            ncc_curve, open_for_sync, peak_margin, write_offsets, _frame_loss,
-                            _periodicity)
 
 FRAMES = 120          # frames of each synchronized capture
 REF_START = 30        # the reference camera's video starts at this frame of it (90 frames)

@@ -13,15 +13,15 @@ import cv2
 import numpy as np
 import pytest
 
-from hullmocap.body import BodyDims
-from hullmocap.capture import Capture
-from hullmocap.joints import FEATURE_NAMES, JOINT_NAMES
+from hullmocap.capture.folder import Capture
+from hullmocap.skeleton.body import BodyDims
+from hullmocap.skeleton.joints import FEATURE_NAMES, JOINT_NAMES
+from hullmocap.synth.bones import J, init_pose_dirs
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.generate import build_scene, generate_capture
 from hullmocap.synth.motions import MOTIONS
 from hullmocap.synth.render import SHADOW_TRUTH_DARKENING, Renderer, cast_body
 from hullmocap.synth.shapes import Capsule, CutEllipsoid, Ellipsoid
-from hullmocap.synth.skeleton import J, init_pose_dirs
 
 SMALL = dict(size=(160, 120), cameras=4)
 
@@ -182,6 +182,7 @@ def test_clavicle_dirs_drop_the_files_rest_geometry_and_keep_its_motion():
     synthetic rest clavicle, along the torso's right; a shrug of 10 degrees from rest stays a
     10-degree shrug; the torso's own turn is followed."""
     from scipy.spatial.transform import Rotation
+
     from hullmocap.synth.retarget import clavicle_dirs
     up, right = np.array([0, 0, 1.0]), np.array([1.0, 0, 0])
     tilt = Rotation.from_euler("yz", [-25, 10], degrees=True)       # up 25, forward 10 (right side)

@@ -8,10 +8,15 @@ import cv2
 import numpy as np
 import pytest
 
-from hullmocap.boards import detect, parse_board
-from hullmocap.camera import Rig
-from hullmocap.synth.board import (BoardSynthConfig, board_poses, generate_board_capture,
-                                   neighbour_pairs, render_board_capture)
+from hullmocap.calibrate.boards import detect, parse_board
+from hullmocap.camera.model import Rig
+from hullmocap.synth.board import (
+    BoardSynthConfig,
+    board_poses,
+    generate_board_capture,
+    neighbour_pairs,
+    render_board_capture,
+)
 
 SMALL = BoardSynthConfig(size=(320, 240), frames=8, seed=3)
 
@@ -164,7 +169,7 @@ def test_cli_synth_motion_board_then_calibrate_rig(tmp_path):
 
     from click.testing import CliRunner
 
-    from hullmocap.cli import main
+    from hullmocap.cli.main import main
 
     out = tmp_path / "board"
     run = CliRunner().invoke(main, ["synth", str(out), "--motion", "board", "--frames", "8",
@@ -183,7 +188,7 @@ def test_cli_synth_motion_board_then_calibrate_rig(tmp_path):
     assert "--floor-frame" in args and config.board in args
     run = CliRunner().invoke(main, args + ["--intrinsics", str(out / "truth" / "calibration.toml")])
     assert run.exit_code == 0, run.output
-    from hullmocap.calib_rig import FLOOR_FROM_BOARD, transform_rig
+    from hullmocap.calibrate.rig import FLOOR_FROM_BOARD, transform_rig
     world_from_board = np.load(out / "truth" / "board.npz")["world_from_board"]
     truth = transform_rig(truth, FLOOR_FROM_BOARD @ np.linalg.inv(world_from_board[0]))
     rig = Rig.load(out / "calibration.toml")            # world: the floor board of frame 0

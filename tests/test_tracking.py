@@ -7,17 +7,23 @@ import cv2
 import numpy as np
 import pytest
 
-from hullmocap.evaluate import swap_and_recovery
-from hullmocap.features import InitPoseRecovery, stack, start_tracking, track_sequence
-from hullmocap.gvd import NotInitPose, check_init_pose, decompose, front_facing, person_left_in_image
-from hullmocap.joints import FEATURE_JOINTS, FEATURE_NAMES
-from hullmocap.silhouette import fit_rig, segment_frame
+from hullmocap.camera.model import Camera, Rig
+from hullmocap.evaluation.evaluate import swap_and_recovery
+from hullmocap.silhouette.model import fit_rig, segment_frame
+from hullmocap.skeleton.joints import FEATURE_JOINTS, FEATURE_NAMES
 from hullmocap.synth.motions import MOTIONS
-from hullmocap.camera import Camera, Rig
-from hullmocap.tracking import FeatureTracker, TrackingConfig
-from hullmocap.tracking_camshift import backprojection_table, bgr_to_hue_saturation, track_step
-from hullmocap.tracking_geometry import RigGeometry
-from hullmocap.tracking_reference import ReferenceTracker, _clamp_window
+from hullmocap.tracking.camshift import backprojection_table, bgr_to_hue_saturation, track_step
+from hullmocap.tracking.geometry import RigGeometry
+from hullmocap.tracking.gvd import (
+    NotInitPose,
+    check_init_pose,
+    decompose,
+    front_facing,
+    person_left_in_image,
+)
+from hullmocap.tracking.reference import ReferenceTracker, _clamp_window
+from hullmocap.tracking.start import InitPoseRecovery, stack, start_tracking, track_sequence
+from hullmocap.tracking.tracker import FeatureTracker, TrackingConfig
 
 SIZE = dict(size=(320, 240), cameras=4)
 
@@ -82,7 +88,7 @@ def test_a_small_person_is_refused_with_a_hint_and_found_without_the_opening(ren
     """At 160x120 the person is 60 px tall and the arms 2-3 px thick: the silhouette's opening
     (radius 1) breaks them and the init pose is refused, with a hint that names the cause and
     the setting; without the opening it is found."""
-    from hullmocap.silhouette import SilhouetteConfig, fit_rig, segment_frame
+    from hullmocap.silhouette.model import SilhouetteConfig, fit_rig, segment_frame
     rec = rendered("init", frames=12, sample=1, size=(160, 120), cameras=4)
     left = left_dirs(rec)[0]
     masks = segment_frame(fit_rig(rec.rig, rec.backgrounds), rec.images[0])
@@ -444,7 +450,7 @@ def test_the_fitted_body_guides_the_trackers_once_the_person_turns(rendered):
     replaces the init pose's once the two differ by more than 50 degrees, until they differ by
     less than 40 (in a walk the fitted pelvis swings with the gait; facing the front pair the
     init axis is the better)."""
-    from hullmocap.joints import JOINT_INDEX as JI
+    from hullmocap.skeleton.joints import JOINT_INDEX as JI
 
     rec, masks, tracker, _ = _tracker_at_init(rendered)
     joints = rec.scene.joints[rec.frame_indices[1], :15].copy()

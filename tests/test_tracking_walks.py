@@ -42,9 +42,8 @@ def test_feet_passed_back_by_the_fit_keep_the_trackers_on_their_feet(rendered, b
     cmu_12_01 22/24, cmu_131 32/40, as the trackers alone since session 11 (their lateral
     order checked again after a re-detection; before it 30/34 (54/58 without), 29/33
     (30/33), 33/43 (33/43)); before the skin audit (docs/tracking.md) 45/50, 38/48, 40/52."""
+    from hullmocap.skeleton.joints import FEATURE_JOINTS
     from test_fit_end_to_end import end_to_end
-
-    from hullmocap.joints import FEATURE_JOINTS
 
     path = next(f for f in bvh_files if f.name == name)
     rec = rendered(str(path), frames=90, sample=90, camera_layout="axes", **SIZE)

@@ -1,4 +1,4 @@
-"""The two-layer skeleton as joint frames (hullmocap.two_layer): a fitted frame expressed as
+"""The two-layer skeleton as joint frames (hullmocap.skeleton.two_layer): a fitted frame expressed as
 the paper's model (root at the head, a local (R, t) per layer-1 joint, layer-1 lengths, phi and
 rho) gives the fitted joints back by forward kinematics, and in paper mode holds what section
 7.2 holds fixed."""
@@ -10,11 +10,18 @@ import math
 import numpy as np
 import pytest
 
-from hullmocap.fit import FitConfig, fit_sequence
-from hullmocap.joints import JOINT_INDEX
-from hullmocap.skeleton import place_limb
-from hullmocap.two_layer import (LAYER1_JOINTS, REST_DIRECTIONS, TwoLayerPose, _align, forward_kinematics,
-                                 from_fit, rest_translations)
+from hullmocap.fit.fitter import FitConfig, fit_sequence
+from hullmocap.skeleton.joints import JOINT_INDEX
+from hullmocap.skeleton.model import place_limb
+from hullmocap.skeleton.two_layer import (
+    LAYER1_JOINTS,
+    REST_DIRECTIONS,
+    TwoLayerPose,
+    _align,
+    forward_kinematics,
+    from_fit,
+    rest_translations,
+)
 
 
 def _fits(d, mode):
@@ -81,7 +88,7 @@ def test_a_pose_built_by_hand_is_placed_as_the_paper_describes():
     """Rest rotations: the init pose (arms spread sideways along the neck frame's x, legs down);
     a root turned 90 degrees about the vertical turns the whole body; a bent limb's elbow lies
     at rho on its circle."""
-    from hullmocap.body import BodyDims
+    from hullmocap.skeleton.body import BodyDims
 
     dims = BodyDims()
     s = dims.segments

@@ -13,13 +13,26 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from hullmocap.capture import Capture
-from hullmocap.grid import VoxelGrid
-from hullmocap.joints import JOINT_NAMES
-from hullmocap.viz import (Results, VideoWriter, joint_errors, overlay_frames, overlay_panel,
-                           plot_joint_errors, plot_limb_angles, plot_stage_times, plot_view3d,
-                           probe_video, summarize_errors, surface_voxels, tile, write_overlay_video,
-                           write_report)
+from hullmocap.capture.folder import Capture
+from hullmocap.hull.grid import VoxelGrid
+from hullmocap.skeleton.joints import JOINT_NAMES
+from hullmocap.viz import (
+    Results,
+    VideoWriter,
+    joint_errors,
+    overlay_frames,
+    overlay_panel,
+    plot_joint_errors,
+    plot_limb_angles,
+    plot_stage_times,
+    plot_view3d,
+    probe_video,
+    summarize_errors,
+    surface_voxels,
+    tile,
+    write_overlay_video,
+    write_report,
+)
 from hullmocap.viz.draw import HULL_BGR, draw_outline, draw_skeleton
 from hullmocap.viz.plots import figure_png
 
@@ -32,8 +45,8 @@ PNG = b"\x89PNG\r\n\x1a\n"
 def run_dirs(tmp_path_factory):
     """(capture, results): a 30-frame synthetic 'wave' capture (4 cameras on the axes,
     320x240) and its ``hullmocap run`` results folder."""
-    from hullmocap.runconfig import RunConfig
-    from hullmocap.runner import run_capture
+    from hullmocap.pipeline.config import RunConfig
+    from hullmocap.pipeline.offline import run_capture
     from hullmocap.synth.config import SynthConfig
     from hullmocap.synth.generate import generate_capture
 
@@ -267,7 +280,7 @@ def test_surface_voxels_and_3d_view():
 
 def test_report_is_self_contained_with_every_part(report_dir):
     cap, out, rep = report_dir
-    from hullmocap.evaluate import evaluate_results
+    from hullmocap.evaluation.evaluate import evaluate_results
 
     page = rep.path.read_text("utf-8")
     assert rep.path == out / "report.html"
@@ -310,7 +323,7 @@ def test_report_without_capture_and_stale_pictures(run_dirs, tmp_path):
 
 
 def test_report_command(run_dirs, tmp_path):
-    from hullmocap.cli import main
+    from hullmocap.cli.main import main
 
     cap, out = run_dirs
     dst = tmp_path / "results"

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import os
-import sys
-import tempfile
-from pathlib import Path
-from typing import Any
-
 import json
 import math
+import os
 import shutil
+import sys
+import tempfile
 from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -1,7 +1,7 @@
 """``motion.bvh``: the standard skeleton's motion as a Biovision Hierarchy file.
 
 Layout (docs/formats.md, "motion.bvh"): the hierarchy of
-:mod:`hullmocap.standard_skeleton` in its T-pose, **Y up, metres**. A world point
+:mod:`hullmocap.skeleton.standard` in its T-pose, **Y up, metres**. A world point
 ``(x, y, z)`` (Z up) is written ``(x, z, -y)``, so that Blender's BVH importer with its
 default settings (Y up, -Z forward, scale 1) puts every joint back at its world position.
 Hips has 6 channels ``Xposition Yposition Zposition Zrotation Xrotation Yrotation``, every
@@ -16,11 +16,18 @@ import os
 
 import numpy as np
 
-from ..body import BodyDims
-from ..checks import as_array, positive
-from ..fileio import atomic_write_text
-from ..standard_skeleton import (BVH_JOINTS, BVH_PARENTS, END_SITES, check_rotations,
-                                 end_site_offsets, local_rotations, rest_offsets)
+from hullmocap.checks import as_array, positive
+from hullmocap.fileio import atomic_write_text
+from hullmocap.skeleton.body import BodyDims
+from hullmocap.skeleton.standard import (
+    BVH_JOINTS,
+    BVH_PARENTS,
+    END_SITES,
+    check_rotations,
+    end_site_offsets,
+    local_rotations,
+    rest_offsets,
+)
 
 __all__ = ["write_bvh", "BVH_FROM_WORLD", "euler_zxy", "matrix_zxy"]
 
@@ -90,8 +97,8 @@ def write_bvh(path: str | os.PathLike, root_positions, global_rotations, dims: B
     root_positions : (F, 3) float array, metres, world axes
         The Hips (pelvis) position per frame, F >= 1, finite.
     global_rotations : (F, J, 3, 3) float array
-        ``world_from_rest`` rotations of :data:`~hullmocap.standard_skeleton.BVH_JOINTS`, as
-        :func:`~hullmocap.standard_skeleton.standard_rotations` returns them (orthonormal
+        ``world_from_rest`` rotations of :data:`~hullmocap.skeleton.standard.BVH_JOINTS`, as
+        :func:`~hullmocap.skeleton.standard.standard_rotations` returns them (orthonormal
         within 1e-5; they are re-orthonormalized).
     dims : BodyDims
         The rest offsets of the hierarchy.
@@ -105,7 +112,7 @@ def write_bvh(path: str | os.PathLike, root_positions, global_rotations, dims: B
     g = check_rotations(global_rotations, "global_rotations", (F, J))
     fps = positive(fps, "fps")
     if not isinstance(dims, BodyDims):
-        raise ValueError(f"dims: expected a hullmocap.body.BodyDims, got {type(dims).__name__}")
+        raise ValueError(f"dims: expected a hullmocap.skeleton.body.BodyDims, got {type(dims).__name__}")
     m = BVH_FROM_WORLD
     local = m @ local_rotations(g) @ m.T                      # (F, J, 3, 3), BVH axes
     angles = np.degrees(euler_zxy(local)).reshape(F, 3 * J)

@@ -7,7 +7,7 @@ key             shape            dtype   meaning
 =============== ================ ======= ================================================
 format_version  ()               int64   1
 positions       (F, 15, 3)       float64 standard joints, metres, world axes; NaN: none
-names           (15,)            <U      ``hullmocap.joints.JOINT_NAMES``
+names           (15,)            <U      ``hullmocap.skeleton.joints.JOINT_NAMES``
 fps             ()               float64 frames per second
 phi             (F, 4)           float64 elbow/knee flexion, radians, 0 = straight
 rho             (F, 4)           float64 angle of the elbow/knee about the limb, radians
@@ -32,13 +32,22 @@ from pathlib import Path
 
 import numpy as np
 
-from ..checks import as_array, positive
-from ..fileio import atomic_write_bytes
-from ..flags import (_ALL_FLAGS, FLAG_EMPTY_HULL, FLAG_FEATURE_MISSING, FLAG_FEET_FROM_HULL,  # noqa: F401
-                     FLAG_HAND_OUT_OF_REACH, FLAG_LOW_SCORE, FLAG_NAMES, FLAG_REINITIALIZED,
-                     FLAG_RHO_CARRIED, flag_names)
-from ..joints import JOINT_NAMES, LIMB_NAMES
-from ..standard_skeleton import BVH_JOINTS
+from hullmocap.checks import as_array, positive
+from hullmocap.fileio import atomic_write_bytes
+from hullmocap.fit.flags import (  # noqa: F401
+    _ALL_FLAGS,
+    FLAG_EMPTY_HULL,
+    FLAG_FEATURE_MISSING,
+    FLAG_FEET_FROM_HULL,
+    FLAG_HAND_OUT_OF_REACH,
+    FLAG_LOW_SCORE,
+    FLAG_NAMES,
+    FLAG_REINITIALIZED,
+    FLAG_RHO_CARRIED,
+    flag_names,
+)
+from hullmocap.skeleton.joints import JOINT_NAMES, LIMB_NAMES
+from hullmocap.skeleton.standard import BVH_JOINTS
 
 __all__ = ["JOINTS_FORMAT_VERSION", "FLAG_REINITIALIZED", "FLAG_RHO_CARRIED", "FLAG_EMPTY_HULL",
            "FLAG_FEATURE_MISSING", "FLAG_LOW_SCORE", "FLAG_FEET_FROM_HULL", "FLAG_HAND_OUT_OF_REACH",

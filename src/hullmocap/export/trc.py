@@ -25,9 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..checks import as_array, positive
-from ..fileio import atomic_write_text
-from ..joints import JOINT_NAMES
+from hullmocap.checks import as_array, positive
+from hullmocap.fileio import atomic_write_text
+from hullmocap.skeleton.joints import JOINT_NAMES
+
 from .bvh import BVH_FROM_WORLD
 
 __all__ = ["write_trc"]

@@ -21,7 +21,7 @@ ring (cycling over the pairs, cam0 and cam1 first), from a random position in th
 random tilt and roll, so that every pair of neighbouring cameras sees it at once and the camera
 graph is a ring. In the first ``floor_frames`` frames it lies flat on the floor, printed side
 up, ``floor_distance`` from the volume's axis toward a pair of cameras and upright as they see
-it: those frames define the world of a calibration (``hullmocap.calib_rig``, ``floor_frame``):
+it: those frames define the world of a calibration (``hullmocap.calibrate.rig``, ``floor_frame``):
 the floor plane, and from frame 0 the origin (its corner 0) and the x axis.
 
 :func:`render_board_capture` renders into memory (tests); :func:`generate_board_capture` writes::
@@ -43,8 +43,9 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from ..camera import Rig
-from ..fileio import atomic_folder, atomic_write_bytes, read_toml, write_toml
+from hullmocap.camera.model import Rig
+from hullmocap.fileio import atomic_folder, atomic_write_bytes, read_toml, write_toml
+
 from .cameras import ring_rig
 from .config import _check_type
 from .generate import write_png

@@ -11,9 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..body import BodyDims
+from hullmocap.skeleton.body import BodyDims
+
+from .bones import J, foot_down, normalize, orthogonal_part
 from .shapes import Capsule, CutEllipsoid, Ellipsoid
-from .skeleton import J, foot_down, normalize, orthogonal_part
 
 SKIN, SHIRT, TROUSERS = 1, 2, 3
 #: how far sleeves and trousers reach over the hand and foot (metres): enough for a solid joint

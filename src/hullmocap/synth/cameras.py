@@ -17,8 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..camera import Camera, Rig
-
+from hullmocap.camera.model import Camera, Rig
 
 LAYOUTS = ("axes", "ring")
 

@@ -10,7 +10,7 @@ import math
 import os
 from dataclasses import asdict, dataclass, field, fields
 
-from ..fileio import check_format_version, read_toml
+from hullmocap.fileio import check_format_version, read_toml
 
 #: 2 (session 7): ``clavicles`` added, default "rest"; a version-1 file without it meant "file"
 SYNTH_FORMAT_VERSION = 2

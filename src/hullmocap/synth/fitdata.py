@@ -7,9 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..grid import VoxelGrid
-from ..hull import HullCarver
-from ..joints import FEATURE_JOINTS
+from hullmocap.hull.carve import HullCarver
+from hullmocap.hull.grid import VoxelGrid
+from hullmocap.skeleton.joints import FEATURE_JOINTS
+
 from .config import SynthConfig
 from .generate import SynthScene, build_scene
 from .render import Renderer, cast_body

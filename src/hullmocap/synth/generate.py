@@ -25,18 +25,19 @@ from typing import Callable
 import cv2
 import numpy as np
 
-from ..body import BodyDims
-from ..camera import Rig
-from ..fileio import atomic_folder, atomic_write_bytes, write_toml
-from ..joints import FEATURE_NAMES, JOINT_NAMES
+from hullmocap.camera.model import Rig
+from hullmocap.fileio import atomic_folder, atomic_write_bytes, write_toml
+from hullmocap.skeleton.body import BodyDims
+from hullmocap.skeleton.joints import FEATURE_NAMES, JOINT_NAMES
+
 from .bodyshape import BodyShape, body_primitives, lowest_point
+from .bones import SYNTH_JOINTS, B, MotionFrames, init_pose_dirs, positions
 from .cameras import ring_rig
 from .config import SynthConfig
 from .motions import MOTIONS, procedural_motion
 from .render import VISIBLE_FRACTION, Renderer
 from .retarget import clip_motion, load_clip, resample, slerp_dirs
 from .scene import Room
-from .skeleton import SYNTH_JOINTS, B, MotionFrames, init_pose_dirs, positions
 
 log = logging.getLogger(__name__)
 TOES = [B["l_toe"], B["r_toe"]]

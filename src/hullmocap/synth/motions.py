@@ -1,7 +1,7 @@
 """Built-in procedural motions, each starting in the initialization pose (paper section 3).
 
 A motion is built in the person's own frame (facing +Y, left -X, up +Z), as bone directions
-(:class:`~hullmocap.synth.skeleton.MotionFrames`), so bone lengths stay exact. Frames
+(:class:`~hullmocap.synth.bones.MotionFrames`), so bone lengths stay exact. Frames
 ``0 .. n_init - 1`` hold the initialization pose; the motion then starts from it smoothly (its
 amplitude ramps up over :data:`RAMP_S` seconds).
 
@@ -19,9 +19,9 @@ from typing import Callable
 
 import numpy as np
 
-from ..body import BodyDims
-from .skeleton import (FORWARD, LEFT, UP, B, MotionFrames, init_pose_dirs, normalize,
-                       orthogonal_part)
+from hullmocap.skeleton.body import BodyDims
+
+from .bones import FORWARD, LEFT, UP, B, MotionFrames, init_pose_dirs, normalize, orthogonal_part
 
 RAMP_S = 0.6  # seconds over which a motion's amplitude grows from zero
 

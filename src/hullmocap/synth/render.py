@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..camera import Camera, Rig
+from hullmocap.camera.model import Camera, Rig
+
 from .bodyshape import FEATURE_LIMBS, FEATURE_PRIMITIVES, SHIRT, SKIN, TROUSERS
 from .scene import Background, Room, RoomTextures, shadow_rays
 

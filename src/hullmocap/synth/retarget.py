@@ -1,7 +1,7 @@
 """Motions from BVH files: joint-name map, axes and units, retargeting onto the synthetic body.
 
 Retargeting is by bone *directions*: each bone of the synthetic skeleton
-(:data:`~hullmocap.synth.skeleton.BONES`) takes the direction between the corresponding joints
+(:data:`~hullmocap.synth.bones.BONES`) takes the direction between the corresponding joints
 of the file, and keeps the synthetic body's own length, so any file's proportions, rest pose and
 units fit the body. The pelvis path is scaled by the ratio of leg lengths.
 
@@ -19,9 +19,10 @@ import numpy as np
 from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation
 
-from ..body import BodyDims
-from ..bvh import BvhMotion, read_bvh
-from .skeleton import BONES, B, MotionFrames, normalize, orthogonal_part
+from hullmocap.skeleton.body import BodyDims
+
+from .bones import BONES, B, MotionFrames, normalize, orthogonal_part
+from .bvh_reader import BvhMotion, read_bvh
 
 log = logging.getLogger(__name__)
 

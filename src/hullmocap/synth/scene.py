@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 from scipy.ndimage import map_coordinates
 
-from ..camera import Camera
+from hullmocap.camera.model import Camera
 
 FLOOR, WALL_X_NEG, WALL_X_POS, WALL_Y_NEG, WALL_Y_POS, CEILING = range(6)
 

@@ -8,11 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..body import BodyDims
-from ..grid import VoxelGrid
-from ..joints import JOINT_INDEX
+from hullmocap.hull.grid import VoxelGrid
+from hullmocap.skeleton.body import BodyDims
+from hullmocap.skeleton.joints import JOINT_INDEX
+
 from .bodyshape import BodyShape, body_primitives
-from .skeleton import J
+from .bones import J
 
 
 class SynthTruth:

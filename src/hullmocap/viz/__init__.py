@@ -16,7 +16,7 @@ from .metrics import ErrorSummary, joint_errors, summarize_errors, true_flexion
 from .overlay import overlay_frames, overlay_panel, tile, write_overlay_video
 from .plots import figure_png, plot_joint_errors, plot_limb_angles, plot_stage_times
 from .report import Report, write_report
-from .results import Features, Results
+from .results_folder import Features, Results
 from .video import VideoInfo, VideoWriter, probe_video
 from .view3d import plot_view3d, surface_voxels
 

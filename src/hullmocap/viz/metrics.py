@@ -1,6 +1,6 @@
 """Per-frame figures against a synthetic capture's truth for the report's plots: per-joint
 position errors and their summary, and the true flexion. The report's accuracy tables come from
-:func:`hullmocap.evaluate.evaluate_results` (the numbers of ``hullmocap eval``).
+:func:`hullmocap.evaluation.evaluate.evaluate_results` (the numbers of ``hullmocap eval``).
 
 MPJPE (mean per-joint position error) is the mean Euclidean distance between fitted and true
 joints over every joint and frame where both are finite, in millimetres.
@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..checks import as_array
-from ..joints import JOINT_NAMES
+from hullmocap.checks import as_array
+from hullmocap.skeleton.joints import JOINT_NAMES
 
 J = len(JOINT_NAMES)
 
@@ -75,8 +75,9 @@ def true_flexion(truth_dir, frames) -> np.ndarray | None:
     """The true elbow and knee flexion (F, 4) radians, LIMB_NAMES order, of capture ``frames``
     (F,) from ``truth_dir/joints.npz``'s synthetic joints, measured as ``hullmocap eval`` does
     (the knee against the ankle); None where the truth has no synthetic joints."""
-    from ..evaluate import flexion
     from pathlib import Path
+
+    from hullmocap.evaluation.evaluate import flexion
 
     file = Path(truth_dir) / "joints.npz"
     with np.load(file, allow_pickle=False) as npz:

@@ -2,7 +2,7 @@
 
 Per camera and frame (:func:`overlay_panel`): the image, the outline of the silhouette that
 the background model found (``volumes/masks``), the outline of the visual hull projected back
-into the camera (``volumes/hull``, :func:`hullmocap.hull.hull_silhouette`), the tracked
+into the camera (``volumes/hull``, :func:`hullmocap.hull.carve.hull_silhouette`), the tracked
 features (dots with names), the fitted skeleton (the 15 joints projected, bones drawn) and,
 for synthetic captures, the true skeleton (thin, red). The cameras of a frame are tiled into
 one grid image (:func:`tile`); :func:`write_overlay_video` writes them as an H.264 MP4.
@@ -18,10 +18,18 @@ from typing import Iterable, Iterator, Sequence
 import cv2
 import numpy as np
 
-from ..hull import hull_silhouette
-from .draw import (HULL_BGR, SILHOUETTE_BGR, TRUTH_BGR, draw_features, draw_label, draw_outline,
-                   draw_skeleton)
-from .results import Results
+from hullmocap.hull.carve import hull_silhouette
+
+from .draw import (
+    HULL_BGR,
+    SILHOUETTE_BGR,
+    TRUTH_BGR,
+    draw_features,
+    draw_label,
+    draw_outline,
+    draw_skeleton,
+)
+from .results_folder import Results
 from .video import VideoWriter
 
 
@@ -40,7 +48,7 @@ def overlay_panel(image: np.ndarray, camera, *, mask: np.ndarray | None = None, 
     Parameters
     ----------
     image : (H, W, 3) uint8 BGR, the camera's frame (not modified)
-    camera : hullmocap.camera.Camera, of size (W, H)
+    camera : hullmocap.camera.model.Camera, of size (W, H)
     mask : (H, W) bool or None, the silhouette (outlined white)
     grid, hull : VoxelGrid and (X, Y, Z) bool, or None: the visual hull (outlined yellow)
     features_uv : (5, 2) float or None, tracked feature pixels in FEATURE_NAMES order, NaN
@@ -148,7 +156,7 @@ def overlay_frames(results: Results, capture, frames: Iterable[int] | None = Non
     Parameters
     ----------
     results : Results of the run
-    capture : hullmocap.capture.Capture the run was made from (open)
+    capture : hullmocap.capture.folder.Capture the run was made from (open)
     frames : capture frame indices, each fitted (default: every fitted frame, in order)
     cameras : camera names (default: all, in rig order)
     scale : enlargement per panel (default :func:`auto_scale` of the first camera's width)

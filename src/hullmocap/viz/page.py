@@ -11,9 +11,10 @@ import html
 
 import numpy as np
 
-from .. import __version__
-from ..joints import JOINT_NAMES
-from .results import Results
+from hullmocap import __version__
+from hullmocap.skeleton.joints import JOINT_NAMES
+
+from .results_folder import Results
 
 
 def summary_section(results: Results, capture) -> str:

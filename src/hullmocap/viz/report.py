@@ -32,13 +32,14 @@ from typing import Iterable, Sequence
 import cv2
 import numpy as np
 
-from ..capture import Capture
-from ..fileio import atomic_write_bytes, atomic_write_text
+from hullmocap.capture.folder import Capture
+from hullmocap.fileio import atomic_write_bytes, atomic_write_text
+
+from . import page
 from .metrics import joint_errors, summarize_errors, true_flexion
 from .overlay import overlay_frames, truth_positions, write_overlay_video
-from . import page
 from .plots import figure_png, plot_joint_errors, plot_limb_angles, plot_stage_times
-from .results import Results
+from .results_folder import Results
 from .view3d import plot_view3d
 
 log = logging.getLogger(__name__)
@@ -83,7 +84,7 @@ def write_report(out: str | os.PathLike, capture: str | os.PathLike | Capture | 
     Parameters
     ----------
     out : the results folder of ``hullmocap run`` (joints.npz required)
-    capture : the capture folder (path or open :class:`~hullmocap.capture.Capture`) the run was
+    capture : the capture folder (path or open :class:`~hullmocap.capture.folder.Capture`) the run was
         made from, or None. Overlays need its images and cameras, the truth comparison its
         ``truth/``; without it the page has the plots, 3D views and timings only.
     video : write ``overlay.mp4`` (H.264) of every fitted frame
@@ -148,7 +149,7 @@ def _write(results: Results, capture: Capture | None, video: bool, cameras, per_
     sections.append(page.summary_section(results, capture))
     errors = true_phi = None
     if truth is not None:
-        from ..evaluate import evaluate_results
+        from hullmocap.evaluation.evaluate import evaluate_results
 
         errors = joint_errors(results.joints.positions, results.frames, truth)
         true_phi = true_flexion(capture.truth_path, results.frames)

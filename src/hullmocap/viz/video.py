@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..checks import positive
+from hullmocap.checks import positive
 
 
 def _av():

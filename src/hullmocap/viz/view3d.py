@@ -13,8 +13,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..checks import as_array
-from ..joints import JOINT_NAMES
+from hullmocap.checks import as_array
+from hullmocap.skeleton.joints import JOINT_NAMES
+
 from .draw import BONE_INDEX, BONES
 
 _SIDE = {"l": "tab:cyan", "r": "tab:orange"}
@@ -52,7 +53,7 @@ def plot_view3d(grid=None, occupancy: np.ndarray | None = None, joints=None, *, 
 
     Parameters
     ----------
-    grid : hullmocap.grid.VoxelGrid or None, with ``occupancy``
+    grid : hullmocap.hull.grid.VoxelGrid or None, with ``occupancy``
     occupancy : (X, Y, Z) bool or None, the hull
     joints : (15, 3) float metres or None, fitted standard joints (JOINT_NAMES order)
     truth : (15, 3) float metres or None, true joints

@@ -1,0 +1,144 @@
+"""Head, hands and feet through a whole capture: initialization (GVD) in the init frame, then
+the trackers frame by frame. The composition the offline runner, the live runner and the tests
+share; per-frame work stays in :mod:`hullmocap.tracking.gvd` and :mod:`hullmocap.tracking.tracker`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hullmocap.camera.model import Rig
+from hullmocap.skeleton.joints import FEATURE_NAMES
+
+from .gvd import NotInitPose, decompose, front_facing, person_left_in_image
+from .tracker import FeatureTracker, FrameFeatures, TrackingConfig
+
+
+def start_tracking(rig: Rig, front: tuple[str, str], volume_centre, images, masks,
+                   config: TrackingConfig | None = None) -> FeatureTracker:
+    """Decompose the front pair's init-frame silhouettes and start the trackers.
+
+    ``images``/``masks``: the init frame, one per camera of ``rig``; ``front``: the front pair's
+    names; ``volume_centre`` (3,): where the person stands, facing the front pair.
+    Raises :class:`hullmocap.tracking.gvd.NotInitPose` naming the camera when the frame is not the pose.
+    """
+    front_idx = [rig.index(n) for n in front]
+    decs = [decompose(masks[c], left, name=f"the silhouette of {rig[c].name}")
+            for c, left in zip(front_idx, front_left_dirs(rig, front, volume_centre))]
+    return FeatureTracker.start(rig, front_idx, images, masks, decs, config)
+
+
+def front_left_dirs(rig: Rig, front: tuple[str, str], volume_centre) -> list[np.ndarray]:
+    """Per front camera, the image direction of the person's left (the person at
+    ``volume_centre`` facing the front pair): what the GVD labelling needs."""
+    facing = front_facing(rig, front, volume_centre)
+    return [person_left_in_image(rig[rig.index(n)], volume_centre, facing) for n in front]
+
+
+class InitPoseRecovery:
+    """Restart the trackers when the person stands in the initialization pose again.
+
+    Colour trackers that have ended up on each other's skin (a hand held to the face, hands
+    crossed at the head) stay there: nothing in one frame says which blob is whose. The init
+    pose does. Per frame, cheapest test first:
+
+    1. both front silhouettes are as wide, at the init frame's hand height and for their
+       height, as there (``reset_aspect``: both arms out sideways);
+    2. the tracked features are not laid out as in the init frame (some feature more than 15 cm
+       off its place relative to the head: else nothing needs restarting);
+    3. both front silhouettes decompose (GVD, ~25 ms per camera; the second only if the first
+       does), and their regions are laid out as in the init frame (a walking stance with the
+       arms out decomposes too, but its feet are fore and aft: left and right cannot be told in
+       the front views);
+    4. some feature's tracker is more than ``reset_m`` from its region.
+
+    Then every tracker restarts from the regions, colours kept, the moved features flagged
+    ``reinitialized``. After a look at step 3, the next is ``reset_every`` frames later (5 when
+    the frame was not quite the pose: the person arriving in it). A user can so put a confused
+    capture right by standing in the pose for a moment, live or offline.
+    """
+
+    LAYOUT_M = 0.15
+    RETRY = 5                 # frames to the next look when the frame was not quite the pose
+
+    def __init__(self, tracker: FeatureTracker, rig: Rig, front: tuple[str, str], volume_centre, masks):
+        self.tracker, self.rig = tracker, rig
+        self.front = [rig.index(n) for n in front]
+        self.pair = rig.subset(list(front))
+        self.left = front_left_dirs(rig, front, volume_centre)
+        hands = [tracker.tracks[k] for k, c in enumerate(tracker.cameras) if c in self.front]
+        self.arms0 = [_arm_line(masks[c], [t.centre for t in tracks[1:3]]) for c, tracks in zip(self.front, hands)]
+        self.layout0 = tracker.xyz - tracker.xyz[0]
+        self.wait = 0
+
+    def check(self, images, masks, ff: FrameFeatures) -> FrameFeatures:
+        """``ff``, this frame's tracked features, or the restarted ones (flagged)."""
+        cfg = self.tracker.config
+        self.wait -= 1
+        if not cfg.reset_on_init_pose or self.wait > 0:
+            return ff
+        if any(_span(masks[c], frac) < cfg.reset_aspect * span0 for c, (frac, span0) in zip(self.front, self.arms0)):
+            return ff                                     # the arms are not out at the init height
+        layout = ff.xyz - ff.xyz[0]
+        if np.nanmax(np.linalg.norm(layout - self.layout0, axis=1)) <= self.LAYOUT_M:
+            return ff                                     # laid out as in the init pose: fine
+        try:
+            # in order: the second camera is decomposed only if the first is the pose
+            decs = [decompose(masks[c], left) for c, left in zip(self.front, self.left)]
+        except NotInitPose:
+            self.wait = self.RETRY                        # arriving in the pose: look again soon
+            return ff
+        uv = np.array([[dec.regions[n].centroid for n in FEATURE_NAMES] for dec in decs])
+        regions = self.pair.triangulate(uv)
+        if not np.isfinite(regions).all() or \
+                np.max(np.linalg.norm(regions - regions[0] - self.layout0, axis=1)) > self.LAYOUT_M:
+            self.wait = cfg.reset_every                   # five regions, but not laid out as the
+            return ff                                     # pose (a walking stance, feet fore and aft)
+        self.wait = cfg.reset_every
+        if not (np.linalg.norm(regions - ff.xyz, axis=1) > cfg.reset_m).any():
+            return ff
+        restarted = self.tracker.reset(images, masks, decs)
+        restarted.reinitialized |= ff.reinitialized
+        return restarted
+
+
+def _arm_line(mask: np.ndarray, hands) -> tuple[float, float]:
+    """The init frame's arms in one view: the hands' mean row as a share of the silhouette's
+    height from its top, and the silhouette's width along that row over its height."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    top, height = rows[0], rows[-1] - rows[0] + 1
+    frac = (float(np.mean([h[1] for h in hands])) - top) / height
+    return frac, _span(mask, frac)
+
+
+def _span(mask: np.ndarray, frac: float) -> float:
+    """The silhouette's width, over its height, in a band of rows at ``frac`` of its height from
+    its top (scale-free: the person may stand nearer or farther than in the init frame); 0 for
+    an empty silhouette."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if len(rows) == 0:
+        return 0.0
+    top, height = rows[0], rows[-1] - rows[0] + 1
+    r = int(round(top + frac * height))
+    half = max(2, int(0.02 * height))
+    cols = np.flatnonzero(mask[max(0, r - half):r + half + 1].any(axis=0))
+    return (cols[-1] - cols[0] + 1) / height if len(cols) else 0.0
+
+
+def track_sequence(tracker: FeatureTracker, frames, recovery: InitPoseRecovery | None = None) -> list[FrameFeatures]:
+    """Run ``tracker`` over ``frames``, an iterable of (images, masks) per frame (with
+    ``recovery``, the trackers restart where the init pose recurs)."""
+    out = []
+    for images, masks in frames:
+        ff = tracker.update(images, masks)
+        out.append(recovery.check(images, masks, ff) if recovery is not None else ff)
+    return out
+
+
+def stack(results: list[FrameFeatures]) -> dict[str, np.ndarray]:
+    """Per-frame results as arrays: ``xyz`` (F, 5, 3), ``uv`` (C, F, 5, 2), ``confidence``
+    (F, 5), ``reinitialized`` (F, 5), ``predicted`` (F, 5) (the features.npz layout)."""
+    return {"xyz": np.stack([r.xyz for r in results]),
+            "uv": np.stack([r.uv for r in results], axis=1),
+            "confidence": np.stack([r.confidence for r in results]),
+            "reinitialized": np.stack([r.reinitialized for r in results]),
+            "predicted": np.stack([r.predicted for r in results])}
