@@ -49,5 +49,45 @@ def positive(value: float, name: str) -> float:
     return v
 
 
+#: the numbers of distortion coefficients OpenCV's pinhole model takes
+DIST_LENGTHS = (0, 4, 5, 8, 12, 14)
+
+
+def camera_matrix(K, label: str) -> np.ndarray:
+    """A 3x3 pinhole matrix (zero skew, last row [0, 0, 1], fx, fy > 0) as float64, or
+    ValueError naming ``label``."""
+    K = as_array(K, label, (3, 3))
+    if K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] != 1:
+        raise ValueError(f"{label}: expected last row [0, 0, 1], got {K[2].tolist()}")
+    if K[0, 1] != 0 or K[1, 0] != 0:
+        raise ValueError(f"{label}: expected zero skew (K[0, 1] = K[1, 0] = 0, OpenCV's model), "
+                         f"got {K[0, 1]!r}, {K[1, 0]!r}")
+    if not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise ValueError(f"{label}: expected positive fx, fy, got {K[0, 0]!r}, {K[1, 1]!r}")
+    return K
+
+
+def distortion_coefficients(dist, label: str) -> np.ndarray:
+    """OpenCV distortion coefficients (a length in :data:`DIST_LENGTHS`; None = none), or
+    ValueError naming ``label``."""
+    dist = as_array(np.zeros(0) if dist is None else dist, label, (None,))
+    if len(dist) not in DIST_LENGTHS:
+        raise ValueError(f"{label}: expected {', '.join(map(str, DIST_LENGTHS))} OpenCV "
+                         f"distortion coefficients, got {len(dist)}")
+    return dist
+
+
+def image_size(size, label: str) -> tuple[int, int]:
+    """An image size ``(width, height)`` in pixels, positive integers, or ValueError naming
+    ``label``."""
+    try:
+        w, h = (float(s) for s in size)
+    except (TypeError, ValueError):
+        raise ValueError(f"{label}: expected [width, height] in pixels, got {size!r}") from None
+    if not all(np.isfinite(s) and s > 0 and s == int(s) for s in (w, h)):
+        raise ValueError(f"{label}: expected positive integer [width, height], got {size!r}")
+    return int(w), int(h)
+
+
 def _fmt(shape: Sequence[int | None]) -> str:
     return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"

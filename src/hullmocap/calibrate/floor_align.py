@@ -32,7 +32,7 @@ import numpy as np
 
 from hullmocap.camera.model import Rig
 
-from .rig import FLOOR_FROM_BOARD, _pnp, transform_rig
+from .rig import FLOOR_FROM_BOARD, board_pose, transform_rig
 
 #: warn when a camera centre lies further than this from the plane fitted through them (m)
 HEIGHT_SPREAD_WARN_M = 0.10
@@ -245,7 +245,7 @@ def align_floor_from_board(rig: Rig, detections: Mapping[str, Any], board) -> Fl
     else:
         n = names[0]
         ids, p = views[n]
-        T, err = _pnp(rig[n], obj[ids], p)
+        T, err = board_pose(rig[n], obj[ids], p)
         if T is None:
             raise ValueError(f"camera {n!r}: no board pose fits its view of the floor board")
         E = np.eye(4)

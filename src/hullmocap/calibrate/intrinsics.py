@@ -230,17 +230,12 @@ def _read_image(f: Path) -> np.ndarray:
 
 def _image_size(f: Path) -> tuple[int, int] | None:
     """(width, height) from a PNG or JPEG header, None when the header does not tell."""
-    from hullmocap.capture.sources import _PNG_SIGNATURE, _jpeg_size, _png_size
+    from hullmocap.capture.sources import image_header_size
     try:
         with open(f, "rb") as fh:
-            head = fh.read(32)
-            if head.startswith(_PNG_SIGNATURE):
-                return _png_size(fh, head)
-            if head.startswith(b"\xff\xd8\xff"):
-                return _jpeg_size(fh)
+            return image_header_size(fh, fh.read(32))
     except OSError as exc:
         raise ValueError(f"{f}: cannot read ({exc.strerror or exc})") from None
-    return None
 
 
 class _VideoEnded(Exception):

@@ -207,7 +207,7 @@ def calibrate_rig(detections: Mapping[str, Any], board, cameras=None, *,
     # 1. board pose per view
     T_cam_board = {}
     for key, (ids, uv) in sorted(views.items()):
-        T, err = _pnp(cams[key[0]], obj[ids], uv)
+        T, err = board_pose(cams[key[0]], obj[ids], uv)
         if T is None or err > outlier_px:
             dropped.append(f"camera {names[key[0]]!r}, frame {key[1]}: no board pose fits "
                            f"(PnP RMS {err:.2f} px)")
@@ -474,7 +474,7 @@ def _inv(T: np.ndarray) -> np.ndarray:
     return out
 
 
-def _pnp(cam: Camera, obj: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray | None, float]:
+def board_pose(cam: Camera, obj: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray | None, float]:
     """camera_from_board (4, 4) and RMS px of one view: planar PnP (IPPE, both solutions
     refined by LM, the better one in front of the camera); (None, inf) if none."""
     o = np.ascontiguousarray(obj, np.float64).reshape(-1, 1, 3)

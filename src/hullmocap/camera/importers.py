@@ -3,7 +3,7 @@
 :func:`import_calibration` picks the reader by file type:
 
 - ``.toml``: calibration.toml of anipose / aniposelib / Pose2Sim (or ours), through
-  :func:`hullmocap.camera.toml_io.load_rig`.
+  :meth:`hullmocap.camera.model.Rig.load`.
 - ``.yml .yaml .xml .json``: OpenCV ``FileStorage`` intrinsics (:func:`read_opencv`): one camera
   (``camera_matrix`` / ``distortion_coefficients``, as OpenCV's calibration sample writes, or
   ``cameraMatrix``, ``K``, ...) or a stereo pair (``M1 D1 M2 D2``, with ``R T`` of camera 2 from
@@ -28,7 +28,9 @@ from typing import Any, Sequence
 import cv2
 import numpy as np
 
-from .model import Camera, Rig, _check_size
+from hullmocap.checks import image_size
+
+from .model import Camera, Rig
 
 __all__ = ["import_calibration", "read_opencv", "read_middlebury", "parse_units"]
 
@@ -149,10 +151,9 @@ def import_calibration(path: str | os.PathLike, units: str | float = "m", *,
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file")
     if ext == ".toml":
-        from .toml_io import load_rig
-        rig = load_rig(path, units_scale=scale)
+        rig = Rig.load(path, units_scale=scale)
         if size is not None:
-            size = _check_size(size, "size")
+            size = image_size(size, "size")
             wrong = [f"{c.name} {c.width}x{c.height}" for c in rig if c.size != size]
             if wrong:
                 raise ValueError(f"{path}: size {size[0]}x{size[1]} given, but the file says "
@@ -262,12 +263,12 @@ def _size_from(d, path, size) -> tuple[int, int] | None:
             found, where = np.ravel(np.asarray(d[k], dtype=float)).tolist(), f"key {k!r}"
     if found is not None:
         try:
-            found = _check_size(found, f"{path}: {where}")
+            found = image_size(found, f"{path}: {where}")
         except ValueError:
             raise ValueError(f"{path}: {where}: expected the image width and height in "
                              f"pixels, got {found!r}") from None
     if size is not None:
-        size = _check_size(size, "size")
+        size = image_size(size, "size")
         if found is not None and found != size:
             raise ValueError(f"{path}: size {size[0]}x{size[1]} given, but the file says "
                              f"{found[0]}x{found[1]} ({where})")

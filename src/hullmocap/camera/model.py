@@ -25,10 +25,11 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hullmocap.checks import as_array, positive
+from hullmocap.checks import as_array, camera_matrix, distortion_coefficients, image_size, positive
+from hullmocap.fileio import read_toml, write_toml
 
-FORMAT_VERSION = "calibration.toml v1"
-DIST_LENGTHS = (0, 4, 5, 8, 12, 14)
+from . import toml_io
+
 _ZERO3 = np.zeros(3)
 # undistortPoints runs a fixed 5 iterations by default (0.1-3 px off at the corners for |k1| = 0.3).
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-10)
@@ -49,36 +50,6 @@ def _rotation_vector(R: np.ndarray) -> np.ndarray:
     """Rotation matrix (3, 3) -> rotation vector (3,), through scipy: ``cv2.Rodrigues`` loses
     up to 2e-5 near 180 degrees (a ring camera facing -Y), scipy's quaternion route does not."""
     return Rotation.from_matrix(R).as_rotvec()
-
-
-def _check_K(K, label: str) -> np.ndarray:
-    K = as_array(K, label, (3, 3))
-    if K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] != 1:
-        raise ValueError(f"{label}: expected last row [0, 0, 1], got {K[2].tolist()}")
-    if K[0, 1] != 0 or K[1, 0] != 0:
-        raise ValueError(f"{label}: expected zero skew (K[0, 1] = K[1, 0] = 0, OpenCV's model), "
-                         f"got {K[0, 1]!r}, {K[1, 0]!r}")
-    if not (K[0, 0] > 0 and K[1, 1] > 0):
-        raise ValueError(f"{label}: expected positive fx, fy, got {K[0, 0]!r}, {K[1, 1]!r}")
-    return K
-
-
-def _check_dist(dist, label: str) -> np.ndarray:
-    dist = as_array(np.zeros(0) if dist is None else dist, label, (None,))
-    if len(dist) not in DIST_LENGTHS:
-        raise ValueError(f"{label}: expected {', '.join(map(str, DIST_LENGTHS))} OpenCV "
-                         f"distortion coefficients, got {len(dist)}")
-    return dist
-
-
-def _check_size(size, label: str) -> tuple[int, int]:
-    try:
-        w, h = (float(s) for s in size)
-    except (TypeError, ValueError):
-        raise ValueError(f"{label}: expected [width, height] in pixels, got {size!r}") from None
-    if not all(np.isfinite(s) and s > 0 and s == int(s) for s in (w, h)):
-        raise ValueError(f"{label}: expected positive integer [width, height], got {size!r}")
-    return int(w), int(h)
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -132,9 +103,9 @@ class Camera:
         if rvec is None or not np.array_equal(_rotation_matrix(rvec), R):
             rvec = _rotation_vector(R)
         put = object.__setattr__
-        put(self, "K", _frozen(_check_K(self.K, f"{lab}: K")))
-        put(self, "dist", _frozen(_check_dist(self.dist, f"{lab}: dist")))
-        put(self, "size", _check_size(self.size, f"{lab}: size"))
+        put(self, "K", _frozen(camera_matrix(self.K, f"{lab}: K")))
+        put(self, "dist", _frozen(distortion_coefficients(self.dist, f"{lab}: dist")))
+        put(self, "size", image_size(self.size, f"{lab}: size"))
         put(self, "_rvec", _frozen(rvec))
         put(self, "R_cam_world", _frozen(_rotation_matrix(rvec)))
         put(self, "t_cam_world", _frozen(as_array(self.t_cam_world, f"{lab}: t_cam_world", (3,))))
@@ -159,7 +130,7 @@ class Camera:
         eye, target = (as_array(v, f"camera {name!r}: {n}", (3,))
                        for v, n in ((eye, "eye"), (target, "target")))
         up = as_array(up, f"camera {name!r}: up", (3,))
-        w, h = _check_size(size, f"camera {name!r}: size")
+        w, h = image_size(size, f"camera {name!r}: size")
         z = target - eye
         if np.linalg.norm(z) == 0:
             raise ValueError(f"camera {name!r}: eye and target coincide at {eye.tolist()}")
@@ -233,7 +204,7 @@ class Camera:
                 J[ok] = jac[:, 3:6].reshape(-1, 2, 3)
         else:                                  # the same model in numpy: ~30x faster for many points
             xy = Xc[ok, :2] / Xc[ok, 2:3]
-            xy = _distort(xy, self.dist)
+            xy = distort_normalized(xy, self.dist)
             uv[ok] = xy * self.K[[0, 1], [0, 1]] + self.K[:2, 2]
         return uv, J
 
@@ -439,30 +410,30 @@ class Rig:
         ``units_scale`` multiplies every translation, converting a calibration made in other
         units to metres (0.001 for millimetres, the square size in metres for board units).
         Raises FileNotFoundError for a missing file, ValueError naming file, camera and key.
-        See :func:`hullmocap.camera.toml_io.load_rig`.
         """
-        from .toml_io import load_rig
-        return load_rig(path, units_scale=units_scale)
+        return cls.from_toml_dict(read_toml(path), source=str(path), units_scale=units_scale)
 
     @classmethod
     def from_toml_dict(cls, d: dict[str, Any], source: str = "<dict>",
                        units_scale: float = 1.0) -> "Rig":
         """Rig from parsed calibration.toml data (see :meth:`load`; ``source`` names it in errors).
 
-        See :func:`hullmocap.camera.toml_io.rig_from_toml_dict` for what counts as a camera.
+        See :func:`hullmocap.camera.toml_io.camera_tables` for what counts as a camera.
         """
-        from .toml_io import rig_from_toml_dict
-        return rig_from_toml_dict(d, source=source, units_scale=units_scale)
+        cams = [Camera.from_rvec(c.name, c.K, c.dist, c.size, c.rvec, c.tvec)
+                for c in toml_io.camera_tables(d, source=source, units_scale=units_scale)]
+        try:
+            return cls(tuple(cams))
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from None
 
     def to_toml_dict(self) -> dict[str, Any]:
         """The calibration.toml v1 tables ``cam_0``, ``cam_1``, ... in rig order."""
-        from .toml_io import rig_to_toml_dict
-        return rig_to_toml_dict(self)
+        return toml_io.toml_tables(self.cameras)
 
     def dump(self, path: str | os.PathLike) -> None:
         """Write the rig as calibration.toml v1 (atomically); ``load`` reads it back exactly."""
-        from .toml_io import dump_rig
-        dump_rig(self, path)
+        write_toml(path, self.to_toml_dict(), header=toml_io.HEADER)
 
 
 def _refine(rig: Rig, X: np.ndarray, uv: np.ndarray, w: np.ndarray, iterations: int) -> np.ndarray:
@@ -504,7 +475,7 @@ def _refine(rig: Rig, X: np.ndarray, uv: np.ndarray, w: np.ndarray, iterations: 
     return X
 
 
-def _distort(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
+def distort_normalized(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
     """OpenCV's distortion of normalized coordinates (N, 2) for up to 12 coefficients
     (k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4]]]); equals ``cv2.projectPoints`` (tested)."""
     if len(dist) == 0 or not np.any(dist):

@@ -1,42 +1,47 @@
-"""calibration.toml v1: reading and writing a :class:`~hullmocap.camera.model.Rig`.
+"""calibration.toml v1: the camera tables of the layout anipose, aniposelib and Pose2Sim read
+and write (``docs/formats.md``, "calibration.toml v1"), validated, as plain values.
 
-The layout is the one anipose, aniposelib and Pose2Sim read and write (``docs/formats.md``,
-"calibration.toml v1"). :meth:`Rig.load`, :meth:`Rig.dump`, :meth:`Rig.from_toml_dict` and
-:meth:`Rig.to_toml_dict` delegate here; callers may use either.
+:meth:`Rig.load <hullmocap.camera.model.Rig.load>`, :meth:`~hullmocap.camera.model.Rig.dump`,
+:meth:`~hullmocap.camera.model.Rig.from_toml_dict` and
+:meth:`~hullmocap.camera.model.Rig.to_toml_dict` build on this module; it knows nothing of
+:class:`~hullmocap.camera.model.Camera`, so the two import in one direction only.
 """
 
 from __future__ import annotations
 
-import os
-from typing import Any
+from typing import Any, Iterable, NamedTuple
 
 import numpy as np
 
-from hullmocap.checks import as_array, positive
-from hullmocap.fileio import read_toml, write_toml
+from hullmocap.checks import as_array, camera_matrix, distortion_coefficients, image_size, positive
 
-from .model import FORMAT_VERSION, Camera, Rig, _check_dist, _check_K, _check_size
+__all__ = ["FORMAT_VERSION", "HEADER", "CameraTable", "camera_tables", "toml_tables"]
 
-__all__ = ["FORMAT_VERSION", "load_rig", "dump_rig", "rig_from_toml_dict", "rig_to_toml_dict"]
+FORMAT_VERSION = "calibration.toml v1"
 
 _CAMERA_KEYS = ("matrix", "size", "distortions", "rotation", "translation")
-_HEADER = (f"{FORMAT_VERSION} (hullmocap): OpenCV pinhole cameras, pixels, metres.\n"
+HEADER = (f"{FORMAT_VERSION} (hullmocap): OpenCV pinhole cameras, pixels, metres.\n"
            "rotation: Rodrigues vector of R_cam_world; translation: t_cam_world;\n"
            "x_cam = R_cam_world @ x_world + t_cam_world. See docs/formats.md.")
 
 
-def load_rig(path: str | os.PathLike, units_scale: float = 1.0) -> Rig:
-    """Read a calibration.toml (ours, anipose's, aniposelib's or Pose2Sim's).
+class CameraTable(NamedTuple):
+    """One camera table of a calibration.toml, validated: ``name``; ``K`` (3, 3) pixels;
+    ``dist`` (0/4/5/8/12/14,) OpenCV coefficients; ``size`` (width, height) pixels; ``rvec``
+    (3,) Rodrigues vector of R_cam_world; ``tvec`` (3,) t_cam_world, metres."""
 
-    ``units_scale`` multiplies every translation, converting a calibration made in other
-    units to metres (0.001 for millimetres, the square size in metres for board units).
-    Raises FileNotFoundError for a missing file, ValueError naming file, camera and key.
-    """
-    return rig_from_toml_dict(read_toml(path), source=str(path), units_scale=units_scale)
+    name: str
+    K: np.ndarray
+    dist: np.ndarray
+    size: tuple[int, int]
+    rvec: np.ndarray
+    tvec: np.ndarray
 
 
-def rig_from_toml_dict(d: dict[str, Any], source: str = "<dict>", units_scale: float = 1.0) -> Rig:
-    """Rig from parsed calibration.toml data (see :func:`load_rig`; ``source`` names it in errors).
+def camera_tables(d: dict[str, Any], source: str = "<dict>",
+                  units_scale: float = 1.0) -> list[CameraTable]:
+    """The camera tables of parsed calibration.toml data, in file order (``source`` names it
+    in errors; ``units_scale`` multiplies every translation, e.g. 0.001 for millimetres).
 
     A camera is any table holding one of the keys matrix, size, distortions, rotation,
     translation; all five are then required. ``[metadata]``, other tables, and extra keys
@@ -66,25 +71,24 @@ def rig_from_toml_dict(d: dict[str, Any], source: str = "<dict>", units_scale: f
             if key not in t:
                 raise ValueError(f"{where}: missing key '{key}'")
         lab = {key: f"{where}: key '{key}'" for key in _CAMERA_KEYS}
-        cams.append(Camera.from_rvec(
-            name, _check_K(t["matrix"], lab["matrix"]),
-            _check_dist(t["distortions"], lab["distortions"]),
-            _check_size(as_array(t["size"], lab["size"], (2,)), lab["size"]),
+        cams.append(CameraTable(
+            name, camera_matrix(t["matrix"], lab["matrix"]),
+            distortion_coefficients(t["distortions"], lab["distortions"]),
+            image_size(as_array(t["size"], lab["size"], (2,)), lab["size"]),
             as_array(t["rotation"], lab["rotation"], (3,)),
             as_array(t["translation"], lab["translation"], (3,)) * scale))
     if not cams:
         raise ValueError(f"{source}: no camera tables (a table with the keys "
                          f"{', '.join(_CAMERA_KEYS)})")
-    try:
-        return Rig(tuple(cams))
-    except ValueError as exc:
-        raise ValueError(f"{source}: {exc}") from None
+    return cams
 
 
-def rig_to_toml_dict(rig: Rig) -> dict[str, Any]:
-    """The calibration.toml v1 tables ``cam_0``, ``cam_1``, ... of ``rig``, in rig order."""
+def toml_tables(cameras: Iterable) -> dict[str, Any]:
+    """The calibration.toml v1 tables ``cam_0``, ``cam_1``, ... of ``cameras`` (objects with
+    ``name``, ``width``, ``height``, ``K``, ``dist``, ``rvec``, ``t_cam_world``: a
+    :class:`~hullmocap.camera.model.Camera`), in order."""
     out = {}
-    for i, c in enumerate(rig.cameras):
+    for i, c in enumerate(cameras):
         dist = np.pad(c.dist, (0, 5 - len(c.dist))) if len(c.dist) <= 5 else c.dist
         out[f"cam_{i}"] = {
             "name": c.name,
@@ -97,7 +101,3 @@ def rig_to_toml_dict(rig: Rig) -> dict[str, Any]:
         }
     return out
 
-
-def dump_rig(rig: Rig, path: str | os.PathLike) -> None:
-    """Write ``rig`` as calibration.toml v1 (atomically); :func:`load_rig` reads it back exactly."""
-    write_toml(path, rig_to_toml_dict(rig), header=_HEADER)

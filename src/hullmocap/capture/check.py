@@ -26,11 +26,17 @@ class Finding:
     message: str
 
 
-def check_capture(path: str | os.PathLike, init_search: int = 150) -> list[Finding]:
+def check_capture(path: str | os.PathLike, init_search: int | None = None,
+                  background_frames: int | None = None) -> list[Finding]:
     """Every check of a capture folder, in order; an "error" means ``hullmocap run`` would
-    fail or give nothing useful."""
-    from hullmocap.pipeline.offline import find_init_frame
-    from hullmocap.silhouette.model import fit_rig
+    fail or give nothing useful. ``init_search`` and ``background_frames`` are a run's (``[run]``
+    settings; None: their defaults), so that the initialization frame found is the run's."""
+    from hullmocap.silhouette.model import BACKGROUND_FRAMES, fit_rig
+    from hullmocap.tracking.start import INIT_SEARCH
+
+    init_search = INIT_SEARCH if init_search is None else init_search
+    background_frames = BACKGROUND_FRAMES if background_frames is None else background_frames
+    from hullmocap.tracking.start import find_init_frame
 
     out: list[Finding] = []
     try:
@@ -54,7 +60,7 @@ def check_capture(path: str | os.PathLike, init_search: int = 150) -> list[Findi
             except ValueError as exc:
                 out.append(Finding("error", str(exc)))
         try:
-            models = fit_rig(rig, [capture.background_frames(c, 20) for c in capture.camera_names])
+            models = fit_rig(rig, [capture.background_frames(c, background_frames) for c in capture.camera_names])
             first, stop = capture.frame_range
             k = find_init_frame(capture, models, first, stop, init_search)
             out.append(Finding("ok", f"initialization pose found at frame {k}"))

@@ -247,6 +247,16 @@ def _image_problem(file: Path, where: str, size: tuple[int, int]) -> str | None:
     return None
 
 
+def image_header_size(f, head: bytes) -> tuple[int, int] | None:
+    """(width, height) of an open PNG or JPEG file ``f`` from its header, whose first 32 bytes
+    are ``head``; None for other files or when the header does not tell."""
+    if head.startswith(_PNG_SIGNATURE):
+        return _png_size(f, head)
+    if head.startswith(b"\xff\xd8\xff"):
+        return _jpeg_size(f)
+    return None
+
+
 def _png_size(f, head: bytes) -> tuple[int, int] | None:
     """(width, height) from the IHDR chunk (bytes 16-24, big-endian); None unless the header is
     well-formed and the file ends with the IEND chunk (else it may be truncated)."""

@@ -200,13 +200,20 @@ def refit_command(out: Path, config_file: Path | None, fit_mode: str | None, cap
 
 @click.command("check")
 @click.argument("capture", type=click.Path(file_okay=False, path_type=Path))
-def check(capture: Path) -> None:
+@click.option("--config", "config_path", type=click.Path(dir_okay=False, exists=True, path_type=Path),
+              help="The config.toml the run will use (its init_search, background_frames).")
+def check(capture: Path, config_path: Path | None) -> None:
     """Validate the capture folder CAPTURE in seconds before a long run (calibration, videos,
     frame counts and sizes, the volume seen by every camera, camera layout, backgrounds, the
     initialization pose) and say what to fix. Exit status 1 on any error."""
     from hullmocap.capture.check import check_capture, format_findings
 
-    findings = check_capture(capture)
+    try:
+        config = RunConfig.load(config_path) if config_path else RunConfig()
+    except ValueError as exc:
+        raise click.ClickException(str(exc)) from None
+    findings = check_capture(capture, init_search=config.init_search,
+                             background_frames=config.background_frames)
     click.echo(format_findings(findings, capture))
     if any(f.level == "error" for f in findings):
         raise SystemExit(1)

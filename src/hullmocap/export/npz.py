@@ -35,7 +35,7 @@ import numpy as np
 from hullmocap.checks import as_array, positive
 from hullmocap.fileio import atomic_write_bytes
 from hullmocap.fit.flags import (  # noqa: F401
-    _ALL_FLAGS,
+    ALL_FLAGS,
     FLAG_EMPTY_HULL,
     FLAG_FEATURE_MISSING,
     FLAG_FEET_FROM_HULL,
@@ -194,7 +194,7 @@ def _validated(a: dict, source: str) -> dict:
     if flags.dtype.kind not in "iu" or flags.shape != (F,):
         raise ValueError(f"{source}: flags: expected ({F},) integers, got shape {flags.shape} "
                          f"dtype {flags.dtype}")
-    bad = (flags < 0) | ((flags.astype(np.int64) & ~_ALL_FLAGS) != 0)
+    bad = (flags < 0) | ((flags.astype(np.int64) & ~ALL_FLAGS) != 0)
     if bad.any():
         f = int(np.argmax(bad))
         raise ValueError(f"{source}: flags: frame {f} has unknown bits in {int(flags[f])}; "

@@ -26,12 +26,24 @@ FLAG_NAMES: dict[int, str] = {FLAG_REINITIALIZED: "reinitialized", FLAG_RHO_CARR
                               FLAG_FEATURE_MISSING: "feature_missing",
                               FLAG_LOW_SCORE: "low_score", FLAG_FEET_FROM_HULL: "feet_from_hull",
                               FLAG_HAND_OUT_OF_REACH: "hand_out_of_reach"}
-_ALL_FLAGS = sum(FLAG_NAMES)
+ALL_FLAGS = sum(FLAG_NAMES)
+
+
+def tracking_flags(reinitialized, predicted) -> int:
+    """The bits a frame's tracked features set: :data:`FLAG_REINITIALIZED` where any tracker
+    was re-initialized, :data:`FLAG_FEATURE_MISSING` where any feature is predicted
+    (``reinitialized``, ``predicted``: (5,) bool, one per feature)."""
+    flags = 0
+    if reinitialized.any():
+        flags |= FLAG_REINITIALIZED
+    if predicted.any():
+        flags |= FLAG_FEATURE_MISSING
+    return flags
 
 
 def flag_names(value: int) -> list[str]:
     """Names of the bits set in one ``flags`` value, in bit order (ValueError on unknown bits)."""
     value = int(value)
-    if value < 0 or value & ~_ALL_FLAGS:
-        raise ValueError(f"flags: unknown bits in {value}; known bits sum to {_ALL_FLAGS}")
+    if value < 0 or value & ~ALL_FLAGS:
+        raise ValueError(f"flags: unknown bits in {value}; known bits sum to {ALL_FLAGS}")
     return [name for bit, name in FLAG_NAMES.items() if value & bit]

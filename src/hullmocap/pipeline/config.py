@@ -28,8 +28,11 @@ from typing import Any
 
 from hullmocap.fileio import read_toml, write_toml
 from hullmocap.fit.fitter import FitConfig
-from hullmocap.silhouette.model import SilhouetteConfig
+from hullmocap.silhouette.model import BACKGROUND_FRAMES, SilhouetteConfig
+from hullmocap.tracking.start import INIT_SEARCH
 from hullmocap.tracking.tracker import TrackingConfig
+
+from .frame import BODY_FRAMES, HULL_GROUPS
 
 CONFIG_FORMAT_VERSION = 1
 STAGE_TABLES = {"silhouette": SilhouetteConfig, "tracking": TrackingConfig, "fit": FitConfig}
@@ -43,13 +46,13 @@ class RunConfig:
     init_frame: int | None = None           # None: found (first frame in the init pose)
     voxels: int | None = None               # None: capture.toml's
     volumes: bool = True                    # save silhouettes and hulls (volumes/)
-    body_frames: int = 5                    # init frames held back to estimate the body
-    background_frames: int = 30             # background frames per camera for the model
-    init_search: int = 300                  # frames searched for the initialization pose
+    body_frames: int = BODY_FRAMES          # init frames held back to estimate the body
+    background_frames: int = BACKGROUND_FRAMES  # background frames per camera for the model
+    init_search: int = INIT_SEARCH          # frames searched for the initialization pose
     checkpoint_every: int = 100             # frames between checkpoints for --resume (0: none)
     report: bool = True                     # write report.html and its pictures (docs/report.md)
     report_video: bool = True               # ... with the overlay video (overlay.mp4)
-    hull_groups: Any = "pairs"              # partial hulls per camera group: "pairs", "all", [[names]]
+    hull_groups: Any = HULL_GROUPS          # partial hulls per camera group: "pairs", "all", [[names]]
     silhouette: SilhouetteConfig = field(default_factory=SilhouetteConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     fit: FitConfig = field(default_factory=FitConfig)

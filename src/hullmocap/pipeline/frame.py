@@ -16,7 +16,7 @@ import numpy as np
 
 from hullmocap.camera.model import Rig
 from hullmocap.fit.fitter import FitConfig, FrameFit, SkeletonFitter
-from hullmocap.fit.flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
+from hullmocap.fit.flags import tracking_flags
 from hullmocap.hull.carve import HullCarver, intersect_partial_hulls
 from hullmocap.hull.grid import VoxelGrid
 from hullmocap.silhouette.model import SilhouetteConfig, fit_rig, segment_frame
@@ -26,6 +26,10 @@ from hullmocap.tracking.start import InitPoseRecovery, start_tracking
 from hullmocap.tracking.tracker import FrameFeatures, TrackingConfig
 
 STAGES = ("silhouettes", "hull", "tracking", "fit")
+#: the default camera groups of the partial hulls (:func:`camera_groups`; ``[run] hull_groups``)
+HULL_GROUPS = "pairs"
+#: initialization frames held back to estimate the body (``[run] body_frames``)
+BODY_FRAMES = 5
 
 
 @dataclass
@@ -44,15 +48,15 @@ class PipelineResult:
 def process_frames(rig: Rig, backgrounds: Sequence, frames: Iterable[Sequence[np.ndarray]],
                    grid: VoxelGrid, front: tuple[str, str], dims: BodyDims | None = None,
                    fit: FitConfig = FitConfig(), tracking: TrackingConfig | None = None,
-                   silhouette: SilhouetteConfig | None = None, body_frames: int = 5,
-                   keep=None, fps: float = 30.0) -> PipelineResult:
+                   silhouette: SilhouetteConfig | None = None, body_frames: int = BODY_FRAMES,
+                   keep=None, fps: float = 30.0, hull_groups=HULL_GROUPS) -> PipelineResult:
     """Run every stage over ``frames`` (an iterable of one (H, W, 3) uint8 BGR image per
     camera of ``rig``), the first being the initialization pose (:class:`FramePipeline`).
 
     ``keep``: optional callable ``keep(index, masks, hull)`` called per frame (to save
     volumes) before they are dropped."""
     pipe = FramePipeline(rig, backgrounds, grid, front, dims, fit, tracking, silhouette, body_frames,
-                         fps=fps)
+                         hull_groups=hull_groups, fps=fps)
     for images in frames:
         pipe.push(images, keep)
     return pipe.finish()
@@ -68,7 +72,9 @@ class FramePipeline:
     initialization pose: the trackers have settled on the skin regions by then, while frame
     0's features are the GVD regions' centroids) and the highest hull of those frames; those
     frames are held back until the body is known. ``fps``: the capture's frame rate (the fit's
-    feature filter works in time).
+    feature filter works in time). ``hull_groups``: see :func:`camera_groups`. ``models``: the
+    background models already fitted to ``backgrounds`` (:func:`fit_rig`), if the caller has
+    them; else they are fitted here.
 
     Between the stages: the trackers restart where the init pose recurs
     (:class:`hullmocap.tracking.start.InitPoseRecovery`), and what the fit knows is passed back to
@@ -83,13 +89,13 @@ class FramePipeline:
     def __init__(self, rig: Rig, backgrounds: Sequence, grid: VoxelGrid, front: tuple[str, str],
                  dims: BodyDims | None = None, fit: FitConfig = FitConfig(),
                  tracking: TrackingConfig | None = None, silhouette: SilhouetteConfig | None = None,
-                 body_frames: int = 5, hull_groups="all", fps: float = 30.0):
+                 body_frames: int = BODY_FRAMES, hull_groups=HULL_GROUPS, fps: float = 30.0, models=None):
         if isinstance(body_frames, bool) or not isinstance(body_frames, int) or body_frames < 1:
             raise ValueError(f"body_frames: expected an integer >= 1, got {body_frames!r}")
         self.rig, self.grid, self.front, self.dims = rig, grid, tuple(front), dims
         self.fit_config, self.tracking, self.body_frames = fit, tracking, body_frames
         self.fps = float(fps)
-        self.models = fit_rig(rig, backgrounds, silhouette)
+        self.models = fit_rig(rig, backgrounds, silhouette) if models is None else list(models)
         lo, hi = grid.bounds
         self.centre = (lo + hi) / 2
         self.seconds = dict.fromkeys(STAGES, 0.0)
@@ -200,10 +206,7 @@ class FramePipeline:
     def _fit(self, ff: FrameFeatures, hull: np.ndarray) -> None:
         t = time.perf_counter()
         frame_fit = self.fitter.fit(ff.xyz, hull) if self.fits else self.fitter.start(ff.xyz, hull)
-        if ff.reinitialized.any():
-            frame_fit.flags |= FLAG_REINITIALIZED
-        if ff.predicted.any():
-            frame_fit.flags |= FLAG_FEATURE_MISSING
+        frame_fit.flags |= tracking_flags(ff.reinitialized, ff.predicted)
         self.seconds["fit"] += time.perf_counter() - t
         self.fits.append(frame_fit)
 

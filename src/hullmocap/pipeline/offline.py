@@ -31,7 +31,7 @@ from hullmocap.hull.grid import VoxelGrid
 from hullmocap.silhouette.model import fit_rig
 from hullmocap.skeleton.body import BodyDims
 from hullmocap.skeleton.joints import FEATURE_NAMES
-from hullmocap.tracking.gvd import check_init_pose, front_facing, person_left_in_image
+from hullmocap.tracking.start import find_init_frame
 
 from .config import RunConfig
 from .frame import FramePipeline
@@ -75,33 +75,6 @@ class RunSummary:
 def capture_grid(capture: Capture, voxels: int | None = None) -> VoxelGrid:
     c = capture.config
     return VoxelGrid.from_bounds(c.volume_min, c.volume_max, voxels or c.voxels)
-
-
-def find_init_frame(capture: Capture, models, start: int, stop: int, limit: int) -> int:
-    """The first capture frame in [start, min(stop, start + limit)) whose front-pair
-    silhouettes both show the initialization pose; ValueError with the reasons otherwise."""
-    rig = capture.rig
-    lo, hi = capture.config.volume_min, capture.config.volume_max
-    centre = (np.asarray(lo) + np.asarray(hi)) / 2
-    facing = front_facing(rig, capture.front_cameras, centre)
-    front = [rig.index(n) for n in capture.front_cameras]
-    lefts = [person_left_in_image(rig[c], centre, facing) for c in front]
-    reasons: dict[str, int] = {}
-    for k, images in capture.frames(start, min(stop, start + limit)):
-        ok = True
-        for c, left in zip(front, lefts):
-            good, why = check_init_pose(models[c].segment(images[c], name=f"camera {rig[c].name} frame {k}"), left)
-            if not good:
-                reasons[f"{rig[c].name}: {why}"] = reasons.get(f"{rig[c].name}: {why}", 0) + 1
-                ok = False
-                break
-        if ok:
-            return k
-    top = ", ".join(f"{r} ({n} frames)" for r, n in sorted(reasons.items(), key=lambda x: -x[1])[:3])
-    raise ValueError(f"{capture.path}: no frame in [{start}, {min(stop, start + limit)}) shows the "
-                     f"initialization pose (standing, facing {' and '.join(capture.front_cameras)}, "
-                     f"arms spread horizontally, legs apart) in both front cameras; most common "
-                     f"reasons: {top or 'none'}. Pass --init-frame N if you know it.")
 
 
 def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
@@ -200,6 +173,7 @@ def _start(capture: Capture, config: RunConfig):
         first, stop = a, b
     grid = capture_grid(capture, config.voxels)
     backgrounds = [capture.background_frames(c, config.background_frames) for c in capture.camera_names]
+    models = None
     if config.init_frame is None:
         models = fit_rig(capture.rig, backgrounds, config.silhouette)
         init = find_init_frame(capture, models, first, stop, config.init_search)
@@ -217,7 +191,7 @@ def _start(capture: Capture, config: RunConfig):
     pipe = FramePipeline(capture.rig, backgrounds, grid, capture.front_cameras, dims=dims,
                          fit=config.fit, tracking=config.tracking, silhouette=config.silhouette,
                          body_frames=config.body_frames, hull_groups=config.hull_groups,
-                         fps=capture.fps)
+                         fps=capture.fps, models=models)
     return effective, pipe, warnings_
 
 
@@ -350,7 +324,7 @@ def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = 
     truth. What cannot be redrawn is removed, and the returned notes say so."""
     from hullmocap.fileio import read_toml
     from hullmocap.fit.fitter import SkeletonFitter
-    from hullmocap.fit.flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
+    from hullmocap.fit.flags import tracking_flags
 
     out = Path(out)
     for need in ("config.toml", "features.npz", "body.toml", "volumes/grid.toml"):
@@ -380,10 +354,7 @@ def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = 
         if hull.shape != grid.shape:
             raise ValueError(f"{path}: a hull of shape {hull.shape}, expected {grid.shape} (volumes/grid.toml)")
         fr = fitter.start(xyz[i], hull) if i == 0 else fitter.fit(xyz[i], hull)
-        if reinit[i].any():
-            fr.flags |= FLAG_REINITIALIZED
-        if predicted[i].any():
-            fr.flags |= FLAG_FEATURE_MISSING
+        fr.flags |= tracking_flags(reinit[i], predicted[i])
         fits.append(fr)
     seconds = time.perf_counter() - t0
     stage = Path(tempfile.mkdtemp(prefix=".refit.", suffix=".tmp", dir=out))

@@ -47,6 +47,11 @@ BACKGROUND, FOREGROUND, SHADOW, HIGHLIGHT = 0, 1, 2, 3
 _GAIN_MIN_LEVEL = 10.0
 
 
+#: frames of the empty scene per camera the background model is fitted to (``[run]
+#: background_frames``)
+BACKGROUND_FRAMES = 30
+
+
 @dataclass(frozen=True)
 class SilhouetteConfig:
     """Thresholds of the background model (docs/config.md)."""

@@ -47,7 +47,7 @@ from hullmocap.camera.model import Rig
 from hullmocap.fileio import atomic_folder, atomic_write_bytes, read_toml, write_toml
 
 from .cameras import ring_rig
-from .config import _check_type
+from .config import check_field_type
 from .generate import write_png
 from .render import AMBIENT, DIFFUSE, Renderer
 from .scene import Background, Room
@@ -85,7 +85,7 @@ class BoardSynthConfig:
 
     def __post_init__(self):
         for f in fields(self):
-            _check_type(f.name, f.type, getattr(self, f.name))
+            check_field_type(f.name, f.type, getattr(self, f.name))
 
         def need(ok, key, expected):
             if not ok:

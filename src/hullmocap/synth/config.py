@@ -57,7 +57,7 @@ class SynthConfig:
 
     def __post_init__(self):
         for f in fields(self):
-            _check_type(f.name, f.type, getattr(self, f.name))
+            check_field_type(f.name, f.type, getattr(self, f.name))
 
         def need(ok, key, expected):
             if not ok:
@@ -129,7 +129,7 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _check_type(key: str, annotation: str, value) -> None:
+def check_field_type(key: str, annotation: str, value) -> None:
     """ValueError unless ``value`` fits the field's annotation (int, float, str, bool, dict,
     tuple[int, ...] or tuple[float, ...] of fixed length)."""
     ok = {"int": lambda v: isinstance(v, int) and not isinstance(v, bool),

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 from numba import njit
 
-from hullmocap.camera.model import Rig, _distort
+from hullmocap.camera.model import Rig, distort_normalized
 
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-10)  # as camera/model.py
 _R = 2                                        # the silhouette test's neighbourhood: (2R+1)^2 pixels
@@ -62,11 +62,11 @@ class RigGeometry:
         Xc = X @ self._RT[c] + self._t[c]
         z = Xc[:, 2:3]
         if (z > 0).all():                               # (NaN compares False)
-            return _distort(Xc[:, :2] / z, self._dist[c]) * self._f[c] + self._c[c]
+            return distort_normalized(Xc[:, :2] / z, self._dist[c]) * self._f[c] + self._c[c]
         uv = np.full((len(X), 2), np.nan)
         ok = np.isfinite(Xc).all(axis=1) & (Xc[:, 2] > 0)
         if ok.any():
-            uv[ok] = _distort(Xc[ok, :2] / Xc[ok, 2:3], self._dist[c]) * self._f[c] + self._c[c]
+            uv[ok] = distort_normalized(Xc[ok, :2] / Xc[ok, 2:3], self._dist[c]) * self._f[c] + self._c[c]
         return uv
 
     def project_all(self, X: np.ndarray) -> np.ndarray:
@@ -176,7 +176,7 @@ _NO_MASK = np.ones((1, 1), bool)
 
 @njit(cache=True)
 def _distort_one(x, y, d):
-    """camera._distort for one normalized point and 12 coefficients."""
+    """camera.model.distort_normalized for one normalized point and 12 coefficients."""
     r2 = x * x + y * y
     r4 = r2 * r2
     radial = (1 + r2 * (d[0] + r2 * (d[1] + r2 * d[4]))) / (1 + r2 * (d[5] + r2 * (d[6] + r2 * d[7])))

@@ -9,7 +9,7 @@ import numpy as np
 from hullmocap.camera.model import Rig
 from hullmocap.skeleton.joints import FEATURE_NAMES
 
-from .gvd import NotInitPose, decompose, front_facing, person_left_in_image
+from .gvd import NotInitPose, check_init_pose, decompose, front_facing, person_left_in_image
 from .tracker import FeatureTracker, FrameFeatures, TrackingConfig
 
 
@@ -142,3 +142,38 @@ def stack(results: list[FrameFeatures]) -> dict[str, np.ndarray]:
             "confidence": np.stack([r.confidence for r in results]),
             "reinitialized": np.stack([r.reinitialized for r in results]),
             "predicted": np.stack([r.predicted for r in results])}
+
+
+#: capture frames searched for the initialization pose, from the first (``[run] init_search``)
+INIT_SEARCH = 300
+
+
+def find_init_frame(capture, models, start: int, stop: int, limit: int) -> int:
+    """The first capture frame in [start, min(stop, start + limit)) whose front-pair
+    silhouettes both show the initialization pose; ValueError with the reasons otherwise.
+
+    ``capture``: a :class:`~hullmocap.capture.folder.Capture` (its rig, front cameras, volume
+    and frames); ``models``: one background model per camera
+    (:func:`hullmocap.silhouette.model.fit_rig`)."""
+    rig = capture.rig
+    lo, hi = capture.config.volume_min, capture.config.volume_max
+    centre = (np.asarray(lo) + np.asarray(hi)) / 2
+    facing = front_facing(rig, capture.front_cameras, centre)
+    front = [rig.index(n) for n in capture.front_cameras]
+    lefts = [person_left_in_image(rig[c], centre, facing) for c in front]
+    reasons: dict[str, int] = {}
+    for k, images in capture.frames(start, min(stop, start + limit)):
+        ok = True
+        for c, left in zip(front, lefts):
+            good, why = check_init_pose(models[c].segment(images[c], name=f"camera {rig[c].name} frame {k}"), left)
+            if not good:
+                reasons[f"{rig[c].name}: {why}"] = reasons.get(f"{rig[c].name}: {why}", 0) + 1
+                ok = False
+                break
+        if ok:
+            return k
+    top = ", ".join(f"{r} ({n} frames)" for r, n in sorted(reasons.items(), key=lambda x: -x[1])[:3])
+    raise ValueError(f"{capture.path}: no frame in [{start}, {min(stop, start + limit)}) shows the "
+                     f"initialization pose (standing, facing {' and '.join(capture.front_cameras)}, "
+                     f"arms spread horizontally, legs apart) in both front cameras; most common "
+                     f"reasons: {top or 'none'}. Pass --init-frame N if you know it.")
