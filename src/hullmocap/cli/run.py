@@ -73,6 +73,8 @@ def run(capture: Path, out: Path, config_file: Path | None, frames, init_frame, 
     finally:
         if bar["bar"] is not None:
             bar["bar"].__exit__(None, None, None)
+    if config.report:
+        _write_report(out, capture, config.report_video)
     s = summary
     click.echo(f"{s.frames} frames ({s.first}..{s.stop - 1}, init pose at {s.init_frame}) in "
                f"{s.wall:.1f} s: {s.frames / s.wall:.1f} frames/s")
@@ -83,6 +85,17 @@ def run(capture: Path, out: Path, config_file: Path | None, frames, init_frame, 
     extra = (", volumes/" if config.volumes else "") + (", report.html" if config.report else "")
     click.echo(f"results in {s.out}/ (joints.npz, motion.bvh, joints.trc, features.npz, body.toml, "
                f"config.toml{extra})")
+
+
+def _write_report(out: Path, capture: Path, video: bool = True) -> None:
+    """report.html and its pictures in the results folder ``out`` (hullmocap.viz), after the
+    run: a failure there is a warning, not a lost run (the results are complete)."""
+    from hullmocap.viz.report import write_report
+
+    try:
+        write_report(out, capture, video=video)
+    except Exception as exc:                     # noqa: BLE001 - the results are complete
+        click.echo(f"warning: report.html not written: {exc}", err=True)
 
 
 @click.command("eval")
@@ -150,12 +163,13 @@ def demo(out: Path, motion: str, frames: int, overwrite: bool) -> None:
         generate_capture(out / "capture", config, overwrite=True)
         click.echo("running hullmocap run ...")
         summary = run_capture(out / "capture", out / "results", overwrite=True)
+        _write_report(out / "results", out / "capture")
         m = evaluate_results(out / "results", out / "capture")
     except (FileNotFoundError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
     atomic_write_text(out / "results" / "eval.json", json.dumps(m, indent=2) + "\n")
     click.echo(print_metrics(m))
-    click.echo(f"pipeline {summary.frames / summary.wall:.1f} frames/s (report included); demo in "
+    click.echo(f"pipeline {summary.frames / summary.wall:.1f} frames/s; demo in "
                f"{time.perf_counter() - t0:.1f} s")
     report = out / "results" / "report.html"
     click.echo(f"results: {out / 'results'}/ (motion.bvh opens in Blender"
@@ -182,14 +196,14 @@ def refit_command(out: Path, config_file: Path | None, fit_mode: str | None, cap
     from dataclasses import replace
 
     from hullmocap.fit.fitter import IMPROVEMENTS
-    from hullmocap.pipeline.offline import refit
+    from hullmocap.viz.refresh import refit_results
 
     try:
         fit = RunConfig.load(config_file).fit if config_file else RunConfig.load(out / "config.toml").fit
         if fit_mode is not None:
             fit = replace(fit, mode=fit_mode, **dict.fromkeys(IMPROVEMENTS))
         t0 = time.perf_counter()
-        result = refit(out, fit, capture=capture, report=report)
+        result = refit_results(out, fit, capture=capture, report=report)
     except (FileNotFoundError, ValueError) as exc:
         raise click.ClickException(str(exc)) from None
     for note in result.notes:

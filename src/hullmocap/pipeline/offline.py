@@ -149,8 +149,6 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
                                  time.perf_counter() - t_wall, reinit, empty, warnings_,
                                  str(Path(capture_path).resolve()))
             atomic_write_text(partial / "run.json", json.dumps(summary.to_dict(), indent=2) + "\n")
-            if effective.report:
-                _report(partial, capture, effective, warnings_)
             checkpoint.unlink(missing_ok=True)
             for name, _ in chunks:
                 (partial / name).unlink(missing_ok=True)
@@ -193,16 +191,6 @@ def _start(capture: Capture, config: RunConfig):
                          body_frames=config.body_frames, hull_groups=config.hull_groups,
                          fps=capture.fps, models=models)
     return effective, pipe, warnings_
-
-
-def _report(folder: Path, capture: Capture, config: RunConfig, warnings_: list[str]) -> None:
-    """report.html and its pictures (hullmocap.viz); a failure there is a warning, not a lost run."""
-    try:
-        from hullmocap.viz.report import write_report
-        write_report(folder, capture, video=config.report_video)
-    except Exception as exc:                     # noqa: BLE001 - the results are complete
-        log.warning("report.html not written: %s", exc)
-        warnings_.append(f"report.html not written: {exc}")
 
 
 #: the pipeline's per-frame results, saved in chunks beside the checkpoint
@@ -300,16 +288,18 @@ def _write_features(out: Path, features, cameras, frames: np.ndarray) -> None:
 
 @dataclass
 class Refit:
-    """What :func:`refit` did: ``config`` written, ``report`` (report.html redrawn, or None),
-    ``notes`` (what it left out or removed, and why)."""
+    """What :func:`refit` did: ``config`` written; ``capture`` the capture folder the results
+    were made from, where known (for the report's overlays and the scores); ``report``
+    (report.html redrawn, or None) and ``notes`` (what was left out or removed, and why), filled
+    by :func:`hullmocap.viz.refresh.refresh_after_refit`."""
 
     config: RunConfig
+    capture: Path | None = None
     report: Path | None = None
     notes: list[str] = field(default_factory=list)
 
 
-def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = None,
-          report: bool = True) -> Refit:
+def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = None) -> Refit:
     """Fit the skeleton again from a results folder's saved features and volumes, with
     ``fit`` (a FitConfig; None: the folder's config.toml's), and rewrite joints.npz,
     motion.bvh, joints.trc, body.toml and config.toml. The other stages are not recomputed:
@@ -318,10 +308,10 @@ def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = 
 
     The new files are written beside the old ones first and moved into place together once
     all are complete, so an error or an interruption while fitting or writing leaves the
-    folder as it was. What showed the previous fit is not left behind: with ``report`` and a
-    report.html there, the report is redrawn (overlays from ``capture``, or the capture folder
-    run.json names, where it still opens); eval.json is re-scored against that capture's
-    truth. What cannot be redrawn is removed, and the returned notes say so."""
+    folder as it was. ``capture``: the capture folder the results were made from (it must
+    exist), else the one run.json names where it is still there, else None; returned in the
+    :class:`Refit`. report.html and eval.json still show the previous fit:
+    :func:`hullmocap.viz.refresh.refit_results` refits and brings them in step."""
     from hullmocap.fileio import read_toml
     from hullmocap.fit.fitter import SkeletonFitter
     from hullmocap.fit.flags import tracking_flags
@@ -366,7 +356,7 @@ def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = 
             os.replace(new, out / new.name)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-    return _redraw_fit_views(out, Refit(config), capture, report)
+    return Refit(config, capture)
 
 
 def _record_refit(run_json: Path, staged: Path, mode: str, seconds: float) -> None:
@@ -397,53 +387,3 @@ def _refit_capture(out: Path, capture) -> Path | None:
     except (OSError, ValueError, AttributeError):
         return None
     return Path(named) if named and (Path(named) / "capture.toml").is_file() else None
-
-
-def _redraw_fit_views(out: Path, result: Refit, capture: Path | None, report: bool) -> Refit:
-    """After a refit: redraw report.html (if there was one and ``report``), re-score eval.json,
-    remove what still shows the previous fit; the reasons go to ``result.notes``."""
-    videos: list[Path] = []
-    had_report = (out / "report.html").is_file()
-    if had_report and report:
-        from hullmocap.viz.report import write_report
-
-        try:
-            drawn = write_report(out, capture, video=result.config.report_video)
-            result.report, videos = drawn.path, drawn.videos
-            if capture is None:
-                result.notes.append("report.html redrawn without overlays: the capture folder is not "
-                                    "known or not there (--capture CAPTURE draws them)")
-        except Exception as exc:                    # noqa: BLE001 - the refit itself is complete
-            result.notes.append(f"report.html not redrawn ({exc})")
-    if had_report and result.report is None:
-        (out / "report.html").unlink(missing_ok=True)
-        shutil.rmtree(out / "pictures", ignore_errors=True)
-        result.notes.append("report.html removed: it showed the previous fit (hullmocap report "
-                            "OUT --capture CAPTURE draws it again)")
-    stale = [name for name in ("overlay.mp4", "overlays") if out / name not in videos]
-    if (out / "eval.json").is_file() and not _rescore(out, capture, result):
-        stale.append("eval.json")
-    for name in stale:
-        path = out / name
-        if path.exists():
-            if path.is_dir():
-                shutil.rmtree(path)
-            else:
-                path.unlink()
-            result.notes.append(f"{name} removed: it showed the previous fit")
-    return result
-
-
-def _rescore(out: Path, capture: Path | None, result: Refit) -> bool:
-    """Score eval.json again against ``capture``'s truth; False where it cannot be."""
-    from hullmocap.evaluation.evaluate import evaluate_results
-
-    if capture is None:
-        return False
-    try:
-        m = evaluate_results(out, capture)
-    except (FileNotFoundError, ValueError, KeyError) as exc:
-        result.notes.append(f"eval.json not re-scored ({exc})")
-        return False
-    atomic_write_text(out / "eval.json", json.dumps(m, indent=2) + "\n")
-    return True

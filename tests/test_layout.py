@@ -1,0 +1,142 @@
+"""The package's architecture, checked: subpackages in layers that follow the pipeline, none
+importing a layer above it, and no import cycles between modules (docs/conventions.md, "Layout").
+
+Every import counts, those inside functions too: a lazy import that closes a cycle still ties
+the two modules together."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+PACKAGE = SRC / "hullmocap"
+
+#: the layers, lowest first: a subpackage imports from its own layer's subpackage and from the
+#: layers below it only
+LAYERS = [
+    {"checks", "fileio"},
+    {"camera"},
+    {"hull", "silhouette"},
+    {"skeleton"},
+    {"fit", "tracking"},
+    {"capture", "synth"},
+    {"calibrate", "export"},
+    {"pipeline"},
+    {"evaluation"},
+    {"viz"},
+    {"cli"},
+]
+LEVEL = {name: i for i, layer in enumerate(LAYERS) for name in layer}
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(SRC).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _modules() -> dict[str, Path]:
+    return {_module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def _imports(modules: dict[str, Path]) -> dict[str, set[str]]:
+    """Module -> the hullmocap modules it imports (a package's name where a name of the package
+    itself is imported)."""
+    out: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                found |= {a.name for a in node.names if a.name.split(".")[0] == "hullmocap"}
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    target = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    target = node.module or ""
+                if target.split(".")[0] != "hullmocap":
+                    continue
+                for a in node.names:
+                    sub = f"{target}.{a.name}"
+                    found.add(sub if sub in modules else target)
+        out[name] = {m for m in found if m in modules and m != name}
+    return out
+
+
+def _subpackage(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else None
+
+
+def test_every_subpackage_has_a_layer():
+    names = {p.name for p in PACKAGE.iterdir() if p.is_dir() and (p / "__init__.py").is_file()}
+    names |= {p.stem for p in PACKAGE.glob("*.py") if p.stem != "__init__"}
+    assert names == set(LEVEL), f"not in LAYERS: {names - set(LEVEL)}; gone: {set(LEVEL) - names}"
+
+
+def test_no_subpackage_imports_a_layer_above_or_beside_it():
+    bad = []
+    for module, targets in _imports(_modules()).items():
+        here = _subpackage(module)
+        for target in targets:
+            there = _subpackage(target)
+            if here is None or there is None or here == there:
+                continue
+            if LEVEL[there] >= LEVEL[here]:
+                bad.append(f"{module} imports {target} ({there} is not below {here})")
+    assert not bad, "\n".join(sorted(bad))
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out = []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycles_between_modules():
+    graph = _imports(_modules())
+    # a package's __init__ re-exports its modules: an edge module -> its own package's
+    # __init__ is the package importing itself, not a cycle between two modules
+    for module, targets in graph.items():
+        graph[module] = {t for t in targets if not module.startswith(t + ".")}
+    assert _cycles(graph) == []
+
+
+@pytest.mark.parametrize("graph, expected", [
+    ({"a": {"b"}, "b": {"a"}, "c": {"a"}}, [["a", "b"]]),
+    ({"a": {"b"}, "b": {"c"}, "c": set()}, []),
+])
+def test_the_cycle_finder(graph, expected):
+    assert _cycles(graph) == expected
