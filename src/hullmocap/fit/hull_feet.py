@@ -1,68 +1,30 @@
 """The tracked feet checked against the visual hull (fit improvement ``feet_from_hull``).
 
-In a walk the two feet pass each other a few centimetres apart; at ~4.5 m a foot is a skin blob
-of ~10 px, so in the front pair's views the feet touch or hide each other at every step, and
-the colour trackers (:mod:`hullmocap.tracking.tracker`) end up both on one foot, or exchanged, for tens
-of frames (docs/tracking.md, "Walks"). The hull does not have that problem: below the knees,
-every camera's view carves the two feet apart as soon as they are a voxel or two apart, because
-the side cameras see the gap that the front pair cannot.
+Below the knees the hull carves the two feet apart as soon as they are a voxel or two apart
+(the side cameras see the gap the front pair cannot), while the front pair's colour trackers
+(:mod:`hullmocap.tracking.tracker`) may sit both on one foot or exchanged. Per frame
+(:meth:`HullFeet.correct`):
 
-Per frame (:meth:`HullFeet.correct`):
+1. **Foot components**: the occupied voxels below ``slab`` metres (a share of the body height),
+   split into 26-connected components of at least ``min_volume``. A component's **foot point**
+   is the centroid of its lowest ``sole`` metres, at a foot centre's height (measured on the
+   initialization frame) above its lowest voxel. A component a tracked hand lies on, within
+   ``hand_sole`` of its foot point, is a hand's and is left out.
+2. **Which foot is which**: each foot is given a different component, minimizing the distance
+   on the floor plane to this module's predictions, plus a penalty for feet the wrong way
+   round along the pelvis's averaged right axis (:meth:`HullFeet._lateral_axis`), plus
+   ``leg_weight`` for a component the hull connects to the other hip (:func:`legs_of`, the
+   hull below the hips flooded geodesically from both hips, :mod:`hullmocap.fit.geodesic`). A
+   component ``merged`` times the size of one foot holds both: its sole is split in two.
+3. **What is output**: a tracked foot within ``near`` metres of its foot point is kept; off it,
+   a flat foot takes the foot point (on a merged component, its half's point), a raised foot
+   keeps its tracked position unless the trackers are exchanged.
 
-1. **Foot components**: the occupied voxels below ``slab`` metres (a share of the body height,
-   below the knees), split into 26-connected components; those smaller than ``min_volume``
-   are dropped (phantom bits). A component's **foot point** is the centroid of its lowest
-   ``sole`` metres (the sole, not the shin above it) at the height of a foot centre above its
-   lowest voxel (that height is measured on the initialization frame). A component a tracked
-   hand lies on, within ``hand_sole`` of its foot point, is a hand's (a crouch puts the hands
-   below the knees) and is left out; a hand resting on a knee, at the slab's top, is not. A hand
-   on the foot itself (tying a shoe) takes that foot's component out too: that foot then keeps
-   its tracked position. The fit passes the hands after its ``hands_in_reach`` check, so that a
-   hand's tracker gone onto a foot does not take that foot's component away.
-2. **Which foot is which**: with two or more components, each foot is given a different one:
-   the pair of components that minimizes the feet's distances (on the floor plane) to where
-   this module predicts them (last position + velocity, the distance trusted less the longer
-   the prediction has run), plus a penalty for a left foot to the right of the right foot along
-   the pelvis's right axis (slowly averaged, so that the torso's counter-rotation in a walk
-   does not turn it: :meth:`HullFeet._lateral_axis`), plus ``leg_weight`` (decisive) for a foot given a component that
-   the hull connects to the other hip. A component's leg (:func:`legs_of`): the hull below
-   the hips flooded from both hip joints at once (where the fit expects them:
-   the previous frame's, moved with the head), each voxel taking the hip it is geodesically
-   nearer (:mod:`hullmocap.fit.geodesic`); a component three quarters of whose voxels one hip
-   has is that leg's. That decides where predictions and lateral order cannot: in a narrow
-   gait the feet come apart nearly in line after passing merged, and the choice turned on 5
-   mm of lateral order (cmu_12_01, fitting alone with docs/synth.md's ``clavicles = "rest"``:
-   the feet exchanged for the rest of the capture, 20.1 -> 65.7 mm). Seeded at the true hips,
-   the leg is right for 98 % of the shared walks' foot components it names (it names 67-97 %:
-   the others are left to the rest of the cost). One component large enough for two feet
-   (``merged`` times the size of one foot in the initialization frame) holds both: its sole
-   is split in two (2-means on the floor plane from the predictions); a smaller one holds the
-   foot predicted nearer, the other foot is raised above the slab.
-3. **What is output**: a tracked foot within ``near`` metres of its component's foot point is
-   kept (the colour tracker is finer than the voxels). Otherwise, on a flat foot's component
-   (down on the floor, and the foot tracked at a flat foot's height) the foot point replaces it: a tracked centre farther from the sole's
-   centroid is a tracker lagging or on a merged blob. On a component raised off the floor (a
-   tilted foot's centre is not above its sole's centroid) a tracked foot next to one of its
-   voxels is kept. On a merged component, a tracked foot is kept when it lies next to it and
-   nearer its own half than the other's and, tracked at a flat foot's height, within ``near``
-   of its half's point (else that point replaces it: a flat foot farther off is a tracker on
-   the pair's merged blob, walk01's 40-100 mm against the halves' 2-30; a raised foot is not
-   in the merged sole, whose halves were then 100-180 mm off in cmu_12_01). A raised foot
-   keeps its tracked position, unless the trackers are exchanged (the raised foot's tracker
-   on the component, the other's off it). Given the true feet (fitting alone, the three
-   shared walks, 3 x 90 frames), it moves a true foot in 3 frames, by 4 cm each.
-
-The state (positions, velocities) moves on from the foot points of frames in which a foot had a
-component of its own: during a merge the prediction runs from the last such frame, so the
-planted foot and the swinging foot keep their identities through the 2-3 frames they pass.
-
-Written by hand: scipy's ``ndimage.label`` finds the components; the assignment of two feet to
-a handful of components is enumerated (at most a few dozen pairs); the box of the low hull's
-occupied voxels is one compiled pass (:func:`low_box`, numpy oracle :func:`low_box_reference`:
-numpy took three passes over the slab, the largest single cost of the feet's check), and so is
-the gathering of each component's voxels, sole and foot point (:func:`_gather`, numpy oracle
-:func:`foot_components_reference`: component by component, a dozen small array operations
-each).
+Positions are world metres (Z up, docs/conventions.md); the hull is the fit's ``(X, Y, Z)``
+bool occupancy on its :class:`~hullmocap.hull.grid.VoxelGrid`. The slab's occupied box and each
+component's voxels, sole and foot point are gathered in compiled passes (:func:`low_box`,
+:func:`_gather`; numpy oracles :func:`low_box_reference`, :func:`foot_components_reference`).
+Why each setting, with the figures: docs/fitting.md, "Why these settings" (``feet_from_hull``).
 """
 
 from __future__ import annotations
@@ -96,10 +58,8 @@ class HullFeetSettings:
     (:func:`legs_of`) hangs from that leg; ``leg_weight`` m: what giving a foot the other leg's
     component costs in the assignment (more than any distance: decisive); ``heading_frames``:
     the lateral cue follows the pelvis's right axis averaged over about this many frames,
-    ``turn_on`` degrees: or at once where it has turned this far from that average. (Looking at the legs
-    only in doubt, a foot not measured in the last frame or a close call, saves 0.1 ms a frame
-    but loses cmu_12_01's whole clip, 28.7 -> 37.3 mm: the feet were exchanged where the
-    predictions looked sure.)"""
+    ``turn_on`` degrees: or at once where it has turned this far from that average. Why these
+    values: docs/fitting.md, "Why these settings"."""
 
     slab: float = 0.14
     min_volume: float = 0.0006
@@ -454,9 +414,8 @@ def _assign(pred: np.ndarray, comps: list[FootComponent], since: np.ndarray, rig
 def _split(comp: FootComponent, pred: np.ndarray, s: HullFeetSettings, centre_height: float) -> np.ndarray:
     """Both feet's points (2, 3) on one merged component: its voxels up to ``feet_height``
     above its bottom (both feet, one of them perhaps raised) split in two by 2-means on the
-    floor plane started from the predictions; each half's foot point as a component's. (Split
-    by the legs the hull connects them to instead, :func:`legs_of`, the halves' centroids are
-    worse: the two hips' fronts meet inside the contact; walk01 30.8 -> 31.8 mm end to end.)"""
+    floor plane started from the predictions; each half's foot point as a component's (why not
+    by the legs, :func:`legs_of`: docs/fitting.md, "Why these settings")."""
     pts = comp.points[comp.points[:, 2] <= comp.bottom + s.feet_height]
     centres = pred[:, :2].copy()
     near = np.zeros(len(pts), int)
