@@ -1,97 +1,19 @@
 """Fitting the two-layer skeleton (:mod:`hullmocap.skeleton.model`) to one frame's visual hull and
 tracked head, hands and feet, using the fit of the previous frame (paper section 7).
 
-Per frame, in this order:
+Per frame: the torso orientation from a PCA of the hull voxels in a cylinder about the spine
+as placed at t-1 (7.1); layer 1 rooted at the tracked head, shoulders and pelvis rigid in the
+torso frame, the layer-1 limbs running to the tracked hands and feet (7.2); layer 2, per limb
+``phi`` by the cosine theorem and ``rho`` by sampling ``match(rho) = n^4`` over an interval
+about rho(t-1) (7.3). ``mode="paper"`` does exactly that; ``mode="improved"`` (the default)
+switches on the improvements of ``IMPROVED_DEFAULTS``, each a separate :class:`FitConfig`
+switch (``pelvis_from_hull`` and ``pelvis_yaw_from_hull`` exist but are off).
 
-1. **Torso orientation** (7.1): PCA of the hull voxels inside a cylinder around the spine as
-   it was placed at t-1 (radius ``radii.torso``, from the neck down ``neck_pelvis``, plus a
-   margin). The eigenvector nearest the previous up is the spine, the one nearest the previous
-   right the shoulder line; signs follow the previous frame.
-2. **Layer 1** (7.2): the root at the tracked head; the neck ``head_neck`` below it (paper: straight
-   down in the world); shoulders and pelvis rigid in the torso frame; the hips level and keeping
-   their initial heading (paper: the pelvis rotation is the inverse neck rotation); the layer-1
-   limbs run from shoulders and hips to the tracked hands and feet.
-3. **Layer 2** (7.3): per limb, ``phi`` by the cosine theorem; ``rho`` by sampling
-   ``match(rho) = n^4`` (``n`` cylinder samples inside occupied voxels) at ``angles`` equally
-   spaced values in [rho(t-1) - s, rho(t-1) + s], result the match-weighted mean; a limb whose
-   layer-1 length is above ``straight`` of its full length passes rho(t-1) on.
-
-``mode="paper"`` does exactly that. ``mode="improved"`` (the default) switches on these
-(IMPROVED_DEFAULTS), each separately switchable in :class:`FitConfig` and measured
-against paper mode (docs/fitting.md):
-
-- ``neck_on_axis``: the head is a ball joint on the neck: the neck is the point of the torso's
-  PCA axis at ``head_neck`` from the head (the head-to-neck offset tilts with the head instead
-  of staying upright);
-- ``pelvis_follows_torso``: the hips turn and tilt with the torso frame (the paper keeps their
-  initial world orientation, so it cannot follow a turn);
-- ``ankle_model``: the tracked foot centre lies ahead of and below the ankle (body.toml
-  ``[ankle]``), so the knee-to-foot distance changes with ankle flexion. A foot whose centre
-  is within ``floor_height`` of the floor is taken as flat on it, toes along the pelvis's
-  forward: its ankle is then ``foot_forward`` behind and ``foot_down`` above the foot centre,
-  and the leg is fitted hip -> ankle (thigh, ``knee_ankle``); a raised foot keeps the paper's
-  model (foot at a right angle to the shank, knee to foot centre = ``shank``);
-- ``torso_exclusion``: an arm's cylinder samples inside the torso (a cylinder of
-  ``radii.torso`` from the neck to the pelvis) do not count as matched: where the hull merges
-  an arm with the torso (arms hanging, 4 cameras), the search otherwise pulls the elbow into
-  the torso, where every sample is "inside";
-- ``wide_search``: when the best match fills fewer than ``wide_below`` of the samples and the
-  limb is bent enough for rho to matter (elbow circle radius at least ``wide_min_radius``),
-  rho is searched over the whole circle, and the search moves there if it matches at least
-  ``wide_margin`` of the samples more (recovers from a wrong rho(t-1), e.g. after the arms
-  crossed, instead of keeping it; the margin keeps noise on a fat hull from moving it);
-- ``feet_from_hull``: the tracked feet are checked against the hull's components below the
-  knees (:mod:`hullmocap.fit.hull_feet`): a foot not on its own component (the colour trackers
-  both on one foot, or exchanged, where the feet pass in a walk) is replaced by that
-  component's foot point; the frame is flagged ``feet_from_hull``. Each foot is given a
-  component the hull connects to its own hip (the previous frame's hips, moved with the
-  head, flood the hull geodesically: ``HullFeet.correct(..., hips)``);
-- ``shoulder_reach``: a hand beyond the arm's full length from its shoulder moves the
-  shoulder toward it by the excess, at most ``shoulder_shift``, and back onto the sphere of
-  ``neck_shoulder`` about the neck: the clavicle turns (protracts, elevates) when a person
-  reaches; the paper's rigid shoulders leave the hand short of its target. The BVH's
-  LeftShoulder/RightShoulder joints carry that turn, so the skeleton stays rigid;
-- ``hands_in_reach``: a tracked hand farther from its shoulder (as the previous frame had it,
-  moved with the head) than the arm's length plus ``shoulder_shift`` and ``reach_margin`` is
-  not the hand (its colour tracker has gone onto a foot or the other hand: in long captures a
-  tracker that took a foot blob stays there for good): the fit keeps the hand where it was
-  relative to the shoulder, flags the frame ``hand_out_of_reach`` and passes the point back to
-  the trackers (``relocated``), which re-detect the hand near it;
-- ``guide_trackers``: the fitted body is passed to the colour trackers after every frame
-  (``FeatureTracker.follow_body``, by the pipeline; nothing changes in the fit itself): their
-  arm's-reach checks take the fitted shoulders and their left/right check of the feet the
-  fitted hips' lateral axis, instead of the init pose's, which are wrong once the person
-  turns away from the front pair;
-- ``smooth_features``: the features the fit uses (after the feet's hull check) pass a One
-  Euro filter (:mod:`hullmocap.fit.smoothing`; cutoff ``smooth_min_cutoff`` Hz at rest, rising by
-  ``smooth_beta`` per m/s): the trackers' pixel noise is smoothed where a feature is slow, and
-  a fast one is followed with little lag. Causal, so it works live;
-- ``steady_shoulder_line``: the PCA's shoulder line is taken only as far as the torso's
-  cross-section is elongated along it: its elongation ``e = (l_r - l_o) / (l_r + l_o)`` (the
-  variances along the shoulder-line component and the other one across the spine) below
-  ``elongation_low`` keeps the previous shoulder line (turned onto the plane across the new
-  spine), above ``elongation_high`` takes the PCA's, and in between turns that far toward it.
-  Where the cross-section is round (cameras whose viewing axes pair up carve a round torso;
-  the paper's rule then takes whichever eigenvector lies nearer the previous line, and the
-  shoulder line wanders or jumps by 90 degrees) the shoulders keep their heading; a person
-  turning keeps a clearly elongated torso, so a turn is followed with little lag (where the
-  eigenvector nearer the previous line is the narrower axis, e < 0, the previous line is kept).
-
-Not on by default (measured, no better on average; docs/fitting.md):
-
-- ``pelvis_from_hull``: the spine turns about the neck so that the pelvis lies over the
-  centroid of the hull's cross-section at hip height (within ``radii.torso``, ``pelvis_slab``
-  up and down), instead of following the torso's PCA axis rigidly.
-- ``pelvis_yaw_from_hull``: the hip line turns onto the long axis of the hull's section across
-  the spine at the pelvis, as far as that section is elongated (the rule of
-  ``steady_shoulder_line``); 4 cameras carve the pelvis nearly round, so it rarely moves.
-
-The joints written out are a rigid skeleton: every bone of the standard skeleton keeps its
-length (the foot joint is at ``shank`` from the knee, toward the tracked foot centre), so that
-``joints.npz`` and ``motion.bvh`` agree exactly.
-
-Written by hand (numpy): no library fits this model; the per-frame work is a few hundred small
-array operations and one vectorized occupancy lookup per limb.
+Positions are world metres (Z up), rotations (3, 3) world_from_body frames, angles radians
+(the settings' angles in degrees); joints in the standard 15-joint order
+(docs/conventions.md). The joints written out are a rigid skeleton, so ``joints.npz`` and
+``motion.bvh`` agree exactly. What each step and switch does: docs/fitting.md, "The fit, per
+frame" and "Improved mode"; why each setting, with the figures: its "Why these settings".
 """
 
 from __future__ import annotations
@@ -145,16 +67,14 @@ FEET = [FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"]]
 HANDS = [FEATURE_INDEX["l_hand"], FEATURE_INDEX["r_hand"]]
 #: a foot the hull moved farther than this (m, about a foot's length) from its tracked position
 #: is passed back to the trackers (``SkeletonFitter.relocated``): a tracker on the other foot,
-#: not one a few centimetres off on a merged blob (passing those back too made the trackers
-#: re-detect often and cost 0.5-2.7 mm end to end)
+#: not one a few centimetres off on a merged blob (docs/fitting.md, "Why these settings")
 RELOCATE_M = 0.20
 IMPROVEMENTS = ("neck_on_axis", "pelvis_follows_torso", "ankle_model", "torso_exclusion",
                 "wide_search", "feet_from_hull", "shoulder_reach", "hands_in_reach", "guide_trackers",
                 "smooth_features", "steady_shoulder_line",
                 "pelvis_from_hull", "pelvis_yaw_from_hull")
-#: the improvements that improved mode switches on by default (docs/fitting.md measures each;
-#: pelvis_from_hull is off: -1.8 to +0.3 mm, no better on average; pelvis_yaw_from_hull: 0.0 to
-#: +0.2 mm)
+#: the improvements that improved mode switches on by default (docs/fitting.md measures each,
+#: and why pelvis_from_hull and pelvis_yaw_from_hull are off: "Why these settings")
 IMPROVED_DEFAULTS = tuple(k for k in IMPROVEMENTS if k not in ("pelvis_from_hull", "pelvis_yaw_from_hull"))
 
 
