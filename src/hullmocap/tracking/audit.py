@@ -2,56 +2,23 @@
 check, in 3D and over every camera of the rig, that each hand and foot tracker sits on a skin
 blob of its own, and the fix where one does not.
 
-Why: head, hands and (bare) feet are one colour, so which blob is whose is geometry alone. The
-per-frame identity checks look at one feature or one pair in the tracked cameras; in long
-captures they leave states that are wrong but consistent in the front pair: two trackers on
-one hand in both front views while the other hand goes untracked, a hand's tracker on a
-foot. Every camera's silhouettes and skin together say where the skin blobs are in 3D; the
-audit compares the trackers with them.
-
-Per audited frame:
-
-1. **Skin blobs** in every camera of the rig: pixels any feature's colour histogram
-   back-projects to (``> 32`` of 255) inside the silhouette, connected components of at least
-   3 pixels (centre, box).
-2. **Skin points**: every pair of cameras' blob centres whose rays pass within
-   ``audit_join_m`` of each other (at 320x240 and 4.5 m this, not ``audit_px``, is the binding
-   test; twice that let in points a few cm off that cost 11 -> 12 reach seeds), triangulated;
-   a point is kept when it reprojects within ``audit_px`` in both views and lies inside every
-   image and every silhouette (a camera whose silhouette is empty is left out). Points closer
-   than ``audit_join_m`` are one skin point (the one seen on a blob by most cameras).
-3. **Who is where**: a feature whose position lies within ``audit_on_m`` of a skin point
-   sits on it. A hand (foot) pair is in trouble when one of its members sits on no point, or
-   both on the same point, or one is implausible (a foot above knee height, a hand beyond
-   arm's reach of its shoulder), and a *clean* skin point exists: nobody on it, seen on a blob
-   by ``audit_support`` cameras, ``audit_head_m`` from the head, ``audit_apart_m`` from what
-   the pair holds (two hands held together are not arbitrated: which is which is a guess).
-4. **Assignment**: the pair is given the two points (among the clean ones and those its
-   members sit on) nearest, in sum, each member's *trusted position*, carried on with its
-   velocity for up to 8 frames (where it last sat alone on a skin point seen on a blob by
-   ``audit_support`` cameras, apart from its partner: what a tracker on the wrong blob has not
-   yet overwritten, once the tracker is alone there); 1 m per metre beyond arm's reach; for a
-   hand ``audit_side_w`` times its distance to its own shoulder minus that to the other's (a bonus on its own side, a cost on
-   the other's: the cue that decides when the hands come apart above the head; one-sided, it
-   passed 10 of 12 reach seeds instead of 12), for feet the wrong way round along the body's
-   lateral axis ``audit_side_w`` per metre. The result is taken only when it beats the pair as
-   it stands by ``audit_gain_m``; the moved features' 3D state goes to their points.
-5. **Re-seed**: a feature moved to a point takes, in each tracked camera, the blob the point
-   was seen on there (window and centre), and is lost where the point was not seen.
-
-Before 3, a hand or foot re-detected this frame in one tracked camera only, on a blob that is
-another feature's skin point far (``audit_near_m``) from where it was last trusted, has that
-view dropped again (a hand hidden at the hip whose re-detection took the edge of the head's
-blob: held where it was, not put on the ray through the head).
-
-With fewer than three cameras there is no audit (two views' skin points say nothing the
-trackers' own triangulation does not). An audit costs about 2 ms in four cameras at 320x240 (the trackers' own step 0.4 ms), so it
-runs where a cheap sign calls for it (:meth:`SkinAudit._audit_due`) and otherwise every
+Head, hands and bare feet are one colour, so which blob is whose is geometry alone. Per
+audited frame: every camera's skin blobs (any feature's colours, inside the silhouette) are
+triangulated pair by pair into 3D *skin points* (kept where they reproject within
+``audit_px`` and lie in every silhouette); a hand or foot pair is in trouble when a member
+sits on no point (``audit_on_m``), both sit on one, or one is implausible, while a *clean*
+point is free; the pair is then re-placed on the points nearest its members' trusted
+positions (with a cost for the wrong side of the body) when that is ``audit_gain_m`` better,
+and re-seeded on those blobs in the tracked cameras. A hand or foot re-detected in one
+tracked camera only, on another feature's skin point ``audit_near_m`` from where it was last
+trusted, has that view dropped again. With fewer than three cameras there is no audit; it
+runs where a cheap sign calls for it (:meth:`SkinAudit._audit_due`), otherwise every
 ``audit_every`` frames.
 
-Written by hand: no library assigns colour blobs to body parts; the geometry is
-:class:`hullmocap.tracking.geometry.RigGeometry`'s. A mixin: the methods work on the tracker's
-state; shared with the reference tracker (not a hot path).
+Positions are world metres, pixels in the tracked cameras' images (docs/conventions.md). A
+mixin: the methods work on the tracker's state; shared with the reference tracker. The steps
+in full and why each setting: docs/tracking.md, "Long captures: the skin audit" and "Why
+these settings".
 """
 
 from __future__ import annotations
@@ -151,9 +118,8 @@ class SkinAudit:
         apart from its partner (hands ``audit_apart_m``, feet ``feet_apart_m``: closer, which
         is which is a guess) is trusted there, if the point is seen on a blob by
         ``audit_support`` cameras (``supported`` (P,) bool; the standard of a clean point: a point
-        one camera's blob supports is where a tracker that jumped onto a merged blob sits,
-        and trusting it there made the jump permanent in mocapbank's crouch: whole clip 71.2
-        -> 66.1 mm); the velocity from consecutive trusted frames."""
+        one camera's blob supports is where a tracker that jumped onto a merged blob sits:
+        docs/tracking.md, "Why these settings"); the velocity from consecutive trusted frames."""
         cfg, now = self.config, self._audit_frame
         for pair, close in zip(PAIRS, (cfg.audit_apart_m, cfg.feet_apart_m)):
             for i, j in (pair, pair[::-1]):

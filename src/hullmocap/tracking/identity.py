@@ -52,8 +52,8 @@ class IdentityChecks:
         body's lateral axis (the init pose's hand-to-hand direction; the person keeps roughly
         facing the front pair) by more than ``feet_order_m`` are relabelled in every camera,
         unless one is raised more than ``feet_order_raised_m`` above the init pose's feet: a
-        raised foot crosses the midline (a kick, a crossing step; cmu_131's kick had its feet
-        exchanged for 4 frames by this rule).
+        raised foot crosses the midline (a kick, a crossing step; docs/tracking.md, "Why these
+        settings").
         Returns uv, xyz, err, misses; shared with the reference tracker."""
         i, j = PAIRS[1]
         for f in (i, j):
