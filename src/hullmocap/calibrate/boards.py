@@ -1,6 +1,6 @@
 """Calibration boards: board strings, object points, and detection in images.
 
-Board strings (``docs/calibration.md``, DESIGN.md section 4):
+Board strings (``docs/calibration.md`` section 1, "The board and its string"):
 
 - ``checkerboard:COLSxROWS:SQUARE_M``: COLS x ROWS **inner corners** (OpenCV's checkerboard
   convention; the shared chessboards are ``checkerboard:9x6:0.025``), squares of SQUARE_M metres.

@@ -1,5 +1,5 @@
 """``hullmocap check CAPTURE``: validate a capture folder in seconds, before a long run, and
-say what to fix (issue 6, section 1)."""
+say what to fix (docs/run.md, "hullmocap check")."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """``hullmocap bench``: every stage timed on synthetic captures in one process, ours against
-baselines, with the paper's Table 1 beside ours (issue 6, section 5).
+baselines, with the paper's Table 1 beside ours (docs/run.md, "hullmocap bench").
 
 Per set-up (4 cameras 320x240 64^3, 8 cameras 640x480 128^3): silhouettes, hull (partial
 hulls of camera pairs, intersected, as ``hullmocap run`` does), tracking and fit per frame, and the whole pipeline's frames per second, decoding excluded (the frames are
@@ -29,7 +29,7 @@ PAPER_TABLE_1 = {"PCA computation": 4.0, "torso segmentation": 5.5, "layer-1 fit
                  "one layer-2 segment": 211.0}
 #: the paper's online system (segmentation, hull, tracking, rendering), frames per second
 PAPER_ONLINE_FPS = "6-7"
-#: the issue's goals for the whole offline pipeline, frames per second
+#: the goals for the whole offline pipeline, frames per second (docs/run.md)
 GOALS_FPS = {(4, (320, 240), 64): 150.0, (8, (640, 480), 128): 20.0}
 
 

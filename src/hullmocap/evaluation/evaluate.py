@@ -1,5 +1,5 @@
-"""``hullmocap eval``: a results folder against a synthetic capture's ``truth/`` (issue 6,
-section 3; the JSON keys are documented in docs/run.md and stable).
+"""``hullmocap eval``: a results folder against a synthetic capture's ``truth/`` (the JSON
+keys are documented in docs/run.md, "hullmocap eval", and stable).
 
 Measured: MPJPE overall and per joint with the model floor beside it (:mod:`hullmocap.fit.model_floor`),
 jitter (the acceleration error), elbow and knee flexion errors, silhouette precision and recall per camera (exact, and outside
@@ -189,7 +189,7 @@ def _hull_iou(vol: Path, truth, picks) -> dict:
 
 def swap_and_recovery(xyz: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
                       seen: np.ndarray) -> tuple[int, list[int]]:
-    """Issue 4's identity measures of tracked features against the truth.
+    """Identity measures of tracked features against the truth (docs/tracking.md, "Measured").
 
     ``xyz``, ``truth`` (F, 5, 3) metres; ``predicted`` (F, 5) bool (a guess, not an identity
     claim); ``seen`` (F, 5) bool: the feature is visible in both front cameras. Returns the

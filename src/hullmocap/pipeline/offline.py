@@ -278,7 +278,8 @@ def _load_result_chunks(partial: Path, pipe, chunks: list) -> list:
 
 class _VolumeSaver:
     """volumes/: per frame the hull and each camera's silhouette, HMRL-encoded (docs/formats.md
-    section 15): ``hull/NNNNNN.rle``, ``masks/<cam>/NNNNNN.rle``, and ``grid.toml``."""
+    section 11; the folder: section 13): ``hull/NNNNNN.rle``, ``masks/<cam>/NNNNNN.rle``, and
+    ``grid.toml``."""
 
     def __init__(self, root: Path, cameras, grid: VoxelGrid, first: int):
         self.root, self.cameras, self.first = root, tuple(cameras), first

@@ -1,6 +1,6 @@
 """Body dimensions: segment lengths and limb radii of the person, and their ``body.toml`` file.
 
-The schema is DESIGN.md section 4's ``body.toml`` (docs/formats.md, "body.toml"): lengths
+The schema is ``body.toml``'s (docs/formats.md section 6, "body.toml"): lengths
 between the standard joints in metres, limb radii for the cylinder samples, and an ``[ankle]``
 table that places the tracked foot centre relative to the ankle (the foot centre lies ahead of
 and below the ankle, so knee-to-foot-centre changes with ankle flexion).

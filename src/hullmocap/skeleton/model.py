@@ -164,9 +164,8 @@ def cylinder_offsets(samples: int) -> np.ndarray:
     ``samples // 2`` rows for the upper segment, the rest for the lower one, each half spread
     over its whole segment, deterministic and even (golden-angle spiral over the length, radii
     at sqrt-spaced fractions so that the samples fill the cross-section evenly).
-    :func:`limb_samples` places them. (Before session 8 this returned ``samples // 2`` rows in
-    all, one spiral whose halves covered only the shoulder's half of the upper segment and the
-    hand's half of the lower one: 32 samples, none near the elbow or knee.)"""
+    :func:`limb_samples` places them. Why both halves cover their whole segment:
+    docs/fitting.md, "Why these settings" (``samples``)."""
     if samples < 2:
         raise ValueError(f"cylinder_offsets: expected at least 2 samples (both segments), got {samples}")
     upper = samples // 2

@@ -1,6 +1,6 @@
 """The standard animation skeleton of ``motion.bvh``: hierarchy, rest pose, rotations, FK.
 
-Hierarchy (DESIGN.md section 4, docs/formats.md "motion.bvh"); each BVH joint sits at the
+Hierarchy (docs/formats.md section 14, "motion.bvh"; docs/export.md); each BVH joint sits at the
 standard joint in brackets::
 
     Hips (pelvis)

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field, fields
 
 from hullmocap.fileio import check_format_version, read_toml
 
-#: 2 (session 7): ``clavicles`` added, default "rest"; a version-1 file without it meant "file"
+#: 2: with ``clavicles``, default "rest"; a version-1 file without it means "file" (docs/synth.md)
 SYNTH_FORMAT_VERSION = 2
 
 
