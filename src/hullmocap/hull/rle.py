@@ -1,7 +1,8 @@
 """Run-length encoding of bool masks and voxel hulls: the ``HMRL`` byte format, version 1.
 
 Camera PCs send their partial visual hulls ``(X, Y, Z)`` to the server in it (as in Theobalt
-et al. 2002); per-frame silhouettes ``(H, W)`` and hulls are saved in it (docs/formats.md section 11).
+et al. 2002); per-frame silhouettes ``(H, W)`` and hulls are saved in it (docs/formats.md
+section 11).
 
 Layout, every integer little-endian, ``n`` = ndim, ``B`` = body length in bytes::
 

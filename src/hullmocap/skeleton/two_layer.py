@@ -1,4 +1,5 @@
-"""The paper's two-layer skeleton as joint frames (paper section 7, Figure 5; docs/fitting.md, "The model").
+"""The paper's two-layer skeleton as joint frames (paper section 7, Figure 5; docs/fitting.md,
+"The model").
 
 Layer 1: 7 joints and 10 bones, rooted at the head. Each joint has a local frame (R, t)
 relative to its parent: ``t`` where it sits in its parent's frame, ``R`` its rotation relative
