@@ -7,7 +7,7 @@ masks, as tests/test_fit.py), per frame: the torso PCA (covariance and eigenvect
 torso voxels), the torso segmentation (hull voxels inside the cylinder around the spine), the
 layer-1 fit (everything of a frame but layer 2), one layer-2 segment (the rho search of one
 limb) and the whole fit, in paper and improved mode. The paper measured 4, 5.5, 16 and 211 ms
-on a 1 GHz Athlon; the issue's target for the whole fit is 1.5 ms per frame.
+on a 1 GHz Athlon; the target for the whole fit is 1.5 ms per frame (docs/fitting.md, "Speed").
 
 The baseline, in the same run: scipy.optimize.minimize (Powell) fitting the same model's free
 parameters per frame (torso rotation, 3, and the four rho, starting from the previous frame)

@@ -45,7 +45,7 @@ def main():
     ap.add_argument("--spine", choices=("rigid", "bent"), default="rigid",
                     help="BVH captures: the file's spine bending rendered (docs/synth.md)")
     ap.add_argument("--clavicles", choices=("rest", "file"), default="rest",
-                    help="BVH captures: the synthetic clavicles (docs/synth.md); 'file': the figures before session 7")
+                    help="BVH captures: the synthetic clavicles (docs/synth.md); 'file': the files' own clavicles")
     args = ap.parse_args()
     motions = args.motions or (["wave", "squat", "step", "turn", "reach"]
                                + sorted(str(p) for p in SHARED_BVH.glob("*.bvh")))

@@ -52,7 +52,7 @@ def main():
     ap.add_argument("--cache", type=Path, default=None)
     ap.add_argument("--spine", choices=("rigid", "bent"), default="rigid")
     ap.add_argument("--clavicles", choices=("rest", "file"), default="rest",
-                    help="the synthetic clavicles (docs/synth.md); 'file': the figures before session 7")
+                    help="the synthetic clavicles (docs/synth.md); 'file': the files' own clavicles")
     ap.add_argument("--set", nargs="*", default=[], help="FitConfig fields, key=value (JSON values)")
     ap.add_argument("--track", nargs="*", default=[], help="TrackingConfig fields, key=value (JSON values)")
     args = ap.parse_args()

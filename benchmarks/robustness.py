@@ -7,7 +7,8 @@ Each condition renders the motions (4 cameras 320x240 ``axes`` layout unless the
 changes it; the shared walk01 BVH by default besides wave and step), runs the whole pipeline
 (silhouettes, hull, trackers, improved fit) and prints the MPJPE in mm per motion, or the
 error that stopped it (a capture whose init pose is not found says so). About 10 s per
-capture here. The table of the session-6 closing note and docs/hull.md come from this script.
+capture here. The tables of docs/fitting.md ("Capture conditions") and the figures of docs/hull.md
+("Why these settings") come from this script.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """End to end on synthetic captures (4 cameras, 320x240, 64^3 voxels): our silhouettes, hull,
-initialization, trackers and skeleton fit against the true joints (issue 5, section 4)."""
+initialization, trackers and skeleton fit against the true joints (docs/fitting.md, "Accuracy")."""
 
 from __future__ import annotations
 
