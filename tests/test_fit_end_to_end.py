@@ -55,7 +55,7 @@ def test_end_to_end_with_estimated_body(rendered):
 
 
 #: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm; see
-#: docs/fitting.md); the issue's target, asserted: <= 45 mm on each
+#: docs/fitting.md); the target, asserted: <= 45 mm on each
 BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 34.5, "bvhtoolbox_walk01.bvh": 23.7,
               "cmu_12_01_walk.bvh": 24.6, "cmu_131_01.bvh": 31.4}
 BVH_TARGET = 45.0
@@ -75,7 +75,7 @@ def test_end_to_end_on_captures_from_the_bvh_files(rendered, bvh_files, name):
 
 def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendered):
     """smooth_features (One Euro on the features): the joints' acceleration error drops, the
-    MPJPE stays (docs/fitting.md; measured on wave 15.5 -> 11.1 mm/frame^2, 16.8 -> 17.3 mm)."""
+    MPJPE stays (docs/fitting.md, "Jitter" and "Why these settings")."""
     from hullmocap.evaluation.evaluate import jitter
 
     rec = rendered("wave", frames=90, sample=90, **SIZE)
@@ -92,7 +92,7 @@ def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendere
 
 
 #: improved mode over the shared BVH files' whole clips (151-274 frames; benchmarks/eval_long.py,
-#: docs/fitting.md), mm: walk01, cmu_12_01 and cmu_131 meet the issue's target (measured 25.0,
+#: docs/fitting.md), mm: walk01, cmu_12_01 and cmu_131 meet the target (measured 25.0,
 #: 26.1 and 38.8), asserted. mocapbank (78.1) does not and is left to eval_long.py: one wrong
 #: decision in its kneel cascades, so small changes to the trackers move it between 63 and 116
 #: mm (docs/tracking.md), which would make a limit there flap.

@@ -523,7 +523,7 @@ def test_the_audit_trusts_only_points_seen_by_three_cameras(rendered):
     """A foot alone on a skin point is trusted there only if three cameras see the point on a
     blob: a point one camera's blob supports is where a tracker that jumped onto a merged blob
     sits (mocapbank's kneeling right foot, hidden from one front camera, jumped onto the hands;
-    trusted there, it stayed: whole clip 71.2 -> 66.1 mm with the rule)."""
+    trusted there, it stayed: docs/tracking.md, "Why these settings")."""
     rec, masks, tracker, truth = _tracker_at_init(rendered)
     tracker.update(rec.images[1], masks[1])
     before = tracker._trusted.copy()
@@ -562,8 +562,8 @@ def test_skin_points_without_one_cameras_silhouette_and_no_audit_with_two_camera
 def test_a_hidden_hand_re_detected_on_the_heads_blob_is_dropped_again(rendered):
     """A hand lost in every camera whose re-detection in one camera took the head's blob (a
     hand hidden at the hip, cmu_131's last 50 frames): the skin audit drops that view again,
-    so that the hand stays where it was instead of on the ray through the head (cmu_131 whole
-    clip 63.0 -> 54.9 mm). A hand last seen near the head (held to the face) keeps the view."""
+    so that the hand stays where it was instead of on the ray through the head (docs/tracking.md,
+    "Why these settings"). A hand last seen near the head (held to the face) keeps the view."""
     rec, masks, tracker, truth = _tracker_at_init(rendered)
     tracker.update(rec.images[1], masks[1])                    # the audit's trusted positions
     images = [im.copy() for im in rec.images[1]]               # the left hand hidden: grey
