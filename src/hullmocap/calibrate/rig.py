@@ -1,41 +1,19 @@
 """Extrinsic calibration of a whole camera rig from a planar board seen by several cameras.
 
-Steps (:func:`calibrate_rig`):
+Steps (:func:`calibrate_rig`): each camera's board pose per frame by planar PnP (OpenCV IPPE,
+refined); the pose of each pair of cameras that saw the board in the same frames, and a
+maximum spanning tree of the camera graph (most shared frames) chaining every camera to the
+reference; bundle adjustment of every camera (extrinsics, optionally intrinsics) and board
+pose together (:mod:`hullmocap.calibrate.bundle`, robust loss ``soft_l1`` of ``f_scale_px``
+pixels; views above ``outlier_px`` dropped and the adjustment run again); the world frame:
+with ``floor_frame``, the board lying on the floor (origin at its corner 0, x along the board,
+Z up, metres; several floor frames give a least-squares floor plane), else the reference
+camera's frame (not Z up: :mod:`hullmocap.calibrate.floor_align`).
 
-1. Each camera's board pose in each frame where it detected the board, by planar PnP (OpenCV
-   ``solvePnPGeneric`` IPPE, the better of its two solutions, refined by LM).
-2. The pose of each pair of cameras that saw the board in the same frames (a robust mean over
-   those frames), and a graph of cameras weighted by shared frames. The cameras must form one
-   connected graph; a maximum spanning tree (most shared frames) chains every camera to the
-   reference camera.
-3. Bundle adjustment of every camera (extrinsics, optionally intrinsics) and every board pose
-   together (:mod:`hullmocap.calibrate.bundle`: ``scipy.optimize.least_squares``, sparse analytic
-   Jacobian, robust loss ``soft_l1`` with ``f_scale_px`` pixels). Views left with an RMS
-   reprojection error above ``outlier_px`` are dropped and the adjustment is run again.
-4. The world frame. With ``floor_frame``: the board lying on the floor, printed side up, in that
-   frame: origin at the board's corner 0 (object point (0, 0, 0)), world x along the board's x
-   axis (corner 0 toward corner 1), world z up out of the printed side, y = z cross x (which is
-   the board's -y, since a board's z axis points into it), metres; so the world is Z up with
-   the floor at z = 0. Several floor frames (the board laid down in several places) define the
-   floor plane better: the plane is then the least-squares plane through the corners of all of
-   them, and the first gives the origin (its corner 0, on the plane) and the x direction.
-   Without a floor frame: the reference camera's frame (``reference``, default the first
-   camera): origin at its centre, its x, y, z axes (z forward, y down), metres. That world is
-   not Z up; align it afterwards (:mod:`hullmocap.calibrate.floor_align`, ``hullmocap calibrate align``).
-
-Frames are synchronized: frame ``f`` of every camera is the same instant. Checkerboards should
-be asymmetric (COLS + ROWS odd, e.g. 9x6 or 8x5), so that every camera numbers the corners
-alike (:mod:`hullmocap.calibrate.boards`). A symmetric board (COLS + ROWS even, ``Board.symmetric``;
-``symmetric=True`` for plain object points) looks the same turned half round, so two cameras
-can number its corners from opposite ends (always so for a board on the floor seen from
-opposite sides). Its views are resolved before the camera graph: for each pair of cameras,
-their relative pose is the one of the two hypotheses per shared frame (same numbering, or one
-turned half round) that most frames agree on (within 3 degrees and 5 % of the distance); each
-frame's views are then renumbered to agree with its first camera along those pairs
-(``RigResult.renumbered`` lists them). A pair that shares one frame only cannot be resolved
-this way and keeps the detector's numbering. Which end of a symmetric floor board is corner 0
-(the world's origin and x direction) stays the first camera's choice.
-
+Frames are synchronized: frame ``f`` of every camera is the same instant. A symmetric board
+(``Board.symmetric``) can be numbered from opposite ends by two cameras; its views are
+renumbered to agree before the camera graph (``RigResult.renumbered``). In full:
+docs/calibration.md section 7, "Calibrating the rig" and "Symmetric boards".
 :func:`detect_in_folder` finds the board in every camera's video or image folder;
 :func:`draw_rig_view` draws the world axes and the other cameras into a camera's image.
 """

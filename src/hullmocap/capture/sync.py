@@ -1,48 +1,22 @@
 """Temporal synchronization of unsynchronized cameras from their silhouettes (docs/sync.md).
 
-Each camera's video is segmented into silhouettes (:mod:`hullmocap.silhouette.model`, one background
-model per camera), then offsets are estimated in two stages:
-
-1. **Motion energy** (no calibration needed). Per camera and video frame ``j``,
-   ``e[j] = |S[j] xor S[j - gap]| / A``: the share of the silhouette that changes over
-   :attr:`SyncConfig.gap` frames (``A`` the camera's median silhouette area, so near and far
-   cameras compare). Every pair of cameras is compared by the normalized cross-correlation
-   (Pearson, over the frames both have) of ``log(e + energy_floor)`` at every lag, and the
-   offsets agreeing best with all pairs together are found by coordinate ascent from the
-   reference camera's pairs. Robust over +-``max_lag`` frames, but each view sees a different
-   share of the motion, so its peak can be a frame or two off, and a repeating motion has
-   several peaks.
-2. **Silhouette consistency** (with calibration.toml; the default). A configuration of offsets
-   is scored on frames of strong motion by how much of the silhouettes the visual hull fails
-   to explain: a camera out of step carves away the moving limbs that the others see. A frame's
-   loss grows from 0 at ``error_floor`` to 1 at ``error_cap`` (shares of the silhouette pixels
-   left unexplained) and a configuration's score is the mean loss, so that pixel noise costs
-   nothing and a few frames with segmentation errors cannot outvote the many that agree.
-   Past the cap the loss keeps growing a little (``tail``), so that offsets are still ranked
-   where every frame exceeds it. Cameras are placed (the two that see the scene from the most
-   different directions first, jointly, then one at a time, over stage 1's peaks and a grid
-   over the whole range), placed again against all others, tried a motion period away in
-   groups (a walk can leave several cameras a cycle off together), and polished jointly by +-1
-   frame, where stage 1's mean pair correlation (times ``energy_weight``) is added to the
-   score: where the silhouettes cannot tell two offsets apart, the motion energies decide.
-
-Confidence: on *held-out* frames (interleaved with the scored ones, so that an offset that
-merely fits the noise of the scored frames is not rewarded), the frames are resampled
-(bootstrap) and the configuration that explains the silhouettes best found each time, among
-the polish's (+-1 frame for every camera, the reference included) and each camera's
-alternatives at least ``min_separation`` frames away; a camera's confidence is the share of
-resamples whose winner, alone, gives it the offset found, and at most the same share among the
-+-1 configurations only and against the alternatives only. Silhouettes only: where only the
-motion energies decided, the confidence is low. A motion that repeats nearly exactly (its
-motion energy's self-correlation past the central lobe at least :attr:`SyncConfig.periodic`,
-in the camera or the reference) caps the confidence at ``1 - self-correlation``. Below
-:data:`LOW_CONFIDENCE` an offset is reported as unreliable.
+Each camera's video is segmented into silhouettes (:mod:`hullmocap.silhouette.model`), then
+offsets are estimated in two stages: (1) **motion energy**, no calibration needed: per camera
+the share of the silhouette that changes over :attr:`SyncConfig.gap` frames, every pair of
+cameras compared by normalized cross-correlation of its log at every lag within
++-``max_lag``; (2) **silhouette consistency**, with calibration.toml (the default): a
+configuration of offsets is scored on frames of strong motion by how much of the silhouettes
+the visual hull fails to explain (a bounded loss from ``error_floor`` to ``error_cap``, with a
+small ``tail`` past it); cameras are placed jointly and one at a time, placed again, moved a
+motion period in groups and polished by +-1 frame, the motion energies added with
+``energy_weight``. Each camera's confidence in [0, 1] is a bootstrap over held-out frames,
+capped for motions that repeat; below :data:`LOW_CONFIDENCE` an offset is unreliable.
 
 Sign convention (capture.toml ``[sync] offsets``): capture frame ``k`` is video frame
-``k + offset`` of each camera. The reference camera (the first in rig order) gets 0, so capture
-frame ``k`` is its video frame ``k``; a camera whose video started ``d`` frames late has offset
-``-d``. Memory stays flat: stage 1 reads each video once, frame by frame; stage 2 re-reads only
-the frames it scores.
+``k + offset`` of each camera; the reference camera (the first in rig order) gets 0. Memory
+stays flat: stage 1 reads each video once, frame by frame; stage 2 re-reads only the frames it
+scores. The stages and the confidence in full: docs/sync.md, "How it works" and "Reading the
+confidence"; why the settings: its "Why these settings".
 """
 
 from __future__ import annotations

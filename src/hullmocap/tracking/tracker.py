@@ -2,46 +2,22 @@
 
 Per tracked camera and feature, a continuously adaptive mean-shift tracker (OpenCV's
 CAMShift, Bradski 1998) follows the back-projection of a hue-saturation histogram learned
-from that feature's initialization region (:mod:`hullmocap.tracking.gvd`), restricted to the silhouette
-(so skin-coloured things in the room are ignored) and to a search window around the predicted
-position. 3D positions come from the rig's triangulation over the cameras that track the
-feature; the RMS reprojection error is the feature's confidence.
+from that feature's initialization region (:mod:`hullmocap.tracking.gvd`), restricted to the
+silhouette and to a search window around the predicted position. 3D positions (world metres)
+come from the rig's triangulation over the cameras that track the feature; the RMS
+reprojection error (pixels) is the feature's confidence. Paper mode tracks in the front pair
+only; ``mode="all"`` tracks in every camera.
 
-Paper mode tracks in the front pair only; ``mode="all"`` tracks in every camera (the other
-cameras start from the init-frame features projected into them).
-
-Failures colour trackers are known for, and what is done about them:
-- **lost** (little back-projection mass in the window, or the feature leaves the silhouette):
-  the camera's tracker is re-detected among the silhouette's skin blobs, nearest to where the
-  3D prediction projects;
-- **merged** (two trackers on one blob: a hand in front of the face, hands together): the one
-  whose 3D prediction is farther from the blob is re-detected;
-- **swapped between cameras** (camera A's left-hand tracker follows the right hand): the pair's
-  triangulation is tried with the two exchanged in one camera; if that fits far better, the
-  trackers are exchanged there (also where the partner is seen by one camera only);
-- **swapped in every camera** (consistent in 3D, after the hands crossed): the hands are
-  relabelled when one lies clearly beyond arm's reach of its own shoulder and, exchanged, both
-  are within.
-- **a hand's tracker on the face** (the head's drawn onto a hand, or lost): in that camera the
-  two are exchanged; the face is where the head stands over the feet as in the init pose;
-- **wrong but consistent in the front pair** (two trackers on one hand, the other hand
-  untracked; a hand's tracker on a foot): the skin audit compares the hands and feet with the
-  skin blobs of every camera in 3D and re-places a pair in trouble on the free skin points.
-Re-initialized features are reported per frame. In the pipeline the skeleton fit guides the
-trackers (:meth:`FeatureTracker.follow_body`): arm's reach from the fitted shoulders, the
-feet's left and right from the fitted hips once the person has turned.
-
-The failure handling lives in three parts, mixins of :class:`FeatureTracker`:
-:mod:`hullmocap.tracking.identity` (the identity checks), :mod:`hullmocap.tracking.redetect`
-(re-detection) and :mod:`hullmocap.tracking.audit` (the skin audit); constants shared by all
-in :mod:`hullmocap.tracking.common`.
-
-Speed: the per-frame work is a few small windows per camera, so per-call overhead is what
-counts; the hot parts are numba kernels (:mod:`hullmocap.tracking.camshift`: HSV,
-back-projection, CAMShift, moments in one call per tracker; :mod:`hullmocap.tracking.geometry`:
-triangulation, projection, reprojection error, silhouette test in one call), each tested
-against OpenCV or numpy. :mod:`hullmocap.tracking.reference` keeps the straightforward
-per-frame code as the tests' oracle and the benchmark's baseline.
+Failures (lost, merged, swapped in one camera or in all, a hand's tracker on the face, states
+wrong but consistent in the front pair) are handled by three mixins of
+:class:`FeatureTracker`: :mod:`hullmocap.tracking.identity` (the identity checks),
+:mod:`hullmocap.tracking.redetect` (re-detection) and :mod:`hullmocap.tracking.audit` (the
+skin audit); constants shared by all in :mod:`hullmocap.tracking.common`. In the pipeline the
+skeleton fit guides the trackers (:meth:`FeatureTracker.follow_body`). The hot parts are numba
+kernels (:mod:`hullmocap.tracking.camshift`, :mod:`hullmocap.tracking.geometry`), each tested
+against OpenCV or numpy; :mod:`hullmocap.tracking.reference` keeps the straightforward
+per-frame code as the tests' oracle and the benchmark's baseline. The failure table, the
+figures and why each setting: docs/tracking.md.
 """
 
 from __future__ import annotations
