@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 
 from hullmocap.cli.main import main
@@ -35,3 +36,23 @@ def test_every_command_and_option_is_in_cli_md():
             if hasattr(cmd, "commands"):
                 walk(cmd, full)
     walk(main, "hullmocap")
+
+
+#: a reference to the history of the project's own development: a round of work or a session by
+#: number, an issue by number or its targets, its planning roles. Figures in the docs are dated
+#: or by version instead, and each stage's reasons are in its doc's "Why these settings".
+HISTORY = re.compile(r"\b(?:sessions?|rounds?)[ -]+\d|\bissues?\s+#?\d|(?<![\w:&/])#\d+\b"
+                     r"|\bthe\s+planners\b|\bthe\s+issue's", re.IGNORECASE)
+
+
+def test_no_references_to_numbered_rounds_of_work_or_issues():
+    root = DOCS.parent
+    files = [root / "README.md", *sorted(DOCS.glob("*.md"))]
+    for folder in ("src", "tests", "benchmarks"):
+        files += sorted((root / folder).rglob("*.py"))
+    found = []
+    for path in files:
+        for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if HISTORY.search(line):
+                found.append(f"{path.relative_to(root)}:{n}: {line.strip()}")
+    assert not found, "history references (date the figure or link the docs instead):\n" + "\n".join(found)
