@@ -20,6 +20,9 @@ Below the knees the hull carves the two feet apart as soon as they are a voxel o
    a flat foot takes the foot point (on a merged component, its half's point), a raised foot
    keeps its tracked position unless the trackers are exchanged.
 
+The state (positions, velocities) moves on only from frames in which a foot had a component of
+its own, so the planted and the swinging foot keep their identities through a merge.
+
 Positions are world metres (Z up, docs/conventions.md); the hull is the fit's ``(X, Y, Z)``
 bool occupancy on its :class:`~hullmocap.hull.grid.VoxelGrid`. The slab's occupied box and each
 component's voxels, sole and foot point are gathered in compiled passes (:func:`low_box`,
