@@ -447,9 +447,9 @@ class SkeletonFitter:
         return f
 
     def _hands_in_reach(self, feats: np.ndarray, last: np.ndarray) -> int:
-        """Replace, in ``feats`` (5, 3), each hand beyond its arm's reach (``hands_in_reach``, docs/fitting.md) by
-        its previous place relative to its shoulder in ``last`` (15, 3), the previous frame's
-        joints; the flag bits to set."""
+        """Replace, in ``feats`` (5, 3), each hand beyond its arm's reach (``hands_in_reach``,
+        docs/fitting.md) by its previous place relative to its shoulder in ``last`` (15, 3), the
+        previous frame's joints; the flag bits to set."""
         seg, cfg = self.dims.segments, self.config
         reach = seg.upper_arm + seg.forearm + cfg.shoulder_shift + cfg.reach_margin
         moved = feats[FEATURE_INDEX["head"]] - last[JI["head"]]     # the shoulders move with the head
