@@ -20,8 +20,9 @@ def test_bench_setup_reports_every_stage_and_baseline():
 
 
 def test_fit_baseline_times_both_fits_on_the_same_frames(inputs):
-    """The fit's baseline (docs/fitting.md, "Speed"): the generic optimizer and our fit on the same frames, both times
-    and both errors (here 3 frames; the figures are printed by ``hullmocap bench``)."""
+    """The fit's baseline (docs/fitting.md, "Speed"): the generic optimizer and our fit on the
+    same frames, both times and both errors (here 3 frames; the figures are printed by
+    ``hullmocap bench``)."""
     from hullmocap.evaluation.bench import fit_baseline
 
     d = inputs("squat")

@@ -103,8 +103,8 @@ def test_ring_with_joint_intrinsics(ring):
 
 @pytest.mark.slow
 def test_ring_with_joint_intrinsics_at_1280x960_within_5_mm():
-    """The target accuracy (docs/calibration.md) with intrinsics estimated jointly: 1280x960, 30 frames (4 on the
-    floor): focal within 0.5 %, principal point within 2 px, centres within 5 mm, rotations
+    """The target accuracy (docs/calibration.md) with intrinsics estimated jointly: 1280x960,
+    30 frames (4 on the floor): focal within 0.5 %, principal point within 2 px, centres within 5 mm, rotations
     within 0.2 degrees (measured, seeds 1-4: centres <= 1.3 mm, focal <= 0.03 %, principal
     point <= 0.5 px, rotations <= 0.023 degrees). About a minute: rendering and detection at
     this size dominate."""

@@ -55,4 +55,5 @@ def test_no_references_to_numbered_rounds_of_work_or_issues():
         for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
             if HISTORY.search(line):
                 found.append(f"{path.relative_to(root)}:{n}: {line.strip()}")
-    assert not found, "history references (date the figure or link the docs instead):\n" + "\n".join(found)
+    assert not found, ("history references (date the figure or link the docs instead):\n"
+                       + "\n".join(found))
