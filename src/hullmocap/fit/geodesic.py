@@ -9,9 +9,8 @@ to make). Euclidean nearness cannot tell that: in a narrow gait the feet pass 4-
 :func:`seed_labels` is a breadth-first search from all seeds at once over face-adjacent
 (6-connected) voxels: a path's length is its number of face steps. Face adjacency matters: two
 legs that touch only along an edge or a corner of their voxels are not connected, and the
-26-neighbour Euclidean metric (Dijkstra, steps of 1, sqrt 2, sqrt 3) let one hip's front leak
-into the other leg there (the hull of the true masks, seeded at the true hips: on cmu_12_01's whole clip 32 of 233 foot components took the wrong
-leg against none with face steps; walk01 5 against 4). Written by hand with numba: scipy's
+26-neighbour Euclidean metric (Dijkstra, steps of 1, sqrt 2, sqrt 3) lets one hip's front leak
+into the other leg there (docs/fitting.md, "Why these settings"). Written by hand with numba: scipy's
 ``csgraph.dijkstra(..., min_only=True)`` labels the same (:func:`seed_labels_slow`, the tests'
 oracle) but building the voxel graph alone takes tens of milliseconds per frame;
 :func:`seed_votes` (the box, the seeds, the flood and the count in one compiled call) costs
