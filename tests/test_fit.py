@@ -484,8 +484,8 @@ def test_body_frame_is_a_rotation():
 def test_pelvis_from_hull_puts_the_pelvis_over_the_hip_cross_section(inputs):
     """pelvis_from_hull (off by default): the spine turns about the neck so that the pelvis
     lies over the hull's cross-section at hip height; the skeleton stays rigid, and on step
-    (fitting alone) the pelvis is not much worse than along the PCA axis (measured 12.4 vs
-    11.3 mm: why it is off by default; end to end on walk01 it gains 1.8 mm)."""
+    (fitting alone) the pelvis is not much worse than along the PCA axis (why it is off by
+    default: docs/fitting.md, "Why these settings")."""
     d = inputs("step")
     i = d.init_frame
     out = {}

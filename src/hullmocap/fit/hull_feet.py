@@ -330,11 +330,9 @@ class HullFeet:
         """The axis (3,) along which a left foot should lie left of the right one: the pelvis's
         right axis (horizontal), slowly followed (an exponential average over ``heading_frames``
         frames), and taken at once where it has turned ``turn_on`` degrees away from that
-        average (a quick turn). The fitted pelvis yaws with the torso, and in a walk the torso
-        counter-rotates against the hips, 10 degrees each way at every stride: over a 35 cm
-        stride that moved the cue by 6 cm, more than the 5 cm between the feet of a narrow gait
-        (cmu_12_01). The average keeps the walk's heading, whatever it is (a frozen first axis
-        swapped the feet of a walk heading 20 degrees off it)."""
+        average (a quick turn). The fitted pelvis yaws with the torso, which in a walk
+        counter-rotates against the hips at every stride; the average keeps the walk's heading,
+        whatever it is (why: docs/fitting.md, "Why these settings")."""
         if right is None:
             return None
         flat = np.array([right[0], right[1], 0.0])
