@@ -4,8 +4,8 @@ search (paper section 7.3; :mod:`hullmocap.fit.fitter`).
 The search counts a limb's samples (64) inside the hull at 16 angles per limb and frame, and
 once more at the result; the arms' samples inside the torso's cylinder do not count
 (``torso_exclusion``). In numpy each count is a chain of small array operations over
-(angles, samples, 3) whose overhead, not their arithmetic, was a third of the whole fit's time
-(65-95 microseconds per search, docs/fitting.md "Speed"); one compiled pass does it in a few.
+(angles, samples, 3) whose overhead, not their arithmetic, sets its time (docs/fitting.md,
+"Why these settings"); one compiled pass does it in a few microseconds.
 Written by hand with numba because no library counts turned points in a voxel grid. The
 points are formed as :class:`hullmocap.fit.fitter._Turning` forms them in numpy (``root + along +
 cos * perp + sin * side``, the cosines and sines computed by numpy), and looked up as
