@@ -68,7 +68,7 @@ def test_end_to_end_on_captures_from_the_bvh_files(rendered, bvh_files, name):
     _, _, impr = end_to_end(rec, "improved")
     _, _, paper = end_to_end(rec, "paper")
     print(f"\n{name}: end-to-end MPJPE paper {paper.mean() * 1000:.1f} mm, improved "
-          f"{impr.mean() * 1000:.1f} mm (issue target 45)")
+          f"{impr.mean() * 1000:.1f} mm (target 45)")
     assert impr.mean() * 1000 <= BVH_TARGET
     assert impr.mean() < paper.mean()
 

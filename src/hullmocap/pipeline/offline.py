@@ -251,7 +251,7 @@ class _VolumeSaver:
         write_toml(root / "grid.toml", {"format_version": 1, "origin": list(map(float, grid.origin)),
                                         "voxel_size": float(grid.voxel_size),
                                         "shape": list(map(int, grid.shape))},
-                   header="the voxel grid of volumes/hull (docs/formats.md section 15)")
+                   header="the voxel grid of volumes/hull (docs/formats.md section 13)")
 
     def save(self, i: int, masks, hull) -> None:
         # plain writes: the whole results folder is swapped in atomically once complete, so
