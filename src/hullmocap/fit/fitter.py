@@ -19,7 +19,7 @@ frame" and "Improved mode"; why each setting, with the figures: its "Why these s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -59,7 +59,7 @@ from .flags import (
     FLAG_LOW_SCORE,
     FLAG_RHO_CARRIED,
 )
-from .hull_feet import HullFeet
+from .hull_feet import HullFeet, HullFeetSettings
 from .smoothing import OneEuroFilter
 
 MODES = ("paper", "improved")
@@ -108,6 +108,7 @@ class FitConfig:
     floor_height: float = 0.07       # ankle_model: foot centre below this (m) counts as flat on the floor
     elongation_low: float = 0.10     # steady_shoulder_line: a torso cross-section elongated less than
     elongation_high: float = 0.20    # ... this keeps the previous shoulder line, more than this takes the PCA's
+    feet: HullFeetSettings = field(default_factory=HullFeetSettings)  # feet_from_hull: [fit.feet]
     neck_on_axis: bool | None = None
     pelvis_follows_torso: bool | None = None
     ankle_model: bool | None = None
@@ -123,6 +124,14 @@ class FitConfig:
     pelvis_yaw_from_hull: bool | None = None
 
     def __post_init__(self):
+        if isinstance(self.feet, dict):                 # the [fit.feet] table of config.toml
+            allowed = {f.name for f in fields(HullFeetSettings)}
+            bad = sorted(set(self.feet) - allowed)
+            if bad:
+                raise ValueError(f"[fit.feet] has unknown keys {bad}; expected some of {sorted(allowed)}")
+            object.__setattr__(self, "feet", HullFeetSettings(**self.feet))
+        if not isinstance(self.feet, HullFeetSettings):
+            raise ValueError(f"fit feet: expected a HullFeetSettings or a table, got {self.feet!r}")
         if self.mode not in MODES:
             raise ValueError(f"fit mode: expected one of {MODES}, got {self.mode!r}")
         for name, low in (("samples", 2), ("angles", 1), ("min_torso_voxels", 3)):
@@ -304,7 +313,7 @@ class SkeletonFitter:
         self.offsets = np.linspace(-s, s, config.angles) if config.angles > 1 else np.zeros(1)
         self.state: FitState | None = None
         self._last_features: np.ndarray | None = None
-        self._feet = HullFeet(grid, dims.height) if config.uses("feet_from_hull") else None
+        self._feet = HullFeet(grid, dims.height, config.feet) if config.uses("feet_from_hull") else None
         #: after each fit: features (5, 3) the fit put elsewhere than tracked, for the pipeline
         #: to pass back to the trackers (NaN rows elsewhere): feet the hull moved more than
         #: RELOCATE_M, hands out of reach carried with their shoulders

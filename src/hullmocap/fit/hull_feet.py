@@ -79,6 +79,19 @@ class HullFeetSettings:
     turn_on: float = 40.0
     heading_frames: float = 20.0
 
+    def __post_init__(self):
+        ranges = {"slab": (0.01, 1.0), "min_volume": (0.0, 0.1), "sole": (0.0, 0.5),
+                  "near": (0.0, 1.0), "merged": (1.0, 10.0), "horizon": (0.0, 1e4),
+                  "coast": (0, 1000), "feet_height": (0.0, 1.0), "lateral": (0.0, 1e3),
+                  "hand_sole": (0.0, 1.0), "leg_share": (0.0, 1.0), "leg_weight": (0.0, 1e3),
+                  "turn_on": (0.0, 180.0), "heading_frames": (1.0, 1e4)}
+        for name, (lo, hi) in ranges.items():
+            v = getattr(self, name)
+            kind = int if name == "coast" else (int, float)
+            if isinstance(v, bool) or not isinstance(v, kind) or not lo <= v <= hi:
+                raise ValueError(f"fit feet {name}: expected {'an integer' if kind is int else 'a number'} "
+                                 f"in [{lo}, {hi}], got {v!r}")
+
 
 @dataclass
 class FootComponent:
