@@ -183,81 +183,24 @@ def calibrate_rig(detections: Mapping[str, Any], board, cameras=None, *,
     _check_sizes(cams, det_sizes, views)
 
     # 1. board pose per view
-    T_cam_board = {}
-    for key, (ids, uv) in sorted(views.items()):
-        T, err = board_pose(cams[key[0]], obj[ids], uv)
-        if T is None or err > outlier_px:
-            dropped.append(f"camera {names[key[0]]!r}, frame {key[1]}: no board pose fits "
-                           f"(PnP RMS {err:.2f} px)")
-            continue
-        T_cam_board[key] = T
-    views = {k: v for k, v in views.items() if k in T_cam_board}
+    views, T_cam_board = _board_poses(views, cams, obj, names, outlier_px, dropped)
     _check_seen(views, counts, names)
     if symmetric is None:
         symmetric = bool(getattr(board, "symmetric", False))
     renumbered = []
     if symmetric:
         renumbered = _resolve_symmetric(views, T_cam_board, obj, names)
-
     # 2. camera graph, initial camera and board poses
-    by_frame = _by_frame(views)
-    shared = _shared_frames(by_frame, len(names))
-    _check_connected(shared, names)
-    T_cam_ref = _chain(shared, T_cam_board, by_frame, ref)
-    for f in floors:
-        if f not in by_frame:
-            raise RigCalibrationError(
-                f"floor frame {f}: no camera detected the board there (or its views were "
-                f"dropped); frames with detections: {_ranges(sorted(by_frame))}")
-    T_ref_board = {f: _mean_pose([_inv(T_cam_ref[c]) @ T_cam_board[(c, f)] for c in cs])
-                   for f, cs in by_frame.items()}
-
+    shared, T_cam_ref, T_ref_board = _initial_poses(views, T_cam_board, ref, floors, names)
     # 3. bundle adjustment, again without the outlier views if there are any
-    obs = dict(views)
-    for attempt in range(2):
-        frames = sorted(f for f, cs in _by_frame(obs).items()
-                        if len(cs) >= 2 or refine_intrinsics or f in floors)
-        _check_seen({k: None for k in obs if k[1] in frames}, counts, names)
-        prob = BundleProblem(cams, ref, frames, obs, obj, refine_intrinsics)
-        x = adjust(prob, prob.pack(T_cam_ref, T_ref_board), loss, f_scale_px)
-        T_cam_ref, fitted, intr = prob.poses(x)
-        T_ref_board.update(fitted)
-        res = prob.residuals(x)
-        vrms = prob.view_rms(res)
-        bad = [(k, e) for k, e in zip(prob.keys, vrms) if e > outlier_px]
-        if not bad or attempt == 1:
-            break
-        for k, e in bad:
-            dropped.append(f"camera {names[k[0]]!r}, frame {k[1]}: RMS {e:.2f} px after the "
-                           f"adjustment (outlier_px {outlier_px:g})")
-            del obs[k]
-        lost = [f for f in floors if f not in _by_frame(obs)]
-        if lost:
-            raise RigCalibrationError(f"floor frame {lost[0]}: every view of it was dropped as "
-                                      "an outlier (see the dropped views)")
-        _check_connected(_shared_frames(_by_frame(obs), len(names)), names)
-
+    prob, x, T_cam_ref, intr, frames = _adjust_rig(
+        cams, ref, views, obj, T_cam_ref, T_ref_board, counts, names, floors, refine_intrinsics,
+        loss, f_scale_px, outlier_px, dropped)
+    res = prob.residuals(x)
+    vrms = prob.view_rms(res)
     # 4. the world frame, and the cameras in it
-    if floors:
-        T_ref_world = _floor_world(obj, [T_ref_board[f] for f in floors])
-        world = (f"the board on the floor in frame {floors[0]}: origin at its corner 0, x along "
-                 "its rows, z up, metres")
-        if len(floors) > 1:
-            world += f"; floor plane through the boards of frames {', '.join(map(str, floors))}"
-    else:
-        T_ref_world = np.eye(4)
-        world = (f"camera {names[ref]!r}: origin at its centre, its axes (z forward, y down), "
-                 "metres; not Z up (no floor frame; hullmocap calibrate align re-aligns it)")
-    out = []
-    for c, cam in enumerate(cams):
-        K, dist = cam.K, cam.dist
-        if refine_intrinsics:
-            K = np.array([[intr[c, 0], 0, intr[c, 2]], [0, intr[c, 1], intr[c, 3]], [0, 0, 1]])
-            dist = prob.dist[c].copy()
-            dist[:2] = intr[c, 4:6]
-        E = T_cam_ref[c] @ T_ref_world
-        out.append(Camera(cam.name, K, dist, cam.size, E[:3, :3], E[:3, 3]))
-    rig = Rig(tuple(out))
+    T_ref_world, world = _world_frame(obj, T_ref_board, floors, names[ref])
+    rig = _rig_in_world(cams, T_cam_ref, T_ref_world, prob, intr if refine_intrinsics else None)
     if floors and np.any(rig.centers[:, 2] < 0):
         log.warning("cameras %s are below the floor: does the board in frame %d lie printed "
                     "side up?", ", ".join(c.name for c in rig if c.center[2] < 0), floors[0])
@@ -272,6 +215,103 @@ def calibrate_rig(detections: Mapping[str, Any], board, cameras=None, *,
         frames=tuple(frames), world_from_board={f: W @ T_ref_board[f] for f in frames},
         view_rms_px={(names[k[0]], k[1]): float(e) for k, e in zip(prob.keys, vrms)},
         world=world, dropped=tuple(dropped), pair_views=pairs, renumbered=tuple(renumbered))
+
+
+# -- the steps --------------------------------------------------------------------------------
+
+def _board_poses(views, cams, obj, names, outlier_px: float, dropped: list[str]):
+    """Step 1: each view's camera_from_board (4, 4) by PnP; the views without one that fits
+    within ``outlier_px`` are dropped (the reasons appended to ``dropped``). Returns (the
+    views kept, their poses by (camera, frame))."""
+    T_cam_board = {}
+    for key, (ids, uv) in sorted(views.items()):
+        T, err = board_pose(cams[key[0]], obj[ids], uv)
+        if T is None or err > outlier_px:
+            dropped.append(f"camera {names[key[0]]!r}, frame {key[1]}: no board pose fits "
+                           f"(PnP RMS {err:.2f} px)")
+            continue
+        T_cam_board[key] = T
+    return {k: v for k, v in views.items() if k in T_cam_board}, T_cam_board
+
+
+def _initial_poses(views, T_cam_board, ref: int, floors, names):
+    """Step 2: the camera graph (views shared, (C, C)), each camera's camera_from_ref (4, 4)
+    chained through it, and each frame's ref_from_board (4, 4), the mean over the cameras
+    that saw it. Raises RigCalibrationError for cameras not connected to the others, or a
+    floor frame no camera saw."""
+    by_frame = _by_frame(views)
+    shared = _shared_frames(by_frame, len(names))
+    _check_connected(shared, names)
+    T_cam_ref = _chain(shared, T_cam_board, by_frame, ref)
+    for f in floors:
+        if f not in by_frame:
+            raise RigCalibrationError(
+                f"floor frame {f}: no camera detected the board there (or its views were "
+                f"dropped); frames with detections: {_ranges(sorted(by_frame))}")
+    T_ref_board = {f: _mean_pose([_inv(T_cam_ref[c]) @ T_cam_board[(c, f)] for c in cs])
+                   for f, cs in by_frame.items()}
+    return shared, T_cam_ref, T_ref_board
+
+
+def _adjust_rig(cams, ref: int, views, obj, T_cam_ref, T_ref_board, counts, names, floors,
+                refine_intrinsics: bool, loss: str, f_scale_px: float, outlier_px: float,
+                dropped: list[str]):
+    """Step 3: the bundle adjustment, repeated once without the views whose RMS exceeds
+    ``outlier_px`` (the reasons appended to ``dropped``); ``T_ref_board`` is updated in place.
+    Returns (the problem, its solution, camera_from_ref per camera, the intrinsics
+    (C, 6) fx fy cx cy k1 k2, the frames adjusted)."""
+    obs = dict(views)
+    for attempt in range(2):
+        frames = sorted(f for f, cs in _by_frame(obs).items()
+                        if len(cs) >= 2 or refine_intrinsics or f in floors)
+        _check_seen({k: None for k in obs if k[1] in frames}, counts, names)
+        prob = BundleProblem(cams, ref, frames, obs, obj, refine_intrinsics)
+        x = adjust(prob, prob.pack(T_cam_ref, T_ref_board), loss, f_scale_px)
+        T_cam_ref, fitted, intr = prob.poses(x)
+        T_ref_board.update(fitted)
+        vrms = prob.view_rms(prob.residuals(x))
+        bad = [(k, e) for k, e in zip(prob.keys, vrms) if e > outlier_px]
+        if not bad or attempt == 1:
+            break
+        for k, e in bad:
+            dropped.append(f"camera {names[k[0]]!r}, frame {k[1]}: RMS {e:.2f} px after the "
+                           f"adjustment (outlier_px {outlier_px:g})")
+            del obs[k]
+        lost = [f for f in floors if f not in _by_frame(obs)]
+        if lost:
+            raise RigCalibrationError(f"floor frame {lost[0]}: every view of it was dropped as "
+                                      "an outlier (see the dropped views)")
+        _check_connected(_shared_frames(_by_frame(obs), len(names)), names)
+    return prob, x, T_cam_ref, intr, frames
+
+
+def _world_frame(obj, T_ref_board, floors, ref_name: str) -> tuple[np.ndarray, str]:
+    """Step 4: ref_from_world (4, 4), from the board on the floor in ``floors`` or, without
+    any, the reference camera's own frame; and the world's description."""
+    if floors:
+        T_ref_world = _floor_world(obj, [T_ref_board[f] for f in floors])
+        world = (f"the board on the floor in frame {floors[0]}: origin at its corner 0, x along "
+                 "its rows, z up, metres")
+        if len(floors) > 1:
+            world += f"; floor plane through the boards of frames {', '.join(map(str, floors))}"
+        return T_ref_world, world
+    return np.eye(4), (f"camera {ref_name!r}: origin at its centre, its axes (z forward, y down), "
+                       "metres; not Z up (no floor frame; hullmocap calibrate align re-aligns it)")
+
+
+def _rig_in_world(cams, T_cam_ref, T_ref_world, prob: BundleProblem, intr) -> Rig:
+    """The cameras with their extrinsics in the world, and the adjusted intrinsics ``intr``
+    (C, 6) where given (else their own)."""
+    out = []
+    for c, cam in enumerate(cams):
+        K, dist = cam.K, cam.dist
+        if intr is not None:
+            K = np.array([[intr[c, 0], 0, intr[c, 2]], [0, intr[c, 1], intr[c, 3]], [0, 0, 1]])
+            dist = prob.dist[c].copy()
+            dist[:2] = intr[c, 4:6]
+        E = T_cam_ref[c] @ T_ref_world
+        out.append(Camera(cam.name, K, dist, cam.size, E[:3, :3], E[:3, 3]))
+    return Rig(tuple(out))
 
 
 # -- inputs -----------------------------------------------------------------------------------

@@ -549,257 +549,299 @@ def _select_frames(e_ref: np.ndarray, offsets: Mapping[str, int], n_frames: Mapp
     return sorted(chosen)
 
 
-def _stage2(names, consistency: _Consistency, masks: dict[str, _Masks], curves: _PairCurves,
-            e_ref: np.ndarray, offsets1: dict[str, int], conf1: dict[str, float],
-            n_frames: dict[str, int], max_lag: int, cfg: SyncConfig,
-            periods: Mapping[str, tuple[float, int | None]] | None = None):
-    """Offsets and confidences by silhouette consistency (module docstring and docs/sync.md).
-    ``periods``: each camera's (periodicity, period) for the period moves.
+class _Refinement:
+    """Stage 2: offsets and confidences by silhouette consistency (module docstring and
+    docs/sync.md), from stage 1's ``offsets1`` and confidences ``conf1``. ``periods``: each
+    camera's (periodicity, period) for the period moves.
 
-    Returns (offsets, confidence, frame_conf, peak_conf, explained)."""
-    ref, M, R, sep = names[0], max_lag, cfg.refine_radius, cfg.min_separation
-    index = {c: i for i, c in enumerate(names)}
-    inside = lambda o: -M <= o <= M  # noqa: E731
-    step = 2 * R + 1
-    grid = sorted(set(range(0, M + 1, step)) | {-o for o in range(0, M + 1, step)})
-    state: dict[str, Any] = {}
+    :meth:`run` places the cameras (:meth:`place_all`), tries the period moves
+    (:meth:`period_moves`), polishes by +-1 frame (:meth:`polish`) and measures the
+    confidence (:meth:`confidences`). The frames scored are chosen by :meth:`use_frames`:
+    ``frames`` for choosing the offsets, ``held`` held out for the confidence; ``need`` the
+    frames a score takes."""
 
-    def prior(configs: Sequence[Mapping[str, int]]) -> np.ndarray:
+    def __init__(self, names, consistency: _Consistency, masks: dict[str, _Masks],
+                 curves: _PairCurves, e_ref: np.ndarray, offsets1: dict[str, int],
+                 conf1: dict[str, float], n_frames: dict[str, int], max_lag: int, cfg: SyncConfig,
+                 periods: Mapping[str, tuple[float, int | None]] | None = None):
+        self.names, self.consistency, self.masks, self.curves = names, consistency, masks, curves
+        self.e_ref, self.offsets1, self.conf1, self.n_frames = e_ref, offsets1, conf1, n_frames
+        self.cfg, self.periods = cfg, periods or {}
+        self.ref, self.M, self.R, self.sep = names[0], max_lag, cfg.refine_radius, cfg.min_separation
+        self.index = {c: i for i, c in enumerate(names)}
+        step = 2 * self.R + 1
+        self.grid = sorted(set(range(0, self.M + 1, step)) | {-o for o in range(0, self.M + 1, step)})
+        self.frames: list[int] | None = None
+        self.held: list[int] = []
+        self.need = 2
+        self.shifts = sorted({s * p for c, (r, p) in self.periods.items()
+                              if p is not None and r >= cfg.period_moves and p >= 2 * self.sep
+                              for s in (-1, 1)})
+
+    def inside(self, o: int) -> bool:
+        return -self.M <= o <= self.M
+
+    # -- scoring --------------------------------------------------------------------------
+    def prior(self, configs: Sequence[Mapping[str, int]]) -> np.ndarray:
         """Stage 1's say on each configuration: ``-energy_weight`` times the mean pair
         correlation of the motion energies at its offsets (added to the scores, so that where
         the silhouettes cannot tell offsets apart, the motion energies decide)."""
-        pairs = list(itertools.combinations(names, 2))
+        M = self.M
+        pairs = list(itertools.combinations(self.names, 2))
         out = np.zeros(len(configs))
         for i, offs in enumerate(configs):
-            r = [curves.curves[a, b][offs[b] - offs[a] + 2 * M] for a, b in pairs]
+            r = [self.curves.curves[a, b][offs[b] - offs[a] + 2 * M] for a, b in pairs]
             r = [v for v in r if np.isfinite(v)]
-            out[i] = -cfg.energy_weight * (float(np.mean(r)) if r else 0.0)
+            out[i] = -self.cfg.energy_weight * (float(np.mean(r)) if r else 0.0)
         return out
 
-    def use_frames(offs: Mapping[str, int], count: int, spacing: int = 2) -> bool:
+    def use_frames(self, offs: Mapping[str, int], count: int, spacing: int = 2) -> bool:
         """Score the frames of strongest motion that every camera has at ``offs``: twice
         ``count`` of them, alternately for choosing the offsets and, held out, for the
         confidence. Returns whether they changed."""
-        both = _select_frames(e_ref, offs, n_frames, 2 * count, spacing)
+        both = _select_frames(self.e_ref, offs, self.n_frames, 2 * count, spacing)
         frames, held = both[::2], both[1::2]
-        changed = frames != state.get("frames")
-        state.update(frames=frames, held=held, need=max(2, len(frames) // 2))
-        masks[ref].load(both)
+        changed = frames != self.frames
+        self.frames, self.held, self.need = frames, held, max(2, len(frames) // 2)
+        self.masks[self.ref].load(both)
         return changed
 
-    def losses(cams: Sequence[str], configs: Sequence[Mapping[str, int]],
-               held: bool = False) -> np.ndarray:
+    def losses(self, cams: Sequence[str], configs: Sequence[Mapping[str, int]],
+               held: bool = False, frames: Sequence[int] | None = None) -> np.ndarray:
         """(frames, configs): each frame's loss (see _scores) for configurations of offsets of
-        ``cams``; NaN where a camera lacks the frame. ``held``: on the held-out frames."""
-        frames = state["held" if held else "frames"]
+        ``cams``; NaN where a camera lacks the frame. ``held``: on the held-out frames;
+        ``frames``: on these instead."""
+        if frames is None:
+            frames = self.held if held else self.frames
         L = np.full((len(frames), len(configs)), np.nan)
         for c in cams:
-            masks[c].load({k + offs[c] for k in frames for offs in configs})
-        ids = [index[c] for c in cams]
+            self.masks[c].load({k + offs[c] for k in frames for offs in configs})
+        ids = [self.index[c] for c in cams]
         for col, offs in enumerate(configs):
             for r, k in enumerate(frames):
-                got = [masks[c].get(k + offs[c]) for c in cams]
+                got = [self.masks[c].get(k + offs[c]) for c in cams]
                 if all(g is not None for g in got):
-                    u, t = consistency.unexplained(ids, [g[0] for g in got], [g[1] for g in got])
-                    L[r, col] = _frame_loss(u / t, cfg) if t > 0 else np.nan
+                    u, t = self.consistency.unexplained(ids, [g[0] for g in got], [g[1] for g in got])
+                    L[r, col] = _frame_loss(u / t, self.cfg) if t > 0 else np.nan
         return L
 
-    def evaluate(cams: Sequence[str], configs: Sequence[Mapping[str, int]]) -> list[float]:
-        return _scores(losses(cams, configs), state["need"])
+    def evaluate(self, cams: Sequence[str], configs: Sequence[Mapping[str, int]]) -> list[float]:
+        return _scores(self.losses(cams, configs), self.need)
 
-    def keep_near(offs: Mapping[str, int]) -> None:
+    def keep_near(self, offs: Mapping[str, int]) -> None:
         for c, o in offs.items():
-            masks[c].keep(k + o + d for k in state["frames"] + state["held"]
-                          for d in (-1, 0, 1))
+            self.masks[c].keep(k + o + d for k in self.frames + self.held for d in (-1, 0, 1))
 
-    def candidates(cam: str, fixed: Mapping[str, int], against: Sequence[str]) -> list[int]:
+    # -- placement ------------------------------------------------------------------------
+    def candidates(self, cam: str, fixed: Mapping[str, int], against: Sequence[str]) -> list[int]:
         """Coarse candidates of ``cam``: the stage-1 peaks of its correlation with the cameras
         ``against``, its stage-1 offset and every 2R+1 frames of the range, so that every
         offset is within R of one."""
-        curve = curves.joint(cam, fixed, against)
-        peaks = {i - M for i in _local_maxima(curve, cfg.candidate_peaks)} | {offsets1[cam]}
-        return sorted(peaks | set(grid))
+        curve = self.curves.joint(cam, fixed, against)
+        peaks = {i - self.M for i in _local_maxima(curve, self.cfg.candidate_peaks)} | {self.offsets1[cam]}
+        return sorted(peaks | set(self.grid))
 
-    def place(cams: Sequence[str], fixed: Mapping[str, int], coarse: Mapping[str, list[int]],
+    def place(self, cams: Sequence[str], fixed: Mapping[str, int], coarse: Mapping[str, list[int]],
               starts: int = 1) -> tuple[dict[str, int], float]:
         """Best offsets of ``cams`` (jointly) against the cameras in ``fixed``: every
         combination of their coarse candidates, then every combination within +-R of the best
         ``starts`` of them. Returns (offsets, contrast: 1 - best / next best score)."""
+        R = self.R
         combos = [dict(zip(cams, c)) for c in itertools.product(*(coarse[c] for c in cams))]
         group = list(fixed) + list(cams)
-        found = evaluate(group, [{**fixed, **c} for c in combos])
+        found = self.evaluate(group, [{**fixed, **c} for c in combos])
         fine: list[dict[str, int]] = []
         for i in sorted(range(len(combos)), key=lambda i: found[i])[:starts]:
             for c in itertools.product(*(range(combos[i][x] - R, combos[i][x] + R + 1)
                                          for x in cams)):
-                if all(inside(o) for o in c) and dict(zip(cams, c)) not in fine:
+                if all(self.inside(o) for o in c) and dict(zip(cams, c)) not in fine:
                     fine.append(dict(zip(cams, c)))
-        found = evaluate(group, [{**fixed, **c} for c in fine])
+        found = self.evaluate(group, [{**fixed, **c} for c in fine])
         best = min(range(len(fine)), key=lambda i: (found[i], sum(
-            abs(fine[i][c] - offsets1[c]) for c in cams)))
+            abs(fine[i][c] - self.offsets1[c]) for c in cams)))
         near = min((v for i, v in enumerate(found) if i != best), default=math.inf)
         log.debug("sync stage 2: %s against %s: %s (score %.4f, next %.4f)", list(cams),
                   list(fixed), fine[best], found[best], near)
         return fine[best], _gain(found[best], near)
 
-    def replace_each(offsets: dict[str, int]) -> dict[str, int]:
+    def replace_each(self, offsets: dict[str, int]) -> dict[str, int]:
         """Each camera placed again against all the others, until none moves."""
+        names = self.names
         for _ in range(2 if len(names) > 2 else 0):
             moved = False
             for cam in names[1:]:
                 others = {c: o for c, o in offsets.items() if c != cam}
-                found, _ = place((cam,), others, {cam: candidates(cam, others, list(others))},
-                                 starts=2)
+                found, _ = self.place((cam,), others,
+                                      {cam: self.candidates(cam, others, list(others))}, starts=2)
                 if found[cam] != offsets[cam]:
                     log.info("sync: %s re-placed from %+d to %+d", cam, offsets[cam], found[cam])
                     offsets[cam], moved = found[cam], True
-                keep_near(offsets)
+                self.keep_near(offsets)
             if not moved:
                 break
         return offsets
 
-    # 1. placement: first the two cameras that, with the reference, see the scene from the
-    #    most different directions (two views alone cannot see motion along their epipolar
-    #    lines, and a camera facing another sees a mirror image), jointly; then one by one the
-    #    camera whose best offset stands out most; then each again against all others. The
-    #    scored frames are chosen for the stage-1 offsets and chosen again (then the cameras
-    #    placed again) for the offsets found.
-    use_frames(offsets1, cfg.refine_frames)
-    offsets, left = {ref: 0}, list(names[1:])
-    if len(left) >= 2:
-        axes = {c: consistency.axes[index[c]] for c in names}
-        spread = lambda a, b: min(  # noqa: E731
-            np.linalg.norm(np.cross(axes[x], axes[y])) for x, y in ((ref, a), (ref, b), (a, b)))
-        first = max(itertools.combinations(left, 2), key=lambda ab: spread(*ab))
-    else:
-        first = (left[0],)
-    if len(first) == 2:   # the first camera's few best offsets against the reference alone
-        a, b = first          # (two views: weak), then both together over the whole range
-        coarse = candidates(a, offsets, [ref])
-        pair = evaluate([ref, a], [{ref: 0, a: o} for o in coarse])
-        coarse_a = [coarse[i] for i in sorted(range(len(coarse)), key=lambda i: pair[i])[:3]]
-        found, _ = place(first, offsets, {a: coarse_a, b: candidates(b, offsets, [ref])})
-    else:
-        found, _ = place(first, offsets, {first[0]: candidates(first[0], offsets, [ref])})
-    offsets.update(found)
-    left = [c for c in left if c not in first]
-    keep_near(offsets)
-    while left:
-        rounds = {c: place((c,), offsets, {c: candidates(c, offsets, list(offsets))}, starts=2)
-                  for c in left}
-        cam = max(left, key=lambda c: (rounds[c][1], conf1[c]))
-        offsets.update(rounds[cam][0])
-        left.remove(cam)
-        keep_near(offsets)          # the others' candidates stay cached for the next round
-    offsets = replace_each(offsets)
-    if use_frames(offsets, cfg.refine_frames):
-        offsets = replace_each(offsets)
-        keep_near(offsets)
-    # 1b. period moves: in a motion that nearly repeats (a walk), several cameras can end up a
-    #     whole cycle off together, where none can move back alone (the others hold it); every
-    #     group of cameras is tried a period (any camera's) earlier and later, together
-    shifts = sorted({s * p for c, (r, p) in (periods or {}).items()
-                     if p is not None and r >= cfg.period_moves and p >= 2 * sep for s in (-1, 1)})
+    def place_all(self) -> dict[str, int]:
+        """First the two cameras that, with the reference, see the scene from the most
+        different directions (two views alone cannot see motion along their epipolar lines,
+        and a camera facing another sees a mirror image), jointly; then one by one the camera
+        whose best offset stands out most; then each again against all others. The scored
+        frames are chosen for the stage-1 offsets and chosen again (then the cameras placed
+        again) for the offsets found."""
+        names, ref, cfg = self.names, self.ref, self.cfg
+        self.use_frames(self.offsets1, cfg.refine_frames)
+        offsets, left = {ref: 0}, list(names[1:])
+        if len(left) >= 2:
+            axes = {c: self.consistency.axes[self.index[c]] for c in names}
+            spread = lambda a, b: min(  # noqa: E731
+                np.linalg.norm(np.cross(axes[x], axes[y])) for x, y in ((ref, a), (ref, b), (a, b)))
+            first = max(itertools.combinations(left, 2), key=lambda ab: spread(*ab))
+        else:
+            first = (left[0],)
+        if len(first) == 2:   # the first camera's few best offsets against the reference alone
+            a, b = first          # (two views: weak), then both together over the whole range
+            coarse = self.candidates(a, offsets, [ref])
+            pair = self.evaluate([ref, a], [{ref: 0, a: o} for o in coarse])
+            coarse_a = [coarse[i] for i in sorted(range(len(coarse)), key=lambda i: pair[i])[:3]]
+            found, _ = self.place(first, offsets, {a: coarse_a, b: self.candidates(b, offsets, [ref])})
+        else:
+            found, _ = self.place(first, offsets, {first[0]: self.candidates(first[0], offsets, [ref])})
+        offsets.update(found)
+        left = [c for c in left if c not in first]
+        self.keep_near(offsets)
+        while left:
+            rounds = {c: self.place((c,), offsets, {c: self.candidates(c, offsets, list(offsets))},
+                                    starts=2)
+                      for c in left}
+            cam = max(left, key=lambda c: (rounds[c][1], self.conf1[c]))
+            offsets.update(rounds[cam][0])
+            left.remove(cam)
+            self.keep_near(offsets)          # the others' candidates stay cached for the next round
+        offsets = self.replace_each(offsets)
+        if self.use_frames(offsets, cfg.refine_frames):
+            offsets = self.replace_each(offsets)
+            self.keep_near(offsets)
+        return offsets
 
-    def period_configs(offs: Mapping[str, int]) -> list[dict[str, int]]:
-        others = names[1:]
+    # -- period moves ---------------------------------------------------------------------
+    def period_configs(self, offs: Mapping[str, int]) -> list[dict[str, int]]:
+        """Every group of cameras moved a period (any camera's) earlier and later, together."""
+        others = self.names[1:]
         groups = [g for k in range(1, len(others) + 1) for g in itertools.combinations(others, k)] \
             if len(others) <= 4 else [(c,) for c in others] + [tuple(others)]
         out = []
-        for d in shifts:
+        for d in self.shifts:
             for g in groups:
                 cfg_ = {**offs, **{c: offs[c] + d for c in g}}
-                if all(inside(o) for o in cfg_.values()) and cfg_ not in out:
+                if all(self.inside(o) for o in cfg_.values()) and cfg_ not in out:
                     out.append(cfg_)
         return out
 
-    def versus(a: Mapping[str, int], b: Mapping[str, int]) -> tuple[float, float]:
+    def versus(self, a: Mapping[str, int], b: Mapping[str, int]) -> tuple[float, float]:
         """Scores (with the prior) of configurations a and b on frames both have (the frames
         chosen for a alone may be missing from b's videos)."""
-        both_n = {(c, i): n_frames[c] for c in names for i in (0, 1)}
+        names, cfg = self.names, self.cfg
+        both_n = {(c, i): self.n_frames[c] for c in names for i in (0, 1)}
         both_o = {**{(c, 0): a[c] for c in names}, **{(c, 1): b[c] for c in names}}
-        frames = _select_frames(e_ref, both_o, both_n, cfg.refine_frames)
+        frames = _select_frames(self.e_ref, both_o, both_n, cfg.refine_frames)
         if len(frames) < max(4, cfg.refine_frames // 2):
             return 0.0, math.inf
-        saved = state["frames"]
-        state["frames"] = frames
-        try:
-            sa, sb = _scores(losses(names, [a, b]), max(2, len(frames) // 2))
-        finally:
-            state["frames"] = saved
-        pa, pb = prior([a, b])
+        sa, sb = _scores(self.losses(names, [a, b], frames=frames), max(2, len(frames) // 2))
+        pa, pb = self.prior([a, b])
         return sa + pa, sb + pb
 
-    for _ in range(2):
-        scored = [(versus(offsets, m), m) for m in period_configs(offsets)]
-        scored = [(sb - sa, m) for (sa, sb), m in scored if sb < sa - 1e-9]
-        if not scored:
-            break
-        move = min(scored, key=lambda x: x[0])[1]
-        log.info("sync: period move %s", {c: move[c] - offsets[c] for c in names
-                                          if move[c] != offsets[c]})
-        offsets = replace_each(dict(move))
-        use_frames(offsets, cfg.refine_frames)
-        keep_near(offsets)
-    # 2. polish: every camera (the reference too, by moving all others) by +-1 frame; jointly
-    #    (all 3^(C-1) combinations) up to 5 cameras, else one camera at a time; on more
-    #    frames (`polish_frames`), since +-1 frame is a small difference among segmentation
-    #    errors (a limb missing in one camera for a few frames)
-    use_frames(offsets, cfg.polish_frames, spacing=1)
-    for _ in range(4):
-        if len(names) <= 5:
-            configs = [{ref: 0, **{c: offsets[c] + d for c, d in zip(names[1:], move)}}
-                       for move in itertools.product((-1, 0, 1), repeat=len(names) - 1)]
-        else:
-            configs = [dict(offsets)] + [{**offsets, c: offsets[c] + d} for c in names[1:]
-                                         for d in (-1, 1)] + \
-                [{ref: 0, **{c: offsets[c] + d for c in names[1:]}} for d in (-1, 1)]
-        configs = [c for c in configs if all(inside(o) for o in c.values())]
-        L = losses(names, configs)
-        found = list(np.array(_scores(L, state["need"])) + prior(configs))
-        best = min(range(len(configs)), key=lambda i: (found[i], configs[i] != offsets))
-        if configs[best] == offsets:
-            break
-        log.info("sync: final pass moved %s", {c: configs[best][c] - offsets[c] for c in names
-                                               if configs[best][c] != offsets[c]})
-        offsets = dict(configs[best])
-        keep_near(offsets)
-    final = configs.index(offsets)
-    score = _scores(L[:, [final]], state["need"])[0]
-    explained = max(0.0, 1.0 - score) if math.isfinite(score) else 0.0
-    # 3. confidence: bootstrap support on the held-out frames, silhouettes only (no prior).
-    #    The frames are resampled; each time, the configuration that explains the silhouettes
-    #    best is found among the polish's (+-1 frame) and, per camera, its alternatives at
-    #    least `sep` frames away. A camera's confidence is the share of resamples whose winner,
-    #    alone, gives it the offset found (relative to the reference); frame_conf and peak_conf
-    #    are the same among the +-1 configurations only and against the alternatives only.
-    rng = np.random.default_rng(0)
-    held = state["held"]
-    need = max(2, len(held) // 2)
-    resamples = rng.integers(0, len(held), size=(cfg.bootstrap, len(held)))
-    L = losses(names, configs, held=True)
-    frame_conf, peak_conf, confidence = {ref: 1.0}, {ref: 1.0}, {ref: 1.0}
-    for cam in names[1:]:
-        now = offsets[cam]
-        curve = curves.joint(cam, offsets, names)
-        alts = {i - M for i in _local_maxima(curve, cfg.candidate_peaks + 1)} | set(grid) | \
-            set(range(now - sep - 2 * R, now + sep + 2 * R + 1))
-        alts = sorted(o for o in alts if inside(o) and abs(o - now) >= sep)
-        alt_configs = [{**offsets, cam: o} for o in alts] + [
-            c for c in period_configs(offsets) if abs(c[cam] - now) >= sep]
-        L_alt = losses(names, alt_configs, held=True)
-        mine = [c[cam] == now for c in configs]
-        frame_conf[cam] = _support(L, mine, resamples, need)
-        peak_conf[cam] = _support(np.column_stack([L[:, final], L_alt]),
-                                  [True] + [False] * len(alt_configs), resamples, need)
-        confidence[cam] = _support(np.column_stack([L, L_alt]), mine + [False] * len(alt_configs),
-                                   resamples, need)
-        # both doubts must be settled: with other cameras moved by a frame, the camera's
-        # offset can beat its alternatives more often than at the offsets found (a walk: the
-        # others a frame off), so the combined support must not exceed either part
-        confidence[cam] = min(confidence[cam], frame_conf[cam], peak_conf[cam])
-        keep_near(offsets)
-    return offsets, confidence, frame_conf, peak_conf, explained
+    def period_moves(self, offsets: dict[str, int]) -> dict[str, int]:
+        """In a motion that nearly repeats (a walk), several cameras can end up a whole cycle
+        off together, where none can move back alone (the others hold it): every group of
+        cameras is tried a period earlier and later, together."""
+        for _ in range(2):
+            scored = [(self.versus(offsets, m), m) for m in self.period_configs(offsets)]
+            scored = [(sb - sa, m) for (sa, sb), m in scored if sb < sa - 1e-9]
+            if not scored:
+                break
+            move = min(scored, key=lambda x: x[0])[1]
+            log.info("sync: period move %s", {c: move[c] - offsets[c] for c in self.names
+                                              if move[c] != offsets[c]})
+            offsets = self.replace_each(dict(move))
+            self.use_frames(offsets, self.cfg.refine_frames)
+            self.keep_near(offsets)
+        return offsets
+
+    # -- polish and confidence ------------------------------------------------------------
+    def polish(self, offsets: dict[str, int]):
+        """Every camera (the reference too, by moving all others) by +-1 frame; jointly (all
+        3^(C-1) combinations) up to 5 cameras, else one camera at a time; on more frames
+        (``polish_frames``), since +-1 frame is a small difference among segmentation errors
+        (a limb missing in one camera for a few frames). Returns (offsets, the configurations
+        of the last pass, their losses (frames, configs))."""
+        names, ref = self.names, self.ref
+        self.use_frames(offsets, self.cfg.polish_frames, spacing=1)
+        for _ in range(4):
+            if len(names) <= 5:
+                configs = [{ref: 0, **{c: offsets[c] + d for c, d in zip(names[1:], move)}}
+                           for move in itertools.product((-1, 0, 1), repeat=len(names) - 1)]
+            else:
+                configs = [dict(offsets)] + [{**offsets, c: offsets[c] + d} for c in names[1:]
+                                             for d in (-1, 1)] + \
+                    [{ref: 0, **{c: offsets[c] + d for c in names[1:]}} for d in (-1, 1)]
+            configs = [c for c in configs if all(self.inside(o) for o in c.values())]
+            L = self.losses(names, configs)
+            found = list(np.array(_scores(L, self.need)) + self.prior(configs))
+            best = min(range(len(configs)), key=lambda i: (found[i], configs[i] != offsets))
+            if configs[best] == offsets:
+                break
+            log.info("sync: final pass moved %s", {c: configs[best][c] - offsets[c] for c in names
+                                                   if configs[best][c] != offsets[c]})
+            offsets = dict(configs[best])
+            self.keep_near(offsets)
+        return offsets, configs, L
+
+    def confidences(self, offsets: dict[str, int], configs: list[dict[str, int]]):
+        """Bootstrap support on the held-out frames, silhouettes only (no prior). The frames
+        are resampled; each time, the configuration that explains the silhouettes best is
+        found among the polish's (+-1 frame) ``configs`` and, per camera, its alternatives at
+        least ``min_separation`` frames away. A camera's confidence is the share of resamples
+        whose winner, alone, gives it the offset found (relative to the reference); frame_conf
+        and peak_conf are the same among the +-1 configurations only and against the
+        alternatives only. Returns (confidence, frame_conf, peak_conf)."""
+        names, ref, M, R, sep, cfg = self.names, self.ref, self.M, self.R, self.sep, self.cfg
+        final = configs.index(offsets)
+        rng = np.random.default_rng(0)
+        held = self.held
+        need = max(2, len(held) // 2)
+        resamples = rng.integers(0, len(held), size=(cfg.bootstrap, len(held)))
+        L = self.losses(names, configs, held=True)
+        frame_conf, peak_conf, confidence = {ref: 1.0}, {ref: 1.0}, {ref: 1.0}
+        for cam in names[1:]:
+            now = offsets[cam]
+            curve = self.curves.joint(cam, offsets, names)
+            alts = {i - M for i in _local_maxima(curve, cfg.candidate_peaks + 1)} | set(self.grid) | \
+                set(range(now - sep - 2 * R, now + sep + 2 * R + 1))
+            alts = sorted(o for o in alts if self.inside(o) and abs(o - now) >= sep)
+            alt_configs = [{**offsets, cam: o} for o in alts] + [
+                c for c in self.period_configs(offsets) if abs(c[cam] - now) >= sep]
+            L_alt = self.losses(names, alt_configs, held=True)
+            mine = [c[cam] == now for c in configs]
+            frame_conf[cam] = _support(L, mine, resamples, need)
+            peak_conf[cam] = _support(np.column_stack([L[:, final], L_alt]),
+                                      [True] + [False] * len(alt_configs), resamples, need)
+            confidence[cam] = _support(np.column_stack([L, L_alt]), mine + [False] * len(alt_configs),
+                                       resamples, need)
+            # both doubts must be settled: with other cameras moved by a frame, the camera's
+            # offset can beat its alternatives more often than at the offsets found (a walk: the
+            # others a frame off), so the combined support must not exceed either part
+            confidence[cam] = min(confidence[cam], frame_conf[cam], peak_conf[cam])
+            self.keep_near(offsets)
+        return confidence, frame_conf, peak_conf
+
+    def run(self):
+        """(offsets, confidence, frame_conf, peak_conf, explained)."""
+        offsets = self.period_moves(self.place_all())
+        offsets, configs, L = self.polish(offsets)
+        score = _scores(L[:, [configs.index(offsets)]], self.need)[0]
+        explained = max(0.0, 1.0 - score) if math.isfinite(score) else 0.0
+        confidence, frame_conf, peak_conf = self.confidences(offsets, configs)
+        return offsets, confidence, frame_conf, peak_conf, explained
 
 
 def _frame_loss(f: float, cfg: SyncConfig) -> float:
@@ -952,9 +994,9 @@ def _estimate(src: _Sources, max_lag, frames, cfg: SyncConfig, silhouette, progr
                                    cfg.voxels, max_width=round(2.5 * cfg.voxels))
         masks = {c: _Masks(src.videos[c], models[c], ranges[c][0], n_frames[c], consistency, i)
                  for i, c in enumerate(names)}
-        offsets, confidence, frame_conf, peak_conf, explained = _stage2(
+        offsets, confidence, frame_conf, peak_conf, explained = _Refinement(
             names, consistency, masks, curves, signals[names[0]], off1, conf1, n_frames, M, cfg,
-            periods)
+            periods).run()
     # how nearly each camera's motion repeats (computed above); a repeating motion caps the
     # confidence of the camera's offset relative to the reference (so the reference's own
     # repetition caps all)

@@ -21,7 +21,7 @@ import numpy as np
 from scipy import ndimage, optimize
 from scipy.spatial.transform import Rotation
 
-from hullmocap.fit.fitter import FitConfig, Occupancy, SkeletonFitter
+from hullmocap.fit.fitter import FitConfig, GivenInputs, Occupancy, SkeletonFitter
 from hullmocap.skeleton.model import LIMB_JOINT_INDEX, limb_reference, limb_samples, place_limb
 
 #: the paper's Table 1 (1 GHz Athlon, 64^3 voxels, 64 cylinder samples), ms
@@ -76,7 +76,7 @@ def fit_table(d, mode: str) -> tuple[dict[str, float], float]:
     fitter.start(d.features[i0], d.hulls[i0])
     t = time.perf_counter()
     for k, f in enumerate(range(i0 + 1, len(d.features))):
-        fitter.fit(d.features[f], d.hulls[f], rho=fits[k].rho)
+        fitter.fit_given(d.features[f], d.hulls[f], GivenInputs(rho=fits[k].rho))
     given = (time.perf_counter() - t) / n * 1000
     rows["layer-1 fitting"] = max(given - rows["PCA computation"] - rows["torso segmentation"], 0.0)
     rows["whole fit (both layers, four limbs)"] = whole
@@ -106,7 +106,7 @@ class ScipyBaseline:
                 fitter.state = prev.copy()
                 frame = Rotation.from_rotvec(params[:3]).as_matrix() @ prev.torso
                 axis_point = prev.neck - 0.5 * d.scene.dims.segments.neck_pelvis * prev.torso[:, 2]
-                return fitter.fit(feats, d.hulls[f], torso=(frame, axis_point), rho=params[3:])
+                return fitter.fit_given(feats, d.hulls[f], GivenInputs(torso=(frame, axis_point), rho=params[3:]))
 
             def cost(params):
                 x = pose(params)

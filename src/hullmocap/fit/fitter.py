@@ -294,6 +294,23 @@ class _Cylinder:
         return (t >= 0) & (t <= self.length) & (np.einsum("...i,...i->...", perp, perp) <= self.r2)
 
 
+@dataclass(frozen=True)
+class GivenInputs:
+    """Measurements of one frame replaced by given values (:meth:`SkeletonFitter.fit_given`):
+    ``torso`` (frame (3, 3), a point (3,) of the spine axis, metres) instead of the torso PCA;
+    ``middles`` (4, 3) metres, true elbows and knees: each limb takes the rho that puts its
+    elbow/knee nearest them instead of the search; ``rho`` (4,) radians, each limb's rho set
+    directly. None: measured as usual."""
+
+    torso: tuple | None = None
+    middles: np.ndarray | None = None
+    rho: np.ndarray | None = None
+
+
+#: nothing given: every input measured
+NOTHING_GIVEN = GivenInputs()
+
+
 class SkeletonFitter:
     """Fits the two-layer skeleton frame by frame (module docstring).
 
@@ -338,66 +355,96 @@ class SkeletonFitter:
         self.state = FitState(torso, torso.copy(), neck, np.zeros(4))
         if self._feet is not None:
             self._feet.start(f[FEET], self.grid.check(occupancy))
-        return self.fit(features, occupancy, _keep_torso=True)
+        return self._fit(features, occupancy, NOTHING_GIVEN, initial=True)
 
-    def fit(self, features: np.ndarray, occupancy: np.ndarray, torso: tuple | None = None,
-            middles: np.ndarray | None = None, rho: np.ndarray | None = None,
-            _keep_torso: bool = False) -> FrameFit:
-        """Fit one frame from the state of the previous one; advances the state.
+    def fit(self, features: np.ndarray, occupancy: np.ndarray) -> FrameFit:
+        """Fit one frame from the state of the previous one; advances the state."""
+        return self._fit(features, occupancy, NOTHING_GIVEN)
 
-        For the model floor (:mod:`hullmocap.fit.model_floor`), perfect inputs can replace measurements:
-        ``torso`` (frame (3, 3), a point (3,) of the spine axis) replaces the PCA, and
-        ``middles`` (4, 3) true elbow and knee positions give each limb the rho that puts its
-        elbow/knee nearest them instead of the search; ``rho`` (4,) radians sets each limb's
-        rho directly (the generic-optimizer baseline of benchmarks/bench_fit.py)."""
+    def fit_given(self, features: np.ndarray, occupancy: np.ndarray, given: GivenInputs) -> FrameFit:
+        """:meth:`fit` with measurements replaced by ``given`` values: the model floor's perfect
+        inputs (:mod:`hullmocap.fit.model_floor`) and the generic optimizer's parameters
+        (:class:`hullmocap.evaluation.bench.ScipyBaseline`)."""
+        return self._fit(features, occupancy, given)
+
+    def _fit(self, features: np.ndarray, occupancy: np.ndarray, given: GivenInputs,
+             initial: bool = False) -> FrameFit:
+        """One frame: the features checked, the torso, layer 1, layer 2 (paper section 7).
+        ``initial``: the initialization frame, whose torso :meth:`start` has set."""
         if self.state is None:
             raise RuntimeError("SkeletonFitter.fit: call start() on the initialization frame first")
-        cfg, st, seg = self.config, self.state, self.dims.segments
         feats = self._features(features)
         flags = FLAG_FEATURE_MISSING if self._missing else 0
         occ = Occupancy(self.grid, self.grid.check(occupancy))
         self.relocated = np.full((5, 3), np.nan)
-        # the hands first: the feet's hull check leaves out the components the hands lie on,
-        # and a hand's tracker on a foot (beyond reach) would take that foot's component away
-        # (getattr: a fitter pickled in a checkpoint before hands_in_reach has no _last_positions)
-        last = getattr(self, "_last_positions", None)
-        if cfg.uses("hands_in_reach") and last is not None and not _keep_torso:
-            flags |= self._hands_in_reach(feats, last)
-        if self._feet is not None and not _keep_torso:
-            tracked = feats[FEET].copy()
-            hips = None
-            if last is not None:          # the hips as the previous frame had them, moved with the head
-                hips = last[[JI["l_hip"], JI["r_hip"]]] + (feats[FEATURE_INDEX["head"]] - last[JI["head"]])
-            feats[FEET], replaced = self._feet.correct(tracked, occ.occ, st.pelvis[:, 0], feats[HANDS], hips)
-            if replaced.any():
-                flags |= FLAG_FEET_FROM_HULL
-                far = replaced & (np.linalg.norm(feats[FEET] - tracked, axis=1) > RELOCATE_M)
-                self.relocated[FEET] = np.where(far[:, None], feats[FEET], np.nan)
+        if not initial:
+            flags |= self._check_features(feats, occ)
         if self._smooth is not None:
             feats = self._smooth.filter(feats)
         # 1. torso
         n_torso = 0
-        if torso is not None:
-            frame, axis_point = np.asarray(torso[0], float), np.asarray(torso[1], float)
-        elif _keep_torso:
-            frame, axis_point = st.torso, st.neck
+        if given.torso is not None:
+            frame, axis_point = np.asarray(given.torso[0], float), np.asarray(given.torso[1], float)
+        elif initial:
+            frame, axis_point = self.state.torso, self.state.neck
         else:
             frame, axis_point, n_torso = self._torso_pca(occ)
             if frame is None:
-                frame, axis_point = st.torso, st.neck
+                frame, axis_point = self.state.torso, self.state.neck
                 flags |= FLAG_EMPTY_HULL
+        # 2. layer 1
+        p, pelvis = self._layer1(feats, frame, axis_point, occ,
+                                 measured=given.torso is None and not initial)
+        # 3. layer 2
+        hinges, phi, rhos, score, limb_flags = self._limbs(p, feats, frame, pelvis, occ, given)
+        self.state = FitState(frame.copy(), pelvis.copy(), p[JI["neck"]].copy(), rhos.copy())
+        self._last_positions = p.copy()
+        spine = p[JI["pelvis"]].copy()
+        return FrameFit(p, spine, frame.copy(), pelvis.copy(), hinges, phi, rhos, score,
+                        flags | limb_flags, n_torso)
+
+    def _check_features(self, feats: np.ndarray, occ: "Occupancy") -> int:
+        """The tracked features (5, 3) checked against the previous frame's body and the hull,
+        in place: hands beyond their arm's reach (``hands_in_reach``), the feet against the
+        hull's components (``feet_from_hull``); what moved far goes to ``relocated``. Returns
+        the flags set."""
+        flags = 0
+        # the hands first: the feet's hull check leaves out the components the hands lie on,
+        # and a hand's tracker on a foot (beyond reach) would take that foot's component away
+        last = self._last_positions
+        if self.config.uses("hands_in_reach") and last is not None:
+            flags |= self._hands_in_reach(feats, last)
+        if self._feet is not None:
+            tracked = feats[FEET].copy()
+            hips = None
+            if last is not None:          # the hips as the previous frame had them, moved with the head
+                hips = last[[JI["l_hip"], JI["r_hip"]]] + (feats[FEATURE_INDEX["head"]] - last[JI["head"]])
+            feats[FEET], replaced = self._feet.correct(tracked, occ.occ, self.state.pelvis[:, 0],
+                                                       feats[HANDS], hips)
+            if replaced.any():
+                flags |= FLAG_FEET_FROM_HULL
+                far = replaced & (np.linalg.norm(feats[FEET] - tracked, axis=1) > RELOCATE_M)
+                self.relocated[FEET] = np.where(far[:, None], feats[FEET], np.nan)
+        return flags
+
+    def _layer1(self, feats: np.ndarray, frame: np.ndarray, axis_point: np.ndarray,
+                occ: "Occupancy", measured: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Layer 1 from the torso ``frame`` (3, 3) and a point of its axis: the head, neck,
+        pelvis, shoulders and hips of the joints (15, 3) (the rest zero), and the pelvis frame
+        (3, 3). ``measured``: the torso came from this frame's hull (the hull-based pelvis
+        improvements apply)."""
+        cfg, seg = self.config, self.dims.segments
         up, right = frame[:, 2], frame[:, 0]
         head = feats[FEATURE_INDEX["head"]]
-        # 2. layer 1
         if cfg.uses("neck_on_axis"):
             neck = _sphere_line(head, seg.head_neck, axis_point, up)
         else:
             neck = head - seg.head_neck * UP
         pelvis_pos = neck - seg.neck_pelvis * up
-        if cfg.uses("pelvis_from_hull") and torso is None and not _keep_torso:
+        if cfg.uses("pelvis_from_hull") and measured:
             up, pelvis_pos = self._pelvis_from_hull(occ, neck, pelvis_pos, up)
-        pelvis = body_frame(right, up) if cfg.uses("pelvis_follows_torso") else st.pelvis
-        if cfg.uses("pelvis_yaw_from_hull") and torso is None and not _keep_torso:
+        pelvis = body_frame(right, up) if cfg.uses("pelvis_follows_torso") else self.state.pelvis
+        if cfg.uses("pelvis_yaw_from_hull") and measured:
             pelvis = body_frame(self._hip_line(occ, pelvis_pos, pelvis[:, 2], pelvis[:, 0]), pelvis[:, 2])
         p = np.zeros((15, 3))
         p[JI["head"]], p[JI["neck"]], p[JI["pelvis"]] = head, neck, pelvis_pos
@@ -405,11 +452,20 @@ class SkeletonFitter:
         p[JI["r_shoulder"]] = neck + seg.neck_shoulder * right
         p[JI["l_hip"]] = pelvis_pos - seg.pelvis_hip * pelvis[:, 0]
         p[JI["r_hip"]] = pelvis_pos + seg.pelvis_hip * pelvis[:, 0]
+        return p, pelvis
+
+    def _limbs(self, p: np.ndarray, feats: np.ndarray, frame: np.ndarray, pelvis: np.ndarray,
+               occ: "Occupancy", given: GivenInputs):
+        """Layer 2 of the four limbs, completing ``p`` (15, 3) in place (shoulders moved by
+        ``shoulder_reach``, elbows, knees, hands, feet): (hinges (4, 3), phi (4,), rho (4,),
+        score (4,), flags)."""
+        cfg, seg = self.config, self.dims.segments
+        neck, pelvis_pos = p[JI["neck"]], p[JI["pelvis"]]
+        flags = 0
         ends = {0: "l_hand", 1: "r_hand", 2: "l_foot", 3: "r_foot"}
         torso_volume = None
         if cfg.uses("torso_exclusion"):
             torso_volume = _Cylinder(neck, pelvis_pos, self.dims.radii.torso)
-        # 3. layer 2
         hinges, phi, rhos, score = np.zeros((4, 3)), np.zeros(4), np.zeros(4), np.zeros(4)
         for limb, (r, m, e) in enumerate(LIMB_JOINT_INDEX):
             target = feats[FEATURE_INDEX[ends[limb]]]
@@ -421,12 +477,12 @@ class SkeletonFitter:
             if limb in ARMS and cfg.uses("shoulder_reach"):        # the clavicle turns about the neck
                 moved = _toward(p[r], reach_to, upper + circle_lower, cfg.shoulder_shift)
                 p[r] = neck + seg.neck_shoulder * normalize(moved - neck)
-            given = None if rho is None else float(rho[limb])
-            if middles is not None:
-                given = rho_of_middle(p[r], reach_to, np.asarray(middles[limb], float), ref, fb)
+            rho_given = None if given.rho is None else float(given.rho[limb])
+            if given.middles is not None:
+                rho_given = rho_of_middle(p[r], reach_to, np.asarray(given.middles[limb], float), ref, fb)
             exclude = torso_volume if limb in ARMS else None
             pose, sc, carried = self._layer2(limb, p[r], reach_to, upper, circle_lower, ref, fb,
-                                             st.rho[limb], occ, given, exclude)
+                                             self.state.rho[limb], occ, rho_given, exclude)
             if carried:
                 flags |= FLAG_RHO_CARRIED
             if sc < cfg.low_score and not carried:
@@ -434,10 +490,7 @@ class SkeletonFitter:
             p[m] = pose.middle
             p[e] = pose.middle + lower * normalize(target - pose.middle)
             hinges[limb], phi[limb], rhos[limb], score[limb] = pose.hinge, pose.phi, pose.rho, sc
-        self.state = FitState(frame.copy(), pelvis.copy(), neck.copy(), rhos.copy())
-        self._last_positions = p.copy()
-        spine = pelvis_pos.copy()
-        return FrameFit(p, spine, frame.copy(), pelvis.copy(), hinges, phi, rhos, score, flags, n_torso)
+        return hinges, phi, rhos, score, flags
 
     # -- steps ----------------------------------------------------------------------------
     def _features(self, features, initial: bool = False) -> np.ndarray:

@@ -20,7 +20,7 @@ from hullmocap.skeleton.joints import FEATURE_JOINTS
 from hullmocap.skeleton.joints import JOINT_INDEX as JI
 from hullmocap.skeleton.model import LIMB_JOINT_INDEX
 
-from .fitter import FitConfig, FrameFit, SkeletonFitter, body_frame
+from .fitter import FitConfig, FrameFit, GivenInputs, SkeletonFitter, body_frame
 
 
 def perfect_torso(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -45,8 +45,8 @@ def floor_fit(joints: np.ndarray, dims: BodyDims, config: FitConfig = FitConfig(
     middles = [m for _, m, _ in LIMB_JOINT_INDEX]
     out = [fitter.start(joints[start, list(FEATURE_JOINTS)], empty)]
     for f in range(start + 1, len(joints)):
-        out.append(fitter.fit(joints[f, list(FEATURE_JOINTS)], empty, torso=perfect_torso(joints[f]),
-                              middles=joints[f, middles]))
+        given = GivenInputs(torso=perfect_torso(joints[f]), middles=joints[f, middles])
+        out.append(fitter.fit_given(joints[f, list(FEATURE_JOINTS)], empty, given))
     return out
 
 
