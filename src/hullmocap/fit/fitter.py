@@ -25,7 +25,7 @@ import numpy as np
 
 from hullmocap.hull.grid import VoxelGrid
 from hullmocap.skeleton.body import BodyDims
-from hullmocap.skeleton.joints import FEATURE_INDEX
+from hullmocap.skeleton.joints import FEATURE_INDEX, FOOT_FEATURES, HAND_FEATURES
 from hullmocap.skeleton.joints import JOINT_INDEX as JI
 from hullmocap.skeleton.model import (
     ARMS,
@@ -63,8 +63,8 @@ from .hull_feet import HullFeet, HullFeetSettings
 from .smoothing import OneEuroFilter
 
 MODES = ("paper", "improved")
-FEET = [FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"]]
-HANDS = [FEATURE_INDEX["l_hand"], FEATURE_INDEX["r_hand"]]
+FEET = list(FOOT_FEATURES)
+HANDS = list(HAND_FEATURES)
 #: a foot the hull moved farther than this (m, about a foot's length) from its tracked position
 #: is passed back to the trackers (``SkeletonFitter.relocated``): a tracker on the other foot,
 #: not one a few centimetres off on a merged blob (docs/fitting.md, "Why these settings")

@@ -29,8 +29,11 @@ from hullmocap.hull.grid import VoxelGrid
 
 from .body import Ankle, BodyDims, Radii
 from .body_measure import limb_radius, outer_radius, thigh_point
-from .joints import FEATURE_INDEX
+from .joints import FEATURE_INDEX, FOOT_FEATURES, HAND_FEATURES
 from .model import normalize
+
+#: metres: a thigh point measured in the silhouettes counts only this far above its foot
+THIGH_ABOVE_FOOT_M = 0.05
 
 
 def estimate_body(features: np.ndarray, occupancy: np.ndarray, grid: VoxelGrid, rig=None,
@@ -99,7 +102,8 @@ def _measured(f: np.ndarray, dims: BodyDims, rig, masks, across: np.ndarray, nec
     one_frame = len(masks) and isinstance(masks[0], np.ndarray) and masks[0].ndim == 2
     frames = [masks] if one_frame else list(masks)        # (cameras may differ in size: no stacking)
     s, r = dims.segments, dims.radii
-    head, hands, feet = f[0], f[1:3], f[3:5]
+    head = f[FEATURE_INDEX["head"]]
+    hands, feet = f[list(HAND_FEATURES)], f[list(FOOT_FEATURES)]
     neck = np.array([head[0], head[1], neck_z])
     pelvis = neck - np.array([0.0, 0.0, s.neck_pelvis])
     ua_share = s.upper_arm / (s.upper_arm + s.forearm)
@@ -126,7 +130,7 @@ def _measured(f: np.ndarray, dims: BodyDims, rig, masks, across: np.ndarray, nec
             on_line = []                     # the hip on the line from the foot through a thigh point
             for share in (0.5, 0.7, 0.9):
                 point = thigh_point(rig, views, hip + share * th_share * leg * down, down, r.thigh)
-                if point is not None and feet[side][2] + 0.05 < point[2] < pelvis[2]:
+                if point is not None and feet[side][2] + THIGH_ABOVE_FOOT_M < point[2] < pelvis[2]:
                     v = point - feet[side]
                     on_line.append(feet[side] + v * (pelvis[2] - feet[side][2]) / v[2])
                     found["thigh_outer"] += outer_radius(views, point, normalize(v), sign * across, 3 * r.thigh)

@@ -37,6 +37,9 @@ import numpy as np
 
 #: where along each segment the width is measured (share of its length)
 ALONG = (0.3, 0.5, 0.7)
+#: metres: the short step along a limb (or outward) whose projection gives a view's image scale
+#: and the direction across the limb
+PROBE_M = 0.05
 
 
 def _across(camera, point: np.ndarray, direction: np.ndarray):
@@ -46,11 +49,11 @@ def _across(camera, point: np.ndarray, direction: np.ndarray):
     xc = camera.to_camera(point[None])[0]
     if xc[2] <= 0:
         return None
-    uv = camera.project(np.stack([point, point + 0.05 * direction]))
+    uv = camera.project(np.stack([point, point + PROBE_M * direction]))
     d = uv[1] - uv[0]
     length = math.hypot(*d)
     metres_per_px = float(xc[2]) / float(0.5 * (camera.K[0, 0] + camera.K[1, 1]))
-    if not np.all(np.isfinite(uv)) or length < 0.3 * 0.05 / metres_per_px:
+    if not np.all(np.isfinite(uv)) or length < 0.3 * PROBE_M / metres_per_px:
         return None
     return uv[0], np.array([-d[1], d[0]]) / length, metres_per_px
 
@@ -120,8 +123,8 @@ def outer_radius(views, point: np.ndarray, direction: np.ndarray, outward: np.nd
         if got is None:
             continue
         uv, normal, metres_per_px = got
-        side = float((camera.project((point + 0.05 * outward)[None])[0] - uv) @ normal)
-        if not abs(side) >= 0.5 * 0.05 / metres_per_px:      # the outward side nearly along the ray
+        side = float((camera.project((point + PROBE_M * outward)[None])[0] - uv) @ normal)
+        if not abs(side) >= 0.5 * PROBE_M / metres_per_px:      # the outward side nearly along the ray
             continue
         run = _run(mask, uv, math.copysign(1.0, side) * normal, most_m / metres_per_px)
         if run is not None:

@@ -18,6 +18,9 @@ JOINT_INDEX: dict[str, int] = {name: i for i, name in enumerate(JOINT_NAMES)}
 
 FEATURE_NAMES: tuple[str, ...] = ("head", "l_hand", "r_hand", "l_foot", "r_foot")
 FEATURE_INDEX: dict[str, int] = {name: i for i, name in enumerate(FEATURE_NAMES)}
+#: the hands' and the feet's rows among the features, left then right
+HAND_FEATURES: tuple[int, int] = (FEATURE_INDEX["l_hand"], FEATURE_INDEX["r_hand"])
+FOOT_FEATURES: tuple[int, int] = (FEATURE_INDEX["l_foot"], FEATURE_INDEX["r_foot"])
 #: index into JOINT_NAMES of each feature (the features are standard joints)
 FEATURE_JOINTS: tuple[int, ...] = tuple(JOINT_INDEX[n] for n in FEATURE_NAMES)
 
