@@ -32,13 +32,13 @@ from hullmocap.skeleton.model import (
     bend_angle,
     cylinder_offsets,
     limb_samples,
-    limb_samples_numpy,
     normalize,
     place_limb,
     rho_of_middle,
 )
 from hullmocap.synth.bones import J as SJ
 from hullmocap.synth.config import SynthConfig
+from oracles.fit import counts_numpy, counts_slow, limb_samples_numpy
 
 MOTIONS = ("wave", "squat", "step")
 
@@ -181,15 +181,15 @@ def test_turned_samples_equal_the_limb_placed_anew(inputs):
         upper, lower = fitter.lengths[limb]
         ref, fb = (-torso[:, 1], torso[:, 2]) if limb < 2 else (pelvis[:, 1], pelvis[:, 2])
         turn = _Turning(place_limb(root, target, 0.0, upper, lower, ref, fb), fitter.radii[limb], fitter.pattern)
-        slow = fitter._counts_slow(limb, root, target, upper, lower, ref, fb, xi, occ)
+        slow = counts_slow(fitter, limb, root, target, upper, lower, ref, fb, xi, occ)
         assert np.array_equal(turn.counts(xi, occ), slow)
         assert slow.max() > 0
         # the compiled counts (hullmocap.skeleton.sample_counts) against their numpy form, the torso's
         # cylinder excluded too (it takes samples away from the arms)
         torso_volume = _Cylinder(d.joints[f, 1], d.joints[f, 6], d.scene.dims.radii.torso)
-        assert np.array_equal(turn.counts(xi, occ), turn.counts_numpy(xi, occ))
+        assert np.array_equal(turn.counts(xi, occ), counts_numpy(turn, xi, occ))
         excluded = turn.counts(xi, occ, torso_volume)
-        assert np.array_equal(excluded, turn.counts_numpy(xi, occ, torso_volume))
+        assert np.array_equal(excluded, counts_numpy(turn, xi, occ, torso_volume))
         pose = place_limb(root, target, 0.4, upper, lower, ref, fb)
         pts = limb_samples(pose, fitter.radii[limb], fitter.pattern)
         np.testing.assert_allclose(pts, limb_samples_numpy(pose, fitter.radii[limb], fitter.pattern), atol=1e-14)

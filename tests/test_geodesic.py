@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import dijkstra
 
-from hullmocap.fit.geodesic import seed_labels, seed_labels_slow, voxel_graph
+from hullmocap.fit.geodesic import seed_labels
+from oracles.geodesic import seed_labels_slow, voxel_graph
 
 
 def _distances(mask, seed):

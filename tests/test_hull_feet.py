@@ -8,14 +8,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hullmocap.fit.hull_feet import (
-    HullFeet,
-    foot_components,
-    foot_components_reference,
-    low_box,
-    low_box_reference,
-)
+from hullmocap.fit.hull_feet import HullFeet, foot_components, low_box
 from hullmocap.hull.grid import VoxelGrid
+from oracles.hull_feet import foot_components_reference, low_box_reference
 
 GRID = VoxelGrid((-1.0, -1.0, 0.0), 0.03, (67, 67, 67))
 RIGHT = np.array([1.0, 0.0, 0.0])

@@ -321,18 +321,9 @@ class _Turning:
 
     def counts(self, xi: np.ndarray, occ: "Occupancy", exclude: "_Cylinder | None" = None) -> np.ndarray:
         """(A,) int (one compiled pass, :mod:`hullmocap.skeleton.sample_counts`; the numpy form is
-        :meth:`counts_numpy`)."""
+        the tests' oracle, ``tests/oracles/fit.py``)."""
         return turned_counts(self.root, self.along, self.perp, self.side, xi, occ.flat, occ.origin,
                              occ.size, occ.shape, NO_EXCLUSION if exclude is None else exclude.packed)
-
-    def counts_numpy(self, xi: np.ndarray, occ: "Occupancy", exclude: "_Cylinder | None" = None) -> np.ndarray:
-        """:meth:`counts` in numpy (the tests' reference)."""
-        c, s = np.cos(xi)[:, None, None], np.sin(xi)[:, None, None]
-        pts = self.root + self.along + c * self.perp + s * self.side      # (A, P, 3)
-        inside = occ.inside(pts)
-        if exclude is not None:
-            inside &= ~exclude.contains(pts)
-        return inside.sum(axis=1)
 
 
 def _turn_toward(prev: np.ndarray, new: np.ndarray, up: np.ndarray, share: float) -> np.ndarray:
@@ -608,8 +599,8 @@ class SkeletonFitter:
         """(LimbPose, score, carried) of one limb.
 
         The layer-2 limb turns rigidly about its layer-1 axis as rho changes, so its cylinder
-        samples are placed once (at rho = 0) and turned to every sampled angle (the oracle,
-        :meth:`_counts_slow`, places the limb anew for each angle)."""
+        samples are placed once (at rho = 0) and turned to every sampled angle (the tests'
+        oracle, ``tests/oracles/fit.py``, places the limb anew for each angle)."""
         cfg = self.config
         d = float(np.linalg.norm(target - root))
         if given is not None:
@@ -639,11 +630,6 @@ class SkeletonFitter:
         n = points_inside(pts, occ.flat, occ.origin, occ.size, occ.shape,
                           NO_EXCLUSION if exclude is None else exclude.packed)
         return pose, float(n) / len(self.pattern)
-
-    def _counts_slow(self, limb, root, target, upper, lower, ref, fb, xi, occ) -> np.ndarray:
-        """Oracle of the rho search's counts (len(xi),): the limb placed anew at each angle."""
-        return np.array([occ.inside(limb_samples(place_limb(root, target, float(a), upper, lower, ref, fb),
-                                                 self.radii[limb], self.pattern)).sum() for a in xi])
 
     def _pelvis_from_hull(self, occ: Occupancy, neck, pelvis_pos, up):
         """(up, pelvis position): the spine turned about the neck so that the pelvis lies over

@@ -12,8 +12,9 @@ legs that touch only along an edge or a corner of their voxels are not connected
 26-neighbour Euclidean metric (Dijkstra, steps of 1, sqrt 2, sqrt 3) let one hip's front leak
 into the other leg there (the hull of the true masks, seeded at the true hips: on cmu_12_01's whole clip 32 of 233 foot components took the wrong
 leg against none with face steps; walk01 5 against 4). Written by hand with numba: scipy's
-``csgraph.dijkstra(..., min_only=True)`` labels the same (:func:`seed_labels_slow`, the tests'
-oracle) but building the voxel graph alone takes tens of milliseconds per frame;
+``csgraph.dijkstra(..., min_only=True)`` labels the same (the tests' oracle,
+``tests/oracles/geodesic.py``) but building the voxel graph alone takes tens of milliseconds
+per frame;
 :func:`seed_votes` (the box, the seeds, the flood and the count in one compiled call) costs
 the feet's check 0.13 ms a frame (benchmarks/bench_fit.py, docs/fitting.md).
 """
@@ -23,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["seed_labels", "seed_votes", "seed_labels_slow", "voxel_graph"]
+__all__ = ["seed_labels", "seed_votes"]
 
 #: the 6 face-neighbour offsets
 STEPS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], np.int64)
@@ -110,52 +111,3 @@ def _votes(occupancy, lo, hi, seeds, points, groups, n_groups, steps):
             lab = labels[i, j, k]
         counts[groups[q], lab] += 1
     return counts
-
-
-def seed_labels_slow(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
-    """The oracle of :func:`seed_labels`: scipy's multi-source Dijkstra on the graph of the
-    voxels and their face neighbours (unit edges). Ties between seeds at the same distance may
-    be broken differently; everything else is the same."""
-    from scipy.sparse.csgraph import dijkstra
-
-    graph, index = voxel_graph(mask)
-    seeds = np.asarray(seeds, np.int64).reshape(-1, 3)
-    nodes, which = [], []
-    for s, (i, j, k) in enumerate(seeds):
-        inside = all(0 <= v < n for v, n in zip((i, j, k), mask.shape))
-        if inside and index[i, j, k] >= 0 and index[i, j, k] not in nodes:
-            nodes.append(int(index[i, j, k]))
-            which.append(s)
-    labels = np.zeros(mask.shape, np.int8)
-    if not nodes:
-        return labels
-    dist, _, sources = dijkstra(graph, directed=False, indices=nodes, min_only=True, return_predecessors=True)
-    seed_of = dict(zip(nodes, which))
-    lab = np.array([seed_of[int(x)] + 1 if np.isfinite(v) else 0 for x, v in zip(sources, dist)], np.int8)
-    labels[index >= 0] = lab[index[index >= 0]]
-    return labels
-
-
-def voxel_graph(mask: np.ndarray):
-    """(sparse graph of the True voxels of ``mask`` and their face neighbours, unit edges;
-    index (X, Y, Z) int of each voxel's node, -1 off the mask)."""
-    from scipy.sparse import coo_matrix
-
-    mask = np.asarray(mask, bool)
-    index = -np.ones(mask.shape, np.int64)
-    ijk = np.argwhere(mask)
-    index[tuple(ijk.T)] = np.arange(len(ijk))
-    rows, cols, lens = [], [], []
-    for step in STEPS:
-        if tuple(step) <= (0, 0, 0):
-            continue                                   # each undirected edge once
-        other = ijk + step
-        ok = np.all((other >= 0) & (other < mask.shape), axis=1)
-        a, b = ijk[ok], other[ok]
-        keep = mask[tuple(b.T)]
-        rows.append(index[tuple(a[keep].T)])
-        cols.append(index[tuple(b[keep].T)])
-        lens.append(np.ones(int(keep.sum())))
-    r, c, w = np.concatenate(rows), np.concatenate(cols), np.concatenate(lens)
-    graph = coo_matrix((w, (r, c)), shape=(len(ijk), len(ijk))).tocsr()
-    return graph, index

@@ -58,11 +58,10 @@ planted foot and the swinging foot keep their identities through the 2-3 frames 
 
 Written by hand: scipy's ``ndimage.label`` finds the components; the assignment of two feet to
 a handful of components is enumerated (at most a few dozen pairs); the box of the low hull's
-occupied voxels is one compiled pass (:func:`low_box`, numpy oracle :func:`low_box_reference`:
-numpy took three passes over the slab, the largest single cost of the feet's check), and so is
-the gathering of each component's voxels, sole and foot point (:func:`_gather`, numpy oracle
-:func:`foot_components_reference`: component by component, a dozen small array operations
-each).
+occupied voxels is one compiled pass (:func:`low_box`; numpy took three passes over the
+slab, the largest single cost of the feet's check), and so is the gathering of each component's
+voxels, sole and foot point (:func:`_gather`; in numpy, component by component, a dozen small
+array operations each). Their numpy oracles are the tests' (``tests/oracles/hull_feet.py``).
 """
 
 from __future__ import annotations
@@ -139,8 +138,8 @@ def foot_components(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float, setti
                     centre_height: float) -> list[FootComponent]:
     """The components of ``occupancy`` (X, Y, Z) bool below ``slab_m`` metres (world z up, the
     floor at 0), largest first, each with its foot point ``centre_height`` above its bottom.
-    The voxels are gathered in one compiled pass (:func:`_gather`); equal to the bit to
-    :func:`foot_components_reference` (numpy; tested)."""
+    The voxels are gathered in one compiled pass (:func:`_gather`); equal to the bit to the
+    numpy oracle in ``tests/oracles/hull_feet.py`` (tested)."""
     low = _low_labels(occupancy, grid, slab_m)
     if low is None:
         return []
@@ -155,30 +154,6 @@ def foot_components(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float, setti
         foot = np.array([foot_xy[c, 0], foot_xy[c, 1], bottom + centre_height])
         out.append(FootComponent(pts[start[c]:start[c + 1]], sole[start[c]:start[c] + sole_count[c]], foot,
                                  bottom, voxels=vox[start[c]:start[c + 1]]))
-    return out
-
-
-def foot_components_reference(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float,
-                              settings: HullFeetSettings, centre_height: float) -> list[FootComponent]:
-    """:func:`foot_components` in numpy, component by component (the tests' oracle)."""
-    low = _low_labels(occupancy, grid, slab_m)
-    if low is None:
-        return []
-    labels, n, origin, x0, y0 = low
-    size = grid.voxel_size
-    counts = np.bincount(labels.ravel(), minlength=n + 1)
-    keep = [c for c in range(1, n + 1) if counts[c] * size ** 3 >= settings.min_volume]
-    ijk = np.argwhere(labels > 0)
-    lab = labels[tuple(ijk.T)]
-    out = []
-    for c in sorted(keep, key=lambda c: -counts[c]):
-        sel = ijk[lab == c]
-        pts = origin + (sel + 0.5) * size
-        zmin = float(pts[:, 2].min())
-        sole = pts[pts[:, 2] <= zmin + settings.sole]
-        bottom = zmin - size / 2
-        foot = np.array([*sole[:, :2].sum(axis=0) / len(sole), bottom + centre_height])
-        out.append(FootComponent(pts, sole, foot, bottom, voxels=sel + np.array([x0, y0, 0])))
     return out
 
 
@@ -256,18 +231,9 @@ def _gather(labels, n, ox, oy, oz, size, sole_m, x0, y0):
 def low_box(occupancy: np.ndarray, nz: int) -> tuple[int, int, int, int] | None:
     """The box ``(x0, x1, y0, y1)`` (end exclusive, voxel indices) of the occupied voxels of
     ``occupancy`` (X, Y, Z) bool in its lowest ``nz`` layers; None where there are none.
-    Compiled (:func:`_low_box`); :func:`low_box_reference` is the numpy oracle."""
+    Compiled (:func:`_low_box`); the numpy oracle is in ``tests/oracles/hull_feet.py``."""
     x0, x1, y0, y1 = _low_box(occupancy, nz)
     return None if x1 < 0 else (x0, x1, y0, y1)
-
-
-def low_box_reference(occupancy: np.ndarray, nz: int) -> tuple[int, int, int, int] | None:
-    """:func:`low_box` in numpy (the footprint of the lowest ``nz`` layers, then its extent)."""
-    footprint = occupancy[:, :, :nz].any(axis=2)
-    xs, ys = np.flatnonzero(footprint.any(axis=1)), np.flatnonzero(footprint.any(axis=0))
-    if len(xs) == 0:
-        return None
-    return int(xs[0]), int(xs[-1]) + 1, int(ys[0]), int(ys[-1]) + 1
 
 
 @njit(cache=True)

@@ -182,33 +182,11 @@ def _segment_pattern(n: int) -> np.ndarray:
     return np.stack([t, radius, angle], 1)
 
 
-def cylinder_points(a: np.ndarray, b: np.ndarray, radius: float, pattern: np.ndarray,
-                    normal: np.ndarray) -> np.ndarray:
-    """World points (P, 3) of a cylinder pattern (P, 3) around the segment a -> b (both (3,)),
-    its angles measured from ``normal`` (3,), a unit vector orthogonal to the segment (the
-    limb's hinge axis, so that the samples turn with the limb)."""
-    axis = b - a
-    length = math.sqrt(axis @ axis)
-    axis = axis / length if length > 0 else axis
-    q = cross(axis, normal)
-    t, rf, ang = pattern[:, 0], pattern[:, 1], pattern[:, 2]
-    radial = np.cos(ang)[:, None] * normal + np.sin(ang)[:, None] * q
-    return a + (t * length)[:, None] * axis + (radius * rf)[:, None] * radial
-
-
 def limb_samples(pose: "LimbPose", radii, pattern: np.ndarray) -> np.ndarray:
     """Cylinder samples (P, 3) of one placed limb: the first ``P // 2`` rows of ``pattern``
     (:func:`cylinder_offsets`) around the upper segment (radius ``radii[0]``), the rest around
     the lower one (``radii[1]``); compiled (:func:`hullmocap.skeleton.sample_counts.limb_points`)."""
     return limb_points(pose.root, pose.middle, pose.end, pose.hinge, radii, pattern)
-
-
-def limb_samples_numpy(pose: "LimbPose", radii, pattern: np.ndarray) -> np.ndarray:
-    """:func:`limb_samples` from :func:`cylinder_points` (the compiled one's reference)."""
-    half = len(pattern) // 2
-    return np.concatenate([
-        cylinder_points(pose.root, pose.middle, radii[0], pattern[:half], pose.hinge),
-        cylinder_points(pose.middle, pose.end, radii[1], pattern[half:], pose.hinge)])
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

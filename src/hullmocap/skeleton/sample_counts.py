@@ -13,7 +13,7 @@ cos * perp + sin * side``, the cosines and sines computed by numpy), and looked 
 (tested against the numpy form and against the oracle that places the limb anew per angle).
 
 The samples themselves are placed by compiled code too (:func:`limb_points`, the numpy form
-being :func:`hullmocap.skeleton.model.cylinder_points` per segment, equal to 1e-15 m; and
+being the tests' oracle, ``tests/oracles/fit.py``, per segment, equal to 1e-15 m; and
 :func:`turning_parts`, the decomposition :class:`hullmocap.fit.fitter._Turning` turns): a dozen small
 array operations per call, 40-60 microseconds in numpy, a few compiled.
 
