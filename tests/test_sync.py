@@ -135,17 +135,48 @@ def test_offsets_recovered_exactly_on_motions_that_do_not_repeat(synced, tmp_pat
         assert result.low_confidence == [], result.confidence
 
 
+#: per repeating motion, the cameras whose offsets the silhouettes may leave unsure: wave's cam1
+#: and cam3 (each a frame off, at confidence 0.00-0.01), every camera of step (its confidence
+#: capped by the walk's repetition); every other camera's offset must be exact and confident
+UNSURE = {"wave": ("cam1", "cam3"), "step": ("cam1", "cam2", "cam3")}
+
+
 @pytest.mark.parametrize("motion", ["wave", "step"])
-def test_repeating_motions_right_or_low_confidence(synced, tmp_path, motion):
+def test_repeating_motions_right_or_flagged_unsure(synced, tmp_path, monkeypatch, motion):
+    """Each camera's offset is exact and confident, or (the cameras of ``UNSURE`` only) the
+    outcome is "unsure" and says so: low confidence, ``LOW`` in ``hullmocap sync``'s table, and
+    ``--write`` refuses to write anything."""
+    from hullmocap.capture import sync
+
     offsets = {"cam0": 0, "cam1": 21, "cam2": -12, "cam3": 8}
     lengths = {"cam0": 90, "cam1": 99, "cam2": 78, "cam3": 90}
-    result = estimate_offsets(unsynced(synced(motion), tmp_path / "copy", offsets, lengths))
+    copy = unsynced(synced(motion), tmp_path / "copy", offsets, lengths)
+    results, estimate = [], sync.estimate_offsets
+
+    def kept(*args, **kwargs):                    # the command's own result, kept for the test
+        results.append(estimate(*args, **kwargs))
+        return results[-1]
+
+    monkeypatch.setattr(sync, "estimate_offsets", kept)
+    before = (copy / "capture.toml").read_bytes()
+    run = CliRunner().invoke(main, ["sync", str(copy), "--write"])
+    (result,) = results
+    table = {line.split()[0]: line for line in run.stdout.splitlines() if line.startswith("cam")}
     for cam in CAMS[1:]:
-        assert result.offsets[cam] == offsets[cam] or result.confidence[cam] < result.threshold, \
-            (cam, result.offsets, result.confidence)
+        if cam in UNSURE[motion] and cam in result.low_confidence:
+            assert table[cam].endswith("LOW"), table[cam]          # unsure, and said so
+        else:
+            assert result.offsets[cam] == offsets[cam] and cam not in result.low_confidence, \
+                (cam, result.offsets, result.confidence)
+            assert not table[cam].endswith("LOW"), table[cam]
+    if result.low_confidence:                     # an unsure offset is never written
+        assert run.exit_code == 1 and "offsets not written: low confidence" in run.output
+        assert (copy / "capture.toml").read_bytes() == before
+    else:
+        assert run.exit_code == 0 and result.offsets == offsets
     if motion == "step":                             # walking in place repeats every 1.4 s
         assert result.periodicity["cam0"] > 0.9 and abs(result.period["cam0"] - 42) <= 1
-        assert max(result.confidence[c] for c in CAMS[1:]) < result.threshold
+        assert result.low_confidence == list(CAMS[1:]), result.confidence
         assert any("repeats" in n for n in result.notes)
 
 
