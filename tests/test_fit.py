@@ -41,6 +41,10 @@ from hullmocap.synth.config import SynthConfig
 from oracles.fit import counts_numpy, counts_slow, limb_samples_numpy
 
 MOTIONS = ("wave", "squat", "step")
+#: per motion, the limbs (0-3: l_arm, r_arm, l_leg, r_leg) it flexes by 30 degrees or more, in
+#: 22-68 of the 81 frames after the init pose (truth and fit alike): the flexion and rho checks
+#: are made on them
+BENT_LIMBS = {"wave": (0, 1), "squat": (2, 3), "step": (2, 3)}
 
 
 def fitted(d, mode):
@@ -68,6 +72,7 @@ def true_flexion(d):
 # -- geometry ---------------------------------------------------------------------------------
 def test_place_limb_and_rho_of_middle_are_inverse():
     rng = np.random.default_rng(3)
+    reached = 0
     for _ in range(50):
         root, ref, fb = rng.normal(size=3), rng.normal(size=3), np.array([0, 0, 1.0])
         target = root + rng.normal(size=3) * 0.2
@@ -76,9 +81,11 @@ def test_place_limb_and_rho_of_middle_are_inverse():
         assert abs(np.linalg.norm(pose.middle - root) - 0.3) < 1e-9
         assert abs(np.linalg.norm(pose.end - pose.middle) - 0.33) < 1e-9
         if np.linalg.norm(target - root) < 0.63:
+            reached += 1
             assert np.allclose(pose.end, target, atol=1e-9)
             assert abs(math.remainder(rho_of_middle(root, target, pose.middle, ref, fb) - rho, 2 * math.pi)) < 1e-9
         assert abs(np.linalg.norm(pose.hinge) - 1) < 1e-9
+    assert reached >= 40               # most targets within reach: the inverse is checked
 
 
 def test_bend_angle_by_the_cosine_theorem():
@@ -284,10 +291,10 @@ def test_fitting_alone_accuracy(inputs, motion):
     assert res["paper"][1].mean() <= 0.040
     flex_true = true_flexion(d)
     bent = flex_true >= math.radians(30)
-    if bent.any():
-        flex_err = np.degrees(np.abs(arrays["phi"] - flex_true))[bent]
-        print(f"{motion}: flexion error median {np.median(flex_err):.1f} deg over {bent.sum()} bent limb-frames")
-        assert np.median(flex_err) <= 8.0
+    assert bent.sum(axis=0)[list(BENT_LIMBS[motion])].min() >= 15, bent.sum(axis=0)
+    flex_err = np.degrees(np.abs(arrays["phi"] - flex_true))[bent]
+    print(f"{motion}: flexion error median {np.median(flex_err):.1f} deg over {bent.sum()} bent limb-frames")
+    assert np.median(flex_err) <= 8.0
     assert np.all(np.isfinite(arrays["positions"]))
 
 
@@ -298,9 +305,10 @@ def test_rho_is_smooth_where_the_limb_is_bent(inputs, motion):
     arrays, _ = fitted(inputs(motion), "improved")
     phi, rho = arrays["phi"], arrays["rho"]
     bent = (phi[1:] >= math.radians(30)) & (phi[:-1] >= math.radians(30))
+    assert bent.sum(axis=0)[list(BENT_LIMBS[motion])].min() >= 15, bent.sum(axis=0)
     jumps = np.degrees(np.abs(np.vectorize(math.remainder)(np.diff(rho, axis=0), 2 * math.pi)))
-    print(f"\n{motion}: largest rho step where bent {jumps[bent].max() if bent.any() else 0:.1f} deg")
-    assert not bent.any() or jumps[bent].max() <= 15.0
+    print(f"\n{motion}: largest rho step where bent {jumps[bent].max():.1f} deg")
+    assert jumps[bent].max() <= 15.0
 
 
 @pytest.mark.parametrize("motion", MOTIONS)
