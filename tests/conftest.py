@@ -2,27 +2,11 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 
-#: ../shared/data beside the repository (HULLMOCAP_SHARED_DATA overrides it)
-SHARED_DATA = Path(os.environ.get("HULLMOCAP_SHARED_DATA",
-                                  Path(__file__).resolve().parents[2] / "shared" / "data"))
-
-
-def shared_path(*parts: str) -> Path:
-    """A path under the shared data; skip where absent (a user's fresh clone), but fail when
-    ``CI=true`` (CI has the data, so a wrong path must not turn into a green run)."""
-    path = SHARED_DATA.joinpath(*parts)
-    if not path.exists():
-        msg = (f"shared data not found at {path} (set HULLMOCAP_SHARED_DATA to the folder "
-               "holding bvh/, middlebury_dino/, opencv_chessboards/)")
-        if os.environ.get("CI") == "true":
-            pytest.fail(msg)
-        pytest.skip(msg)
-    return path
+from helpers import shared_path
 
 
 @pytest.fixture(scope="session")

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import shared_path
+from helpers import shared_path
 from hullmocap.calibrate.boards import (
     Board,
     Detection,

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import shared_path
+from helpers import shared_path
 from hullmocap.camera.importers import import_calibration, parse_units, read_opencv
 from hullmocap.camera.model import Camera, Rig
 from hullmocap.cli.main import main

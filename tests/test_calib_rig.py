@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.optimize._numdiff import approx_derivative
 
-from conftest import shared_path
+from helpers import shared_path
 from hullmocap.calibrate import boards
 from hullmocap.calibrate.bundle import BundleProblem
 from hullmocap.calibrate.rig import (

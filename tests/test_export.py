@@ -11,17 +11,15 @@ does.
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import os
 import subprocess
 import sys
-import textwrap
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from helpers import BLENDER_SCRIPT, ENDS, required, world_from_bvh
 from hullmocap.export import npz as npzmod
 from hullmocap.export import read_joints, write_bvh, write_joints, write_trc
 from hullmocap.export.bvh import BVH_FROM_WORLD, euler_zxy, matrix_zxy
@@ -32,7 +30,6 @@ from hullmocap.synth.bvh_reader import read_bvh
 
 DIMS = BodyDims()
 JB = {name: i for i, name in enumerate(ss.BVH_JOINTS)}
-ENDS = [n for n, _ in ss.END_SITES]
 HINGED = {"LeftForeArm": "l_arm", "RightForeArm": "r_arm", "LeftLeg": "l_leg", "RightLeg": "r_leg"}
 
 
@@ -55,20 +52,6 @@ def pose(seed: int, frames: int = 12, lock: bool = True):
                 angles = np.radians([rng.uniform(-180, 180), x, rng.uniform(-180, 180)])
                 loc[f, JB[joint]] = m.T @ matrix_zxy(angles) @ m
     return rng.normal(0.0, 1.0, (frames, 3)), ss.global_rotations(loc)
-
-
-def _world(bvh_points):
-    """BVH axes (Y up) back to the world (Z up)."""
-    return np.asarray(bvh_points) @ BVH_FROM_WORLD
-
-
-def _required(module: str) -> None:
-    if importlib.util.find_spec(module) is None:
-        spec = '"bpy==4.2.*"' if module == "bpy" else module
-        msg = f"{module} is not installed (a test dependency: pip install {spec})"
-        if os.environ.get("CI") == "true":
-            pytest.fail(msg)
-        pytest.skip(msg)
 
 
 # -- motion.bvh --------------------------------------------------------------------------
@@ -111,7 +94,7 @@ def test_bvh_layout(tmp_path):
     offsets = {j.name: j.offset for j in m.joints}
     rest = ss.rest_offsets(DIMS)
     for name in ss.BVH_JOINTS:      # Y up: world (x, y, z) is written (x, z, -y)
-        np.testing.assert_allclose(_world(offsets[name]), rest[JB[name]], atol=1e-12)
+        np.testing.assert_allclose(world_from_bvh(offsets[name]), rest[JB[name]], atol=1e-12)
     np.testing.assert_allclose(offsets["LeftArm"], [-DIMS.segments.neck_shoulder, 0, 0])
     np.testing.assert_allclose(offsets["LeftLeg"], [0, -DIMS.segments.thigh, 0])
     np.testing.assert_allclose(offsets["LeftFoot_End"], [0, 0, -0.08])    # forward = -Z in BVH
@@ -124,7 +107,7 @@ def test_bvh_read_back_with_our_reader(tmp_path, seed):
     want = ss.forward_kinematics(root, g, DIMS, end_sites=True)
     write_bvh(tmp_path / "m.bvh", root, g, DIMS, fps=30.0)
     m = read_bvh(tmp_path / "m.bvh")
-    got = _world(m.positions())
+    got = world_from_bvh(m.positions())
     names = list(ss.BVH_JOINTS) + [f"{n}_End" for n in ENDS]
     idx = [m.index(n) for n in names]
     assert np.abs(got[:, idx] - want).max() < 1e-6
@@ -140,12 +123,12 @@ def test_bvh_from_fitted_joints_round_trip(tmp_path):
     rot = ss.standard_rotations(positions, spine, torso, pelvis, hinges, DIMS)
     write_bvh(tmp_path / "m.bvh", positions[:, JOINT_NAMES.index("pelvis")], rot, DIMS, 30.0)
     m = read_bvh(tmp_path / "m.bvh")
-    got = _world(m.positions())[:, [m.index(ss.BVH_JOINTS[j]) for j in ss.JOINT_TO_BVH]]
+    got = world_from_bvh(m.positions())[:, [m.index(ss.BVH_JOINTS[j]) for j in ss.JOINT_TO_BVH]]
     assert np.abs(got - positions).max() < 1e-6
 
 
 def test_bvh_independent_reader_bvhio(tmp_path):
-    _required("bvhio")
+    required("bvhio")
     import bvhio
 
     root, g = pose(4, frames=15)
@@ -157,35 +140,19 @@ def test_bvh_independent_reader_bvhio(tmp_path):
     worst = 0.0
     for f in range(len(root)):
         hierarchy.loadPose(f)
-        got = _world([list(joints[n].PositionWorld) for n in ss.BVH_JOINTS])
+        got = world_from_bvh([list(joints[n].PositionWorld) for n in ss.BVH_JOINTS])
         worst = max(worst, np.abs(got - want[f]).max())
     assert worst < 1e-3, f"bvhio disagrees by {worst * 1000:.3f} mm"
 
 
-_BLENDER_SCRIPT = textwrap.dedent("""
-    import json, sys
-    import bpy
-    path, frames, names, tails = sys.argv[1], json.loads(sys.argv[2]), json.loads(sys.argv[3]), json.loads(sys.argv[4])
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    assert bpy.ops.import_anim.bvh(filepath=path) == {"FINISHED"}
-    arm = [o for o in bpy.context.scene.objects if o.type == "ARMATURE"][0]
-    out = {"version": bpy.app.version_string, "heads": [], "tails": []}
-    for f in frames:
-        bpy.context.scene.frame_set(1 + f)        # the importer keys BVH frame f at 1 + f
-        out["heads"].append([list(arm.matrix_world @ arm.pose.bones[n].head) for n in names])
-        out["tails"].append([list(arm.matrix_world @ arm.pose.bones[n].tail) for n in tails])
-    print("RESULT " + json.dumps(out))
-""")
-
-
 def test_bvh_in_blender(tmp_path):
-    _required("bpy")
+    required("bpy")
     root, g = pose(5, frames=30)
     want = ss.forward_kinematics(root, g, DIMS, end_sites=True)
     path = tmp_path / "motion.bvh"
     write_bvh(path, root, g, DIMS, fps=30.0)
     frames = [0, 1, 2, 3, 17, 29]
-    proc = subprocess.run([sys.executable, "-c", _BLENDER_SCRIPT, str(path), json.dumps(frames),
+    proc = subprocess.run([sys.executable, "-c", BLENDER_SCRIPT, str(path), json.dumps(frames),
                            json.dumps(list(ss.BVH_JOINTS)), json.dumps(ENDS)],
                           capture_output=True, text=True, timeout=300)
     result = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]

@@ -6,26 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hullmocap.fit.fitter import FitConfig, stack_fits
+from helpers import SIZE, end_to_end
+from hullmocap.fit.fitter import FitConfig
 from hullmocap.fit.model_floor import model_floor
-from hullmocap.pipeline.frame import process_frames
 from hullmocap.skeleton.joints import JOINT_NAMES
-from hullmocap.synth.fitdata import capture_grid
-
-SIZE = dict(size=(320, 240), cameras=4)          # the default camera_layout, "axes"
-
-
-def end_to_end(rec, mode, dims=None, **fit):
-    """(result, stacked fits, per-frame per-joint errors (F, 15) m) of the whole pipeline;
-    ``fit``: further FitConfig settings."""
-    grid = capture_grid(rec.config)
-    frames = (rec.images[i] for i in range(len(rec.images)))
-    res = process_frames(rec.rig, rec.backgrounds, frames, grid, ("cam0", "cam1"),
-                         dims=dims, fit=FitConfig(mode=mode, **fit))
-    truth = rec.scene.joints[rec.frame_indices, :15]
-    arrays = stack_fits(res.fits)
-    err = np.linalg.norm(arrays["positions"] - truth, axis=-1)
-    return res, arrays, err
 
 
 @pytest.mark.parametrize("motion", ["wave", "squat", "step"])

@@ -11,13 +11,13 @@ import sys
 import numpy as np
 import pytest
 
+from helpers import BLENDER_SCRIPT, ENDS, required, world_from_bvh
 from hullmocap.export import read_joints
 from hullmocap.export.writer import write_results
 from hullmocap.fit.fitter import FitConfig, fit_sequence
 from hullmocap.skeleton import standard as ss
 from hullmocap.skeleton.body import BodyDims
 from hullmocap.synth.bvh_reader import read_bvh
-from test_export import _BLENDER_SCRIPT, ENDS, _required, _world
 
 
 @pytest.fixture(scope="module")
@@ -44,12 +44,12 @@ def test_bvh_of_the_fit_matches_joints_npz(written):
     _, _, paths = written
     positions = read_joints(paths["joints"]).positions
     m = read_bvh(paths["bvh"])
-    got = _world(m.positions())[:, [m.index(ss.BVH_JOINTS[k]) for k in ss.JOINT_TO_BVH]]
+    got = world_from_bvh(m.positions())[:, [m.index(ss.BVH_JOINTS[k]) for k in ss.JOINT_TO_BVH]]
     assert np.abs(got - positions).max() < 1e-6
 
 
 def test_bvh_of_the_fit_in_bvhio(written):
-    _required("bvhio")
+    required("bvhio")
     import bvhio
 
     _, _, paths = written
@@ -59,17 +59,17 @@ def test_bvh_of_the_fit_in_bvhio(written):
     worst = 0.0
     for f in range(0, len(positions), 7):
         hierarchy.loadPose(f)
-        got = _world([list(joints[ss.BVH_JOINTS[k]].PositionWorld) for k in ss.JOINT_TO_BVH])
+        got = world_from_bvh([list(joints[ss.BVH_JOINTS[k]].PositionWorld) for k in ss.JOINT_TO_BVH])
         worst = max(worst, np.abs(got - positions[f]).max())
     assert worst < 1e-3, f"bvhio disagrees with joints.npz by {worst * 1000:.3f} mm"
 
 
 def test_bvh_of_the_fit_in_blender(written):
-    _required("bpy")
+    required("bpy")
     _, _, paths = written
     positions = read_joints(paths["joints"]).positions
     frames = [0, 1, 20, 40, len(positions) - 1]
-    proc = subprocess.run([sys.executable, "-c", _BLENDER_SCRIPT, str(paths["bvh"]), json.dumps(frames),
+    proc = subprocess.run([sys.executable, "-c", BLENDER_SCRIPT, str(paths["bvh"]), json.dumps(frames),
                            json.dumps(list(ss.BVH_JOINTS)), json.dumps(ENDS)],
                           capture_output=True, text=True, timeout=300)
     result = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]

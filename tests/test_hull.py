@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import shared_path
+from helpers import shared_path
 from hullmocap.camera.importers import read_middlebury
 from hullmocap.export.ply import write_ply
 from hullmocap.hull import rle

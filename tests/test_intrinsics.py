@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import shared_path
+from helpers import shared_path
 from hullmocap.calibrate.boards import Detection, parse_board
 from hullmocap.calibrate.intrinsics import (
     PARAMETER_NAMES,

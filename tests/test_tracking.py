@@ -7,9 +7,9 @@ import cv2
 import numpy as np
 import pytest
 
+from helpers import SIZE, centre_of, silhouettes, track_capture
 from hullmocap.camera.model import Camera, Rig
 from hullmocap.evaluation.evaluate import swap_and_recovery
-from hullmocap.silhouette.model import fit_rig, segment_frame
 from hullmocap.skeleton.joints import FEATURE_JOINTS, FEATURE_NAMES
 from hullmocap.synth.motions import MOTIONS
 from hullmocap.tracking.camshift import backprojection_table, bgr_to_hue_saturation, track_step
@@ -24,17 +24,6 @@ from hullmocap.tracking.gvd import (
 from hullmocap.tracking.reference import ReferenceTracker, _clamp_window
 from hullmocap.tracking.start import InitPoseRecovery, stack, start_tracking, track_sequence
 from hullmocap.tracking.tracker import FeatureTracker, TrackingConfig
-
-SIZE = dict(size=(320, 240), cameras=4)
-
-
-def centre_of(rec):
-    return (np.array(rec.config.volume_min) + np.array(rec.config.volume_max)) / 2
-
-
-def silhouettes(rec):
-    models = fit_rig(rec.rig, rec.backgrounds)
-    return [segment_frame(models, images) for images in rec.images]
 
 
 def left_dirs(rec):
@@ -98,25 +87,11 @@ def test_a_small_person_is_refused_with_a_hint_and_found_without_the_opening(ren
     assert check_init_pose(masks[0], left) == (True, "initialization pose")
 
 
-def run(rec, mode="paper"):
-    masks = silhouettes(rec)
-    tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
-                             TrackingConfig(mode=mode))
-    recovery = InitPoseRecovery(tracker, rec.rig, ("cam0", "cam1"), centre_of(rec), masks[0])
-    out = stack(track_sequence(tracker, zip(rec.images[1:], masks[1:]), recovery))
-    truth = rec.scene.joints[rec.frame_indices[1:]][:, list(FEATURE_JOINTS)]
-    e3 = np.linalg.norm(out["xyz"] - truth, axis=2)
-    tracked = [0, 1] if mode == "paper" else list(range(len(rec.rig)))
-    uv_true = np.stack([rec.rig.project(t) for t in truth], axis=1)        # (C, F, 5, 2)
-    e2 = np.linalg.norm(out["uv"][tracked] - uv_true[tracked], axis=-1)
-    return out, e2, e3
-
-
 @pytest.mark.parametrize("mode", ["paper", "all"])
 @pytest.mark.parametrize("motion", ["wave", "squat", "step"])
 def test_tracking_accuracy(rendered, motion, mode):
     rec = rendered(motion, frames=90, sample=90, **SIZE)
-    out, e2, e3 = run(rec, mode)
+    out, e2, e3 = track_capture(rec, mode)
     med2, med3 = np.nanmedian(e2), np.median(e3) * 1000
     print(f"\n{motion} {mode}: median 2D {med2:.2f} px, median 3D {med3:.1f} mm; per feature 3D "
           f"{np.round(np.median(e3, axis=0) * 1000, 1)} mm; re-initializations {int(out['reinitialized'].sum())}")
@@ -194,7 +169,7 @@ def test_a_hand_tracker_on_the_face_is_given_back_to_the_head(rendered):
 
 def test_reach_keeps_identities_and_recovers_after_occlusions(rendered):
     rec = rendered("reach", frames=130, sample=130, **SIZE)
-    out, _, e3 = run(rec)
+    out, _, e3 = track_capture(rec)
     truth = rec.scene.joints[rec.frame_indices[1:]][:, list(FEATURE_JOINTS)]
     # an identity swap: a feature the tracker reports as triangulated (not a guess) that lies
     # nearer the other hand's (foot's) truth than its own, the two being apart

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from test_tracking import SIZE, run
+from helpers import SIZE, end_to_end, track_capture
 
 #: per shared file: per feature (head, l_hand, r_hand, l_foot, r_foot) the limits in mm of the
 #: median and the mean 3D error, paper mode (measured: docs/tracking.md)
@@ -25,7 +25,7 @@ LIMITS = {
 def test_feature_errors_on_captures_from_each_bvh_file(rendered, bvh_files, name):
     path = next(f for f in bvh_files if f.name == name)
     rec = rendered(str(path), frames=90, sample=90, camera_layout="axes", **SIZE)
-    out, _, e3 = run(rec)
+    out, _, e3 = track_capture(rec)
     median, mean = np.median(e3, axis=0) * 1000, e3.mean(axis=0) * 1000
     print(f"\n{name} paper: median {np.round(median).astype(int)} mm, mean "
           f"{np.round(mean).astype(int)} mm; re-detections {int(out['reinitialized'].sum())}")
@@ -43,7 +43,6 @@ def test_feet_passed_back_by_the_fit_keep_the_trackers_on_their_feet(rendered, b
     order checked again after a re-detection; before it 30/34 (54/58 without), 29/33
     (30/33), 33/43 (33/43)); before the skin audit (docs/tracking.md) 45/50, 38/48, 40/52."""
     from hullmocap.skeleton.joints import FEATURE_JOINTS
-    from test_fit_end_to_end import end_to_end
 
     path = next(f for f in bvh_files if f.name == name)
     rec = rendered(str(path), frames=90, sample=90, camera_layout="axes", **SIZE)
