@@ -49,6 +49,7 @@ def test_bench_setup_reports_every_stage_and_baseline(monkeypatch):
     assert "MOG2" in text and "naive carve" in text and "Powell" in text and "frames/s" in text
 
 
+@pytest.mark.slow
 def test_fit_baseline_times_both_fits_on_the_same_frames(inputs):
     """The issue's baseline: the generic optimizer and our fit on the same frames, both times
     and both errors (here 3 frames; the figures are printed by ``hullmocap bench``)."""

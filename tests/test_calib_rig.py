@@ -69,6 +69,7 @@ def _ideal(config: BoardSynthConfig, sigma=0.0, seed=0, angle_deg=70.0):
 
 # -- accuracy ---------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_ring_with_true_intrinsics_within_5_mm_and_0_2_degrees(ring):
     res = calibrate_rig(ring.dets, ring.board, ring.cap.rig, floor_frame=ring.floors)
     dc, da = _errors(res.rig, ring.truth)
@@ -81,6 +82,7 @@ def test_ring_with_true_intrinsics_within_5_mm_and_0_2_degrees(ring):
         assert np.abs(X[:, 2]).max() < 0.003
 
 
+@pytest.mark.slow
 def test_ring_with_joint_intrinsics(ring):
     """Intrinsics estimated per camera and refined with everything else, at 640x480 and 20
     frames: focal within 0.5 %, principal point within 2 px, rotations within 0.2 degrees;
@@ -124,6 +126,7 @@ def test_ring_with_joint_intrinsics_at_1280x960_within_5_mm():
     assert dc.max() < 5.0 and da.max() < 0.2, (dc, da)
 
 
+@pytest.mark.slow
 def test_without_floor_frame_the_world_is_the_first_camera(ring):
     res = calibrate_rig(ring.dets, ring.board, ring.cap.rig)
     np.testing.assert_allclose(res.rig[0].R_cam_world, np.eye(3), atol=1e-12)
@@ -367,6 +370,7 @@ def test_transform_rig_round_trip(ideal):
     np.testing.assert_allclose(moved.project(X @ T[:3, :3].T + T[:3, 3]), rig.project(X), atol=1e-9)
 
 
+@pytest.mark.slow
 def test_rig_pictures_show_the_axes_and_the_other_cameras(tmp_path, ring):
     rig = ring.truth
     image = ring.cap.images[0][0]

@@ -278,6 +278,7 @@ def test_features_are_checked_and_missing_ones_carried(inputs):
 
 # -- accuracy ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("motion", MOTIONS)
+@pytest.mark.slow
 def test_fitting_alone_accuracy(inputs, motion):
     d = inputs(motion)
     res = {}
@@ -299,6 +300,7 @@ def test_fitting_alone_accuracy(inputs, motion):
 
 
 @pytest.mark.parametrize("motion", MOTIONS)
+@pytest.mark.slow
 def test_rho_is_smooth_where_the_limb_is_bent(inputs, motion):
     """No rho step over 15 degrees between frames where the limb is flexed 30 degrees or more
     (below that the elbow circle is a few centimetres wide and rho hardly moves the elbow)."""
@@ -337,6 +339,7 @@ def test_model_floor_on_the_shared_bvh_files(bvh_files):
     assert np.mean(floors) <= 0.020
 
 
+@pytest.mark.slow
 def test_wide_search_recovers_the_elbows_after_the_arms_cross(inputs):
     """reach: hands crossing in front of the torso, then near the head. Carrying rho(t-1) keeps
     a wrong elbow; the wide search moves it back once the hull clearly says so."""

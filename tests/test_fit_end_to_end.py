@@ -11,6 +11,8 @@ from hullmocap.fit.fitter import FitConfig
 from hullmocap.fit.model_floor import model_floor
 from hullmocap.skeleton.joints import JOINT_NAMES
 
+pytestmark = pytest.mark.slow        # whole synthetic captures through every stage
+
 
 @pytest.mark.parametrize("motion", ["wave", "squat", "step"])
 def test_end_to_end_accuracy(rendered, motion):

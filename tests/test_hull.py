@@ -101,8 +101,9 @@ def test_bad_masks_name_the_camera(rendered):
 
 # -- accuracy against the true body -----------------------------------------------------------------
 
-@pytest.mark.parametrize("cameras", [4, 8])
-@pytest.mark.parametrize("voxels", [64, 128])
+@pytest.mark.parametrize("cameras, voxels", [(4, 64), pytest.param(8, 64, marks=pytest.mark.slow),
+                                             pytest.param(4, 128, marks=pytest.mark.slow),
+                                             pytest.param(8, 128, marks=pytest.mark.slow)])
 def test_hull_of_true_masks_contains_the_true_body(rendered, cameras, voxels):
     rec = rendered("wave", cameras=cameras, **SIZE)
     grid = grid_of(rec, voxels)
@@ -121,6 +122,7 @@ def test_hull_of_true_masks_contains_the_true_body(rendered, cameras, voxels):
     assert inter / union > (0.35 if cameras == 4 else 0.5)
 
 
+@pytest.mark.slow
 def test_partial_hulls_of_camera_pairs_intersect_to_the_full_hull(rendered):
     rec = rendered("step", cameras=8, **SIZE)
     grid = grid_of(rec, 64)
@@ -204,6 +206,7 @@ def test_middlebury_projection_matrices_match_the_file(dino):
 
 
 @pytest.mark.parametrize("voxels", [64, 128])
+@pytest.mark.slow
 def test_dino_hull_never_carves_into_the_published_box(dino, voxels):
     rig, masks = dino
     lo, hi = DINO_BOX

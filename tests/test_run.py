@@ -33,6 +33,7 @@ def results(capture, tmp_path_factory):
     return out, res.output
 
 
+@pytest.mark.slow
 def test_run_writes_every_result(results, capture):
     out, text = results
     for name in ("joints.npz", "motion.bvh", "joints.trc", "features.npz", "features.csv",
@@ -56,6 +57,7 @@ def test_run_writes_every_result(results, capture):
         np.testing.assert_allclose(forward_kinematics(pose, dims), j.positions[f], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_run_is_accurate(results, capture):
     out, _ = results
     truth = np.load(capture / "truth" / "joints.npz")["positions"]
@@ -64,6 +66,7 @@ def test_run_is_accurate(results, capture):
     assert err.mean() <= 0.040
 
 
+@pytest.mark.slow
 def test_config_toml_repeats_the_run_exactly(results, capture, tmp_path):
     out, _ = results
     cfg = RunConfig.load(out / "config.toml")
@@ -79,6 +82,7 @@ def test_config_toml_repeats_the_run_exactly(results, capture, tmp_path):
     assert all(np.array_equal(a[k], b[k]) for k in a.files)
 
 
+@pytest.mark.slow
 def test_frames_and_init_frame_found(capture, tmp_path):
     summary = run_capture(capture, tmp_path / "r", RunConfig(frames=(4, 20), volumes=False))
     assert (summary.first, summary.stop, summary.init_frame) == (4, 20, 4)
@@ -89,6 +93,7 @@ def test_frames_and_init_frame_found(capture, tmp_path):
         run_capture(capture, tmp_path / "r3", RunConfig(frames=(25, 36)))
 
 
+@pytest.mark.slow
 def test_existing_results_are_kept_when_a_run_fails(results, capture, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(results[0], out)
@@ -117,6 +122,7 @@ def test_bad_capture_and_config_are_one_line_errors(tmp_path):
     assert res.exit_code != 0 and "unknown tables" in res.output
 
 
+@pytest.mark.slow
 def test_eval_json_against_the_truth(results, capture):
     import json
 
@@ -142,12 +148,14 @@ def test_eval_json_against_the_truth(results, capture):
     assert "MPJPE" in text and "model floor" in text
 
 
+@pytest.mark.slow
 def test_eval_needs_a_synthetic_capture(results, tmp_path):
     out, _ = results
     res = CliRunner().invoke(main, ["eval", str(out), str(tmp_path)])
     assert res.exit_code != 0 and "no truth/ folder" in res.output
 
 
+@pytest.mark.slow
 def test_eval_refuses_results_it_cannot_read_and_names_the_file(results, capture, tmp_path):
     out, _ = results
     bad = tmp_path / "bad"
@@ -165,6 +173,7 @@ def test_eval_refuses_results_it_cannot_read_and_names_the_file(results, capture
     assert res.exit_code != 0 and "joints.npz" in res.output and "frames" in res.output, res.output
 
 
+@pytest.mark.slow
 def test_demo(tmp_path):
     res = CliRunner().invoke(main, ["demo", str(tmp_path / "demo"), "--frames", "24"])
     assert res.exit_code == 0, res.output
@@ -173,6 +182,7 @@ def test_demo(tmp_path):
     assert "MPJPE" in res.output and "demo in" in res.output
 
 
+@pytest.mark.slow
 def test_fit_refits_from_the_saved_volumes(results, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(results[0], out)
@@ -194,6 +204,7 @@ def _files(folder):
     return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
+@pytest.mark.slow
 def test_fit_redraws_what_showed_the_previous_fit(results, capture, tmp_path):
     """A refit leaves no picture or score of the old fit: report.html is redrawn (overlays from
     the capture run.json names), eval.json re-scored; where the capture is gone, the report is
@@ -236,6 +247,7 @@ def test_fit_redraws_what_showed_the_previous_fit(results, capture, tmp_path):
     assert res.exit_code != 0 and "no capture.toml" in res.output
 
 
+@pytest.mark.slow
 def test_an_interrupted_fit_leaves_the_results_as_they_were(results, tmp_path, monkeypatch):
     import hullmocap.pipeline.offline as runner
 
@@ -253,6 +265,7 @@ def test_an_interrupted_fit_leaves_the_results_as_they_were(results, tmp_path, m
     assert not list(out.glob(".refit.*"))
 
 
+@pytest.mark.slow
 def test_check_says_what_to_fix(capture, tmp_path):
     res = CliRunner().invoke(main, ["check", str(capture)])
     assert res.exit_code == 0, res.output
@@ -277,6 +290,7 @@ def test_check_warns_of_cameras_on_one_axis(tmp_path):
     assert any("nearly the same axis" in w for w in warnings), warnings
 
 
+@pytest.mark.slow
 def test_resume_after_an_interruption_gives_the_same_results(results, capture, tmp_path):
     out = tmp_path / "resumed"
     config = RunConfig(checkpoint_every=10)
@@ -301,6 +315,7 @@ def test_resume_after_an_interruption_gives_the_same_results(results, capture, t
     assert all(np.array_equal(fa[k], fb[k], equal_nan=fa[k].dtype.kind == "f") for k in fa.files)
 
 
+@pytest.mark.slow
 def test_memory_stays_flat_over_a_long_capture(capture):
     """Frames are streamed: over 80 frames (the capture's frames fed again and again) the
     memory the pipeline holds grows by its per-frame results only (a few KB per frame), not by
@@ -327,6 +342,7 @@ def test_memory_stays_flat_over_a_long_capture(capture):
     assert grown / 70 < 20e3
 
 
+@pytest.mark.slow
 def test_partial_hulls_of_camera_pairs_equal_one_carve(results, capture, tmp_path):
     """hull_groups "pairs" (the default: a partial hull per camera pair, RLE-encoded and
     intersected, as the paper's camera PCs do) gives the same hulls as one carve of all."""

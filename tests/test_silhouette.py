@@ -49,7 +49,8 @@ def evaluate(rec, config: SilhouetteConfig | None = None) -> np.ndarray:
                      shbg / np.maximum(sh, 1)], axis=1)
 
 
-@pytest.mark.parametrize("motion", sorted(MOTIONS))
+@pytest.mark.parametrize("motion", [m if m in ("wave", "reach") else pytest.param(m, marks=pytest.mark.slow)
+                                    for m in sorted(MOTIONS)])
 def test_precision_recall_and_shadow_removal_on_every_motion(rendered, motion):
     rec = rendered(motion, **SIZE)
     assert sum(s.sum() for fr in rec.shadows for s in fr) > 1000     # the floor shadow is there
@@ -61,6 +62,7 @@ def test_precision_recall_and_shadow_removal_on_every_motion(rendered, motion):
     assert np.all(m[:, 2] >= 0.9) and np.all(m[:, 3] >= 0.9)
 
 
+@pytest.mark.slow
 def test_illumination_drift_is_followed_by_gain_compensation_and_adaptation(rendered):
     """A global gain drifting by 40 % over 1.5 s (every frame segmented, as a run does; at the
     peak half of the image is saturated): the static model alone, whose highlight test takes a

@@ -121,6 +121,7 @@ def test_frame_loss_is_capped_but_keeps_ranking_past_the_cap():
     ("cmu_131_01.bvh", {"cam0": 0, "cam1": -23, "cam2": 17, "cam3": 5},
      {"cam0": 90, "cam1": 67, "cam2": 103, "cam3": 85}, True),
 ])
+@pytest.mark.slow
 def test_offsets_recovered_exactly_on_motions_that_do_not_repeat(synced, tmp_path, motion,
                                                                  offsets, lengths, confident):
     copy = unsynced(synced(motion), tmp_path / "copy", offsets, lengths)
@@ -142,6 +143,7 @@ UNSURE = {"wave": ("cam1", "cam3"), "step": ("cam1", "cam2", "cam3")}
 
 
 @pytest.mark.parametrize("motion", ["wave", "step"])
+@pytest.mark.slow
 def test_repeating_motions_right_or_flagged_unsure(synced, tmp_path, monkeypatch, motion):
     """Each camera's offset is exact and confident, or (the cameras of ``UNSURE`` only) the
     outcome is "unsure" and says so: low confidence, ``LOW`` in ``hullmocap sync``'s table, and
@@ -180,6 +182,7 @@ def test_repeating_motions_right_or_flagged_unsure(synced, tmp_path, monkeypatch
         assert any("repeats" in n for n in result.notes)
 
 
+@pytest.mark.slow
 def test_static_person_gives_low_confidence_and_is_not_written(synced, tmp_path):
     offsets = {"cam0": 0, "cam1": 7, "cam2": -5, "cam3": 0}
     lengths = {"cam0": 40, "cam1": 40, "cam2": 45, "cam3": 40}
@@ -194,6 +197,7 @@ def test_static_person_gives_low_confidence_and_is_not_written(synced, tmp_path)
     assert (copy / "capture.toml").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_without_calibration_motion_energy_alone(synced, tmp_path):
     offsets = {"cam0": 0, "cam1": 30, "cam2": -30, "cam3": 13}
     lengths = {"cam0": 90, "cam1": 100, "cam2": 60, "cam3": 95}
@@ -208,6 +212,7 @@ def test_without_calibration_motion_energy_alone(synced, tmp_path):
 # ---- writing capture.toml -------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_cli_write_then_capture_open_lines_the_frames_up(synced, tmp_path):
     base = synced("cmu_131_01.bvh")
     offsets = {"cam0": 0, "cam1": 12, "cam2": -26, "cam3": -8}
@@ -242,6 +247,7 @@ def test_cli_write_then_capture_open_lines_the_frames_up(synced, tmp_path):
             np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.slow
 def test_write_offsets_checks_cameras_and_leaves_the_file(synced, tmp_path):
     copy = tmp_path / "copy"
     shutil.copytree(synced("reach"), copy, ignore=shutil.ignore_patterns("truth"))
@@ -260,6 +266,7 @@ def test_write_offsets_checks_cameras_and_leaves_the_file(synced, tmp_path):
 # ---- bad input ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_max_lag_longer_than_the_videos(synced, tmp_path):
     offsets = {"cam0": 0, "cam1": 5, "cam2": -5, "cam3": 0}
     lengths = {"cam0": 70, "cam1": 60, "cam2": 70, "cam3": 70}
@@ -276,6 +283,7 @@ def test_max_lag_longer_than_the_videos(synced, tmp_path):
             estimate_offsets(copy, **bad)
 
 
+@pytest.mark.slow
 def test_unsynchronized_folder_problems_are_named(synced, tmp_path):
     offsets = {"cam0": 0, "cam1": 5, "cam2": -5, "cam3": 0}
     lengths = {"cam0": 70, "cam1": 60, "cam2": 70, "cam3": 70}

@@ -105,6 +105,7 @@ def test_ellipsoid_hits_lie_on_the_surface_and_misses_stay_outside():
     assert samples.min() > 1.0 - 1e-3
 
 
+@pytest.mark.slow
 def test_cut_ellipsoid_hits_the_first_inside_point_and_two_halves_make_the_whole():
     rng = np.random.default_rng(2)
     axes, _ = np.linalg.qr(rng.normal(size=(3, 3)))

@@ -161,6 +161,7 @@ def test_generate_board_capture_writes_images_and_truth(tmp_path):
     assert not list(tmp_path.glob(".boards*"))
 
 
+@pytest.mark.slow
 def test_cli_synth_motion_board_then_calibrate_rig(tmp_path):
     """`hullmocap synth OUT --motion board` writes the capture; the command it prints calibrates
     the rig; its board_synth.toml renders the same capture again; options of person captures

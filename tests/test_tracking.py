@@ -50,6 +50,7 @@ def test_initialization_finds_all_five_features_in_every_motion(rendered, motion
     _check_regions(rec, silhouettes(rec)[0], motion)
 
 
+@pytest.mark.slow
 def test_initialization_in_captures_made_from_each_bvh_file(rendered, bvh_files):
     for f in bvh_files:
         rec = rendered(str(f), frames=26, sample=1, **SIZE)
@@ -89,6 +90,7 @@ def test_a_small_person_is_refused_with_a_hint_and_found_without_the_opening(ren
 
 @pytest.mark.parametrize("mode", ["paper", "all"])
 @pytest.mark.parametrize("motion", ["wave", "squat", "step"])
+@pytest.mark.slow
 def test_tracking_accuracy(rendered, motion, mode):
     rec = rendered(motion, frames=90, sample=90, **SIZE)
     out, e2, e3 = track_capture(rec, mode)
@@ -133,6 +135,7 @@ def _reach_with_a_fault(rendered, config, frames, at, fault, recover=False):
     return out, truth[1:frames]
 
 
+@pytest.mark.slow
 def test_trackers_restart_when_the_init_pose_recurs(rendered):
     """reach ends in the init pose. Trackers permuted there on purpose (the head's on the left
     hand and back, in both cameras: what a hand held to the face can leave behind) are put
@@ -152,6 +155,7 @@ def test_trackers_restart_when_the_init_pose_recurs(rendered):
     assert np.median(errors[True][116:]) < 0.03 and errors[True][116:].max() < 0.06
 
 
+@pytest.mark.slow
 def test_a_hand_tracker_on_the_face_is_given_back_to_the_head(rendered):
     """The head's trackers and the left hand's exchanged in both front cameras (what a hand
     passing the face can leave behind: consistent in 3D, the hand within reach on the face):
@@ -167,6 +171,7 @@ def test_a_hand_tracker_on_the_face_is_given_back_to_the_head(rendered):
     assert errors[True][21:].max() < 0.04                      # frames 22-35
 
 
+@pytest.mark.slow
 def test_reach_keeps_identities_and_recovers_after_occlusions(rendered):
     rec = rendered("reach", frames=130, sample=130, **SIZE)
     out, _, e3 = track_capture(rec)
@@ -196,6 +201,7 @@ def _both(rec, mode):
 
 @pytest.mark.parametrize("motion, mode, frames", [("step", "paper", 90), ("squat", "all", 90),
                                                   ("reach", "paper", 130)])
+@pytest.mark.slow
 def test_optimized_tracker_gives_the_reference_trackers_results(rendered, motion, mode, frames):
     # captures with re-detections, dropped trackers and swap checks (step: 10 re-detections in
     # paper mode, squat: 102 in all mode, reach: hands crossing at the head)

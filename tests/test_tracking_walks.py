@@ -11,6 +11,8 @@ import pytest
 
 from helpers import SIZE, end_to_end, track_capture
 
+pytestmark = pytest.mark.slow        # 90-frame captures from every shared BVH file
+
 #: per shared file: per feature (head, l_hand, r_hand, l_foot, r_foot) the limits in mm of the
 #: median and the mean 3D error, paper mode (measured: docs/tracking.md)
 LIMITS = {
