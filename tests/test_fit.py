@@ -314,6 +314,7 @@ def test_rho_is_smooth_where_the_limb_is_bent(inputs, motion):
 
 
 @pytest.mark.parametrize("motion", MOTIONS)
+@pytest.mark.slow
 def test_model_floor_of_the_built_in_motions(inputs, motion):
     d = inputs(motion)
     paper = model_floor(d.joints, d.scene.dims, FitConfig(mode="paper"), d.init_frame)
@@ -403,6 +404,7 @@ def test_an_intermediate_elongation_turns_part_of_the_way():
     assert 3.0 < turned[(0.5, 0.7)] < 25.0
 
 
+@pytest.mark.slow
 def test_steady_shoulder_line_with_paired_camera_axes():
     """Cameras whose viewing axes pair up (the ``ring`` layout: opposite cameras see the same
     outline) carve a round torso: the PCA's shoulder line wanders (step: shoulders 10 cm off);
@@ -419,6 +421,7 @@ def test_steady_shoulder_line_with_paired_camera_axes():
     assert err[True] < 0.03 and err[False] > 0.06
 
 
+@pytest.mark.slow
 def test_paper_mode_keeps_the_hips_initial_heading_and_the_neck_upright(inputs):
     d = inputs("turn")
     arrays, err = fitted(d, "paper")
@@ -448,6 +451,7 @@ def test_outputs_are_a_rigid_skeleton(inputs):
 
 
 # -- body dimensions --------------------------------------------------------------------------
+@pytest.mark.slow
 def test_body_dimensions_estimated_from_the_init_frame(inputs):
     """A shorter person with longer arms and legs than the default proportions."""
     body = {"segments": {"upper_arm": 0.31, "forearm": 0.35, "thigh": 0.46, "shank": 0.50,

@@ -399,6 +399,7 @@ def test_feet_the_wrong_way_round_are_relabelled_unless_one_is_raised(rendered, 
     expected = xyz[[0, 1, 2, 4, 3]] if relabelled else xyz
     np.testing.assert_array_equal(out[3:], expected[3:])
 @pytest.mark.parametrize("case", ["two trackers on one hand", "a hand's tracker on a foot"])
+@pytest.mark.slow
 def test_the_skin_audit_puts_a_hand_back_on_its_own_blob(rendered, case):
     """States every front-pair check accepts, which the skin audit (every camera's skin blobs
     in 3D) sees: the right hand's trackers on the left hand's blob in both front cameras, its

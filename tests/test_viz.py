@@ -278,6 +278,7 @@ def test_surface_voxels_and_3d_view():
 
 # --- the report ---------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_report_is_self_contained_with_every_part(report_dir):
     cap, out, rep = report_dir
     from hullmocap.evaluation.evaluate import evaluate_results
