@@ -1,5 +1,6 @@
-"""``hullmocap bench``: the timing table's structure on a tiny set-up (no timed assertion:
-speed is measured by running the command, not asserted in the suite)."""
+"""``hullmocap bench``: the timing table's structure on a tiny set-up, and its times against a
+clock of the test's own (no assertion on speed: speed is measured by running the command, not
+asserted in the suite)."""
 
 from __future__ import annotations
 
@@ -51,7 +52,7 @@ def test_bench_setup_reports_every_stage_and_baseline(monkeypatch):
 
 @pytest.mark.slow
 def test_fit_baseline_times_both_fits_on_the_same_frames(inputs):
-    """The issue's baseline: the generic optimizer and our fit on the same frames, both times
+    """The fit's baseline: the generic optimizer and our fit on the same frames, both times
     and both errors (here 3 frames; the figures are printed by ``hullmocap bench``)."""
     from hullmocap.evaluation.bench import fit_baseline
 

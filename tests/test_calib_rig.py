@@ -92,7 +92,7 @@ def test_ring_with_joint_intrinsics(ring):
     corners found to 0.06-0.14 px the focal length is known to about 0.12 % (1 sigma), that is
     5-6 mm along each camera's axis (the covariance of the adjustment predicts it, exact
     corners give the exact rig, and the result does not depend on the start or the loss). The
-    issue's 5 mm is asserted at 1280x960 below."""
+    target, 5 mm, is asserted at 1280x960 below."""
     res = calibrate_rig(ring.dets, ring.board, None, image_sizes={n: RING.size for n in ring.cap.rig.names},
                         floor_frame=ring.floors)
     dc, da = _errors(res.rig, ring.truth)
@@ -105,7 +105,7 @@ def test_ring_with_joint_intrinsics(ring):
 
 @pytest.mark.slow
 def test_ring_with_joint_intrinsics_at_1280x960_within_5_mm():
-    """The issue's accuracy with intrinsics estimated jointly: 1280x960, 30 frames (4 on the
+    """The target accuracy with intrinsics estimated jointly: 1280x960, 30 frames (4 on the
     floor): focal within 0.5 %, principal point within 2 px, centres within 5 mm, rotations
     within 0.2 degrees (measured, seeds 1-4: centres <= 1.3 mm, focal <= 0.03 %, principal
     point <= 0.5 px, rotations <= 0.023 degrees). About a minute: rendering and detection at

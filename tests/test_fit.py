@@ -324,7 +324,7 @@ def test_model_floor_of_the_built_in_motions(inputs, motion):
 
 
 def test_model_floor_on_the_shared_bvh_files(bvh_files):
-    """Improved-mode floor on captures made from the shared BVH files: the issue's target, an
+    """Improved-mode floor on captures made from the shared BVH files: the target, an
     average <= 20 mm (measured over these 120 frames: 10.5, paper mode's 44.9 / 43.8 / 15.2 /
     28.6; docs/fitting.md gives the 90-frame captures')."""
     from hullmocap.synth.generate import build_scene

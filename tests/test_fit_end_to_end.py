@@ -1,5 +1,5 @@
 """End to end on synthetic captures (4 cameras, 320x240, 64^3 voxels): our silhouettes, hull,
-initialization, trackers and skeleton fit against the true joints (issue 5, section 4)."""
+initialization, trackers and skeleton fit against the true joints."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def test_end_to_end_with_estimated_body(rendered):
 
 
 #: improved-mode end-to-end MPJPE measured on captures from the shared BVH files (mm; see
-#: docs/fitting.md); the issue's target, asserted: <= 45 mm on each
+#: docs/fitting.md); the target, asserted: <= 45 mm on each
 BVH_LEVELS = {"bvhtoolbox_test_mocapbank.bvh": 34.5, "bvhtoolbox_walk01.bvh": 23.7,
               "cmu_12_01_walk.bvh": 24.6, "cmu_131_01.bvh": 31.4}
 BVH_TARGET = 45.0
@@ -54,7 +54,7 @@ def test_end_to_end_on_captures_from_the_bvh_files(rendered, bvh_files, name):
     _, _, impr = end_to_end(rec, "improved")
     _, _, paper = end_to_end(rec, "paper")
     print(f"\n{name}: end-to-end MPJPE paper {paper.mean() * 1000:.1f} mm, improved "
-          f"{impr.mean() * 1000:.1f} mm (issue target 45)")
+          f"{impr.mean() * 1000:.1f} mm (target 45)")
     assert impr.mean() * 1000 <= BVH_TARGET
     assert impr.mean() < paper.mean()
 
@@ -78,7 +78,7 @@ def test_feature_smoothing_steadies_the_skeleton_without_losing_accuracy(rendere
 
 
 #: improved mode over the shared BVH files' whole clips (151-274 frames; benchmarks/eval_long.py,
-#: docs/fitting.md), mm: walk01, cmu_12_01 and cmu_131 meet the issue's target (measured 25.0,
+#: docs/fitting.md), mm: walk01, cmu_12_01 and cmu_131 meet the target (measured 25.0,
 #: 26.1 and 38.8), asserted. mocapbank (78.1) does not and is left to eval_long.py: one wrong
 #: decision in its kneel cascades, so small changes to the trackers move it between 63 and 116
 #: mm (docs/tracking.md), which would make a limit there flap.

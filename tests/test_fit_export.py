@@ -1,6 +1,6 @@
 """A fitted motion written out (joints.npz, motion.bvh, joints.trc, body.toml) and read back:
 the BVH, through our reader, an independent one (bvhio) and Blender's importer, reproduces
-joints.npz (issue 5, section 3)."""
+joints.npz."""
 
 from __future__ import annotations
 

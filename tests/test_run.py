@@ -1,5 +1,5 @@
 """``hullmocap run`` on synthetic capture folders: outputs, repeatability, accuracy, frame
-ranges, and that a failed or interrupted run loses nothing (issue 6, section 1)."""
+ranges, and that a failed or interrupted run loses nothing."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Feature tracking on captures made from the shared BVH files (walks, a stance with the hands
 together): per-feature 3D errors against the truth (4 cameras, 320x240, 90 frames, silhouettes
-from the background model). The limits are today's figures with a margin, not issue 4's
+from the background model). The limits are the measured figures with a margin, not the
 targets (median <= 30 mm, mean <= 50 mm per feature), which the feet in walks and the hands
 held together do not meet yet (docs/tracking.md, "Walks")."""
 
@@ -40,10 +40,9 @@ def test_feature_errors_on_captures_from_each_bvh_file(rendered, bvh_files, name
 def test_feet_passed_back_by_the_fit_keep_the_trackers_on_their_feet(rendered, bvh_files, name):
     """In the pipeline (improved fit), a foot the hull check moves by more than a foot's length
     is passed back to the trackers (FeatureTracker.relocate): the trackers' own feet (what
-    features.npz holds) then stay on the right foot. Measured mean errors: walk01 42/35 mm,
-    cmu_12_01 22/24, cmu_131 32/40, as the trackers alone since session 11 (their lateral
-    order checked again after a re-detection; before it 30/34 (54/58 without), 29/33
-    (30/33), 33/43 (33/43)); before the skin audit (docs/tracking.md) 45/50, 38/48, 40/52."""
+    features.npz holds) then stay on the right foot. Measured mean errors of the left and
+    right foot: walk01 42/35 mm, cmu_12_01 22/24, cmu_131 32/40, as the trackers alone
+    (docs/tracking.md)."""
     from hullmocap.skeleton.joints import FEATURE_JOINTS
 
     path = next(f for f in bvh_files if f.name == name)
