@@ -247,7 +247,6 @@ def test_cli_write_then_capture_open_lines_the_frames_up(synced, tmp_path):
             np.testing.assert_array_equal(got, want)
 
 
-@pytest.mark.slow
 def test_write_offsets_checks_cameras_and_leaves_the_file(synced, tmp_path):
     copy = tmp_path / "copy"
     shutil.copytree(synced("reach"), copy, ignore=shutil.ignore_patterns("truth"))
@@ -266,7 +265,6 @@ def test_write_offsets_checks_cameras_and_leaves_the_file(synced, tmp_path):
 # ---- bad input ------------------------------------------------------------------------------
 
 
-@pytest.mark.slow
 def test_max_lag_longer_than_the_videos(synced, tmp_path):
     offsets = {"cam0": 0, "cam1": 5, "cam2": -5, "cam3": 0}
     lengths = {"cam0": 70, "cam1": 60, "cam2": 70, "cam3": 70}
@@ -283,7 +281,6 @@ def test_max_lag_longer_than_the_videos(synced, tmp_path):
             estimate_offsets(copy, **bad)
 
 
-@pytest.mark.slow
 def test_unsynchronized_folder_problems_are_named(synced, tmp_path):
     offsets = {"cam0": 0, "cam1": 5, "cam2": -5, "cam3": 0}
     lengths = {"cam0": 70, "cam1": 60, "cam2": 70, "cam3": 70}

@@ -323,7 +323,6 @@ def test_report_without_capture_and_stale_pictures(run_dirs, tmp_path):
         write_report(dst, None, strip=-1)
 
 
-@pytest.mark.slow
 def test_report_command(run_dirs, tmp_path):
     from hullmocap.cli.main import main
 
