@@ -32,15 +32,19 @@ from hullmocap.skeleton.model import (
     bend_angle,
     cylinder_offsets,
     limb_samples,
-    limb_samples_numpy,
     normalize,
     place_limb,
     rho_of_middle,
 )
 from hullmocap.synth.bones import J as SJ
 from hullmocap.synth.config import SynthConfig
+from oracles.fit import counts_numpy, counts_slow, limb_samples_numpy
 
 MOTIONS = ("wave", "squat", "step")
+#: per motion, the limbs (0-3: l_arm, r_arm, l_leg, r_leg) it flexes by 30 degrees or more, in
+#: 22-68 of the 81 frames after the init pose (truth and fit alike): the flexion and rho checks
+#: are made on them
+BENT_LIMBS = {"wave": (0, 1), "squat": (2, 3), "step": (2, 3)}
 
 
 def fitted(d, mode):
@@ -68,6 +72,7 @@ def true_flexion(d):
 # -- geometry ---------------------------------------------------------------------------------
 def test_place_limb_and_rho_of_middle_are_inverse():
     rng = np.random.default_rng(3)
+    reached = 0
     for _ in range(50):
         root, ref, fb = rng.normal(size=3), rng.normal(size=3), np.array([0, 0, 1.0])
         target = root + rng.normal(size=3) * 0.2
@@ -76,9 +81,11 @@ def test_place_limb_and_rho_of_middle_are_inverse():
         assert abs(np.linalg.norm(pose.middle - root) - 0.3) < 1e-9
         assert abs(np.linalg.norm(pose.end - pose.middle) - 0.33) < 1e-9
         if np.linalg.norm(target - root) < 0.63:
+            reached += 1
             assert np.allclose(pose.end, target, atol=1e-9)
             assert abs(math.remainder(rho_of_middle(root, target, pose.middle, ref, fb) - rho, 2 * math.pi)) < 1e-9
         assert abs(np.linalg.norm(pose.hinge) - 1) < 1e-9
+    assert reached >= 40               # most targets within reach: the inverse is checked
 
 
 def test_bend_angle_by_the_cosine_theorem():
@@ -181,15 +188,15 @@ def test_turned_samples_equal_the_limb_placed_anew(inputs):
         upper, lower = fitter.lengths[limb]
         ref, fb = (-torso[:, 1], torso[:, 2]) if limb < 2 else (pelvis[:, 1], pelvis[:, 2])
         turn = _Turning(place_limb(root, target, 0.0, upper, lower, ref, fb), fitter.radii[limb], fitter.pattern)
-        slow = fitter._counts_slow(limb, root, target, upper, lower, ref, fb, xi, occ)
+        slow = counts_slow(fitter, limb, root, target, upper, lower, ref, fb, xi, occ)
         assert np.array_equal(turn.counts(xi, occ), slow)
         assert slow.max() > 0
         # the compiled counts (hullmocap.skeleton.sample_counts) against their numpy form, the torso's
         # cylinder excluded too (it takes samples away from the arms)
         torso_volume = _Cylinder(d.joints[f, 1], d.joints[f, 6], d.scene.dims.radii.torso)
-        assert np.array_equal(turn.counts(xi, occ), turn.counts_numpy(xi, occ))
+        assert np.array_equal(turn.counts(xi, occ), counts_numpy(turn, xi, occ))
         excluded = turn.counts(xi, occ, torso_volume)
-        assert np.array_equal(excluded, turn.counts_numpy(xi, occ, torso_volume))
+        assert np.array_equal(excluded, counts_numpy(turn, xi, occ, torso_volume))
         pose = place_limb(root, target, 0.4, upper, lower, ref, fb)
         pts = limb_samples(pose, fitter.radii[limb], fitter.pattern)
         np.testing.assert_allclose(pts, limb_samples_numpy(pose, fitter.radii[limb], fitter.pattern), atol=1e-14)
@@ -271,6 +278,7 @@ def test_features_are_checked_and_missing_ones_carried(inputs):
 
 # -- accuracy ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("motion", MOTIONS)
+@pytest.mark.slow
 def test_fitting_alone_accuracy(inputs, motion):
     d = inputs(motion)
     res = {}
@@ -284,26 +292,29 @@ def test_fitting_alone_accuracy(inputs, motion):
     assert res["paper"][1].mean() <= 0.040
     flex_true = true_flexion(d)
     bent = flex_true >= math.radians(30)
-    if bent.any():
-        flex_err = np.degrees(np.abs(arrays["phi"] - flex_true))[bent]
-        print(f"{motion}: flexion error median {np.median(flex_err):.1f} deg over {bent.sum()} bent limb-frames")
-        assert np.median(flex_err) <= 8.0
+    assert bent.sum(axis=0)[list(BENT_LIMBS[motion])].min() >= 15, bent.sum(axis=0)
+    flex_err = np.degrees(np.abs(arrays["phi"] - flex_true))[bent]
+    print(f"{motion}: flexion error median {np.median(flex_err):.1f} deg over {bent.sum()} bent limb-frames")
+    assert np.median(flex_err) <= 8.0
     assert np.all(np.isfinite(arrays["positions"]))
 
 
 @pytest.mark.parametrize("motion", MOTIONS)
+@pytest.mark.slow
 def test_rho_is_smooth_where_the_limb_is_bent(inputs, motion):
     """No rho step over 15 degrees between frames where the limb is flexed 30 degrees or more
     (below that the elbow circle is a few centimetres wide and rho hardly moves the elbow)."""
     arrays, _ = fitted(inputs(motion), "improved")
     phi, rho = arrays["phi"], arrays["rho"]
     bent = (phi[1:] >= math.radians(30)) & (phi[:-1] >= math.radians(30))
+    assert bent.sum(axis=0)[list(BENT_LIMBS[motion])].min() >= 15, bent.sum(axis=0)
     jumps = np.degrees(np.abs(np.vectorize(math.remainder)(np.diff(rho, axis=0), 2 * math.pi)))
-    print(f"\n{motion}: largest rho step where bent {jumps[bent].max() if bent.any() else 0:.1f} deg")
-    assert not bent.any() or jumps[bent].max() <= 15.0
+    print(f"\n{motion}: largest rho step where bent {jumps[bent].max():.1f} deg")
+    assert jumps[bent].max() <= 15.0
 
 
 @pytest.mark.parametrize("motion", MOTIONS)
+@pytest.mark.slow
 def test_model_floor_of_the_built_in_motions(inputs, motion):
     d = inputs(motion)
     paper = model_floor(d.joints, d.scene.dims, FitConfig(mode="paper"), d.init_frame)
@@ -329,6 +340,7 @@ def test_model_floor_on_the_shared_bvh_files(bvh_files):
     assert np.mean(floors) <= 0.020
 
 
+@pytest.mark.slow
 def test_wide_search_recovers_the_elbows_after_the_arms_cross(inputs):
     """reach: hands crossing in front of the torso, then near the head. Carrying rho(t-1) keeps
     a wrong elbow; the wide search moves it back once the hull clearly says so."""
@@ -392,6 +404,7 @@ def test_an_intermediate_elongation_turns_part_of_the_way():
     assert 3.0 < turned[(0.5, 0.7)] < 25.0
 
 
+@pytest.mark.slow
 def test_steady_shoulder_line_with_paired_camera_axes():
     """Cameras whose viewing axes pair up (the ``ring`` layout: opposite cameras see the same
     outline) carve a round torso: the PCA's shoulder line wanders (step: shoulders 10 cm off);
@@ -408,6 +421,7 @@ def test_steady_shoulder_line_with_paired_camera_axes():
     assert err[True] < 0.03 and err[False] > 0.06
 
 
+@pytest.mark.slow
 def test_paper_mode_keeps_the_hips_initial_heading_and_the_neck_upright(inputs):
     d = inputs("turn")
     arrays, err = fitted(d, "paper")
@@ -437,6 +451,7 @@ def test_outputs_are_a_rigid_skeleton(inputs):
 
 
 # -- body dimensions --------------------------------------------------------------------------
+@pytest.mark.slow
 def test_body_dimensions_estimated_from_the_init_frame(inputs):
     """A shorter person with longer arms and legs than the default proportions."""
     body = {"segments": {"upper_arm": 0.31, "forearm": 0.35, "thigh": 0.46, "shank": 0.50,

@@ -7,9 +7,9 @@ import cv2
 import numpy as np
 import pytest
 
+from helpers import SIZE, centre_of, silhouettes, track_capture
 from hullmocap.camera.model import Camera, Rig
 from hullmocap.evaluation.evaluate import swap_and_recovery
-from hullmocap.silhouette.model import fit_rig, segment_frame
 from hullmocap.skeleton.joints import FEATURE_JOINTS, FEATURE_NAMES
 from hullmocap.synth.motions import MOTIONS
 from hullmocap.tracking.camshift import backprojection_table, bgr_to_hue_saturation, track_step
@@ -24,17 +24,6 @@ from hullmocap.tracking.gvd import (
 from hullmocap.tracking.reference import ReferenceTracker, _clamp_window
 from hullmocap.tracking.start import InitPoseRecovery, stack, start_tracking, track_sequence
 from hullmocap.tracking.tracker import FeatureTracker, TrackingConfig
-
-SIZE = dict(size=(320, 240), cameras=4)
-
-
-def centre_of(rec):
-    return (np.array(rec.config.volume_min) + np.array(rec.config.volume_max)) / 2
-
-
-def silhouettes(rec):
-    models = fit_rig(rec.rig, rec.backgrounds)
-    return [segment_frame(models, images) for images in rec.images]
 
 
 def left_dirs(rec):
@@ -61,6 +50,7 @@ def test_initialization_finds_all_five_features_in_every_motion(rendered, motion
     _check_regions(rec, silhouettes(rec)[0], motion)
 
 
+@pytest.mark.slow
 def test_initialization_in_captures_made_from_each_bvh_file(rendered, bvh_files):
     for f in bvh_files:
         rec = rendered(str(f), frames=26, sample=1, **SIZE)
@@ -98,25 +88,12 @@ def test_a_small_person_is_refused_with_a_hint_and_found_without_the_opening(ren
     assert check_init_pose(masks[0], left) == (True, "initialization pose")
 
 
-def run(rec, mode="paper"):
-    masks = silhouettes(rec)
-    tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
-                             TrackingConfig(mode=mode))
-    recovery = InitPoseRecovery(tracker, rec.rig, ("cam0", "cam1"), centre_of(rec), masks[0])
-    out = stack(track_sequence(tracker, zip(rec.images[1:], masks[1:]), recovery))
-    truth = rec.scene.joints[rec.frame_indices[1:]][:, list(FEATURE_JOINTS)]
-    e3 = np.linalg.norm(out["xyz"] - truth, axis=2)
-    tracked = [0, 1] if mode == "paper" else list(range(len(rec.rig)))
-    uv_true = np.stack([rec.rig.project(t) for t in truth], axis=1)        # (C, F, 5, 2)
-    e2 = np.linalg.norm(out["uv"][tracked] - uv_true[tracked], axis=-1)
-    return out, e2, e3
-
-
 @pytest.mark.parametrize("mode", ["paper", "all"])
 @pytest.mark.parametrize("motion", ["wave", "squat", "step"])
+@pytest.mark.slow
 def test_tracking_accuracy(rendered, motion, mode):
     rec = rendered(motion, frames=90, sample=90, **SIZE)
-    out, e2, e3 = run(rec, mode)
+    out, e2, e3 = track_capture(rec, mode)
     med2, med3 = np.nanmedian(e2), np.median(e3) * 1000
     print(f"\n{motion} {mode}: median 2D {med2:.2f} px, median 3D {med3:.1f} mm; per feature 3D "
           f"{np.round(np.median(e3, axis=0) * 1000, 1)} mm; re-initializations {int(out['reinitialized'].sum())}")
@@ -158,6 +135,7 @@ def _reach_with_a_fault(rendered, config, frames, at, fault, recover=False):
     return out, truth[1:frames]
 
 
+@pytest.mark.slow
 def test_trackers_restart_when_the_init_pose_recurs(rendered):
     """reach ends in the init pose. Trackers permuted there on purpose (the head's on the left
     hand and back, in both cameras: what a hand held to the face can leave behind) are put
@@ -177,6 +155,7 @@ def test_trackers_restart_when_the_init_pose_recurs(rendered):
     assert np.median(errors[True][116:]) < 0.03 and errors[True][116:].max() < 0.06
 
 
+@pytest.mark.slow
 def test_a_hand_tracker_on_the_face_is_given_back_to_the_head(rendered):
     """The head's trackers and the left hand's exchanged in both front cameras (what a hand
     passing the face can leave behind: consistent in 3D, the hand within reach on the face):
@@ -192,9 +171,10 @@ def test_a_hand_tracker_on_the_face_is_given_back_to_the_head(rendered):
     assert errors[True][21:].max() < 0.04                      # frames 22-35
 
 
+@pytest.mark.slow
 def test_reach_keeps_identities_and_recovers_after_occlusions(rendered):
     rec = rendered("reach", frames=130, sample=130, **SIZE)
-    out, _, e3 = run(rec)
+    out, _, e3 = track_capture(rec)
     truth = rec.scene.joints[rec.frame_indices[1:]][:, list(FEATURE_JOINTS)]
     # an identity swap: a feature the tracker reports as triangulated (not a guess) that lies
     # nearer the other hand's (foot's) truth than its own, the two being apart
@@ -221,6 +201,7 @@ def _both(rec, mode):
 
 @pytest.mark.parametrize("motion, mode, frames", [("step", "paper", 90), ("squat", "all", 90),
                                                   ("reach", "paper", 130)])
+@pytest.mark.slow
 def test_optimized_tracker_gives_the_reference_trackers_results(rendered, motion, mode, frames):
     # captures with re-detections, dropped trackers and swap checks (step: 10 re-detections in
     # paper mode, squat: 102 in all mode, reach: hands crossing at the head)
@@ -418,6 +399,7 @@ def test_feet_the_wrong_way_round_are_relabelled_unless_one_is_raised(rendered, 
     expected = xyz[[0, 1, 2, 4, 3]] if relabelled else xyz
     np.testing.assert_array_equal(out[3:], expected[3:])
 @pytest.mark.parametrize("case", ["two trackers on one hand", "a hand's tracker on a foot"])
+@pytest.mark.slow
 def test_the_skin_audit_puts_a_hand_back_on_its_own_blob(rendered, case):
     """States every front-pair check accepts, which the skin audit (every camera's skin blobs
     in 3D) sees: the right hand's trackers on the left hand's blob in both front cameras, its
