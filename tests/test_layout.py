@@ -90,6 +90,28 @@ def test_no_subpackage_imports_a_layer_above_or_beside_it():
     assert not bad, "\n".join(sorted(bad))
 
 
+def test_no_module_imports_another_modules_private_names():
+    """A name another module needs is public where it is defined (tests may reach further)."""
+    modules = _modules()
+    bad = []
+    for name, path in modules.items():
+        package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if target.split(".")[0] != "hullmocap" or target == name:
+                continue
+            for a in node.names:
+                if a.name.startswith("_") and not a.name.startswith("__"):
+                    bad.append(f"{name} imports {a.name} from {target}")
+    assert not bad, "\n".join(sorted(bad))
+
+
 def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     """Strongly connected components of more than one module (Tarjan)."""
     index: dict[str, int] = {}
