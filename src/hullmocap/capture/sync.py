@@ -946,29 +946,7 @@ def _estimate(src: _Sources, max_lag, frames, cfg: SyncConfig, silhouette, progr
             f"camera {shortest} would share fewer than {cfg.min_overlap} frames with the "
             f"others; use max_lag <= {max(0, n_frames[shortest] - cfg.min_overlap)} or longer "
             f"videos")
-    total, done = sum(n_frames.values()), 0
-    models, signals, notes = {}, {}, []
-    for c in names:
-        models[c] = BackgroundModel.fit(_spread(src.backgrounds[c], cfg.background_frames),
-                                        silhouette, name=f"background of {c}")
-
-        def masks(c=c):
-            nonlocal done
-            a, b = ranges[c]
-            for j, img in enumerate(src.videos[c].iter_frames(a, b)):
-                yield models[c].segment(img, name=f"camera {c} frame {a + j}")
-                done += 1
-                if progress is not None:
-                    progress(done, total)
-        signals[c], area = motion_energy(masks(), cfg.gap)
-        e = signals[c][np.isfinite(signals[c])]
-        if area == 0:
-            notes.append(f"camera {c}: no silhouette in any frame (is the person in view, and "
-                         f"the background the empty scene?)")
-        elif len(e) and np.percentile(e, 95) - np.median(e) < cfg.min_motion:
-            notes.append(f"camera {c}: almost no motion (the silhouette changes by "
-                         f"{100 * np.median(e):.1f} % in {cfg.gap} frames, no more than its "
-                         f"noise); sync needs the person moving")
+    models, signals, notes = _motion_energies(src, names, ranges, cfg, silhouette, progress)
     series = {c: _transform(signals[c], cfg.energy_floor) for c in names}
     curves = _PairCurves(names, series, max_lag, cfg.min_overlap)
     off1, conf1 = _stage1(curves, names)
@@ -997,22 +975,7 @@ def _estimate(src: _Sources, max_lag, frames, cfg: SyncConfig, silhouette, progr
         offsets, confidence, frame_conf, peak_conf, explained = _Refinement(
             names, consistency, masks, curves, signals[names[0]], off1, conf1, n_frames, M, cfg,
             periods).run()
-    # how nearly each camera's motion repeats (computed above); a repeating motion caps the
-    # confidence of the camera's offset relative to the reference (so the reference's own
-    # repetition caps all)
-    ref = names[0]
-    for c in names[1:]:
-        p = max(periods[ref][0], periods[c][0])
-        if p >= cfg.periodic:
-            confidence[c] = min(confidence[c], 1.0 - p)
-    repeating = [c for c in names if periods[c][0] >= cfg.periodic]
-    if repeating:
-        notes.append("the motion repeats (" + ", ".join(
-            f"{c} every {periods[c][1]} frames, self-correlation {periods[c][0]:.2f}"
-            for c in repeating) + "): silhouettes cannot tell one cycle from the next, and "
-            "segmentation errors that repeat with the motion can move an offset by a frame; "
-            "the confidence of these cameras (all, if the reference is among them) is capped "
-            "at 1 - self-correlation")
+    notes += _cap_repeating(names, periods, confidence, cfg)
     for c in names[1:]:
         if confidence[c] < cfg.low_confidence:
             why = [f"{what} {v[c]:.2f}" for what, v in (("frame", frame_conf), ("peak", peak_conf))
@@ -1031,6 +994,56 @@ def _estimate(src: _Sources, max_lag, frames, cfg: SyncConfig, silhouette, progr
         energy_confidence={c: float(v) for c, v in conf1.items()},
         pair_lags=pair_lags, pair_scores=pair_scores, signals=signals, n_frames=n_frames,
         notes=tuple(notes))
+
+
+def _motion_energies(src: _Sources, names, ranges, cfg: SyncConfig, silhouette, progress):
+    """Stage 1's input: each camera's background model and motion energy over its frames
+    ``ranges`` (:func:`motion_energy`), and notes on cameras that show no person or no motion.
+    ``progress(done, total)`` after each frame segmented."""
+    total, done = sum(b - a for a, b in ranges.values()), 0
+    models, signals, notes = {}, {}, []
+    for c in names:
+        models[c] = BackgroundModel.fit(_spread(src.backgrounds[c], cfg.background_frames),
+                                        silhouette, name=f"background of {c}")
+
+        def masks(c=c):
+            nonlocal done
+            a, b = ranges[c]
+            for j, img in enumerate(src.videos[c].iter_frames(a, b)):
+                yield models[c].segment(img, name=f"camera {c} frame {a + j}")
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+        signals[c], area = motion_energy(masks(), cfg.gap)
+        e = signals[c][np.isfinite(signals[c])]
+        if area == 0:
+            notes.append(f"camera {c}: no silhouette in any frame (is the person in view, and "
+                         f"the background the empty scene?)")
+        elif len(e) and np.percentile(e, 95) - np.median(e) < cfg.min_motion:
+            notes.append(f"camera {c}: almost no motion (the silhouette changes by "
+                         f"{100 * np.median(e):.1f} % in {cfg.gap} frames, no more than its "
+                         f"noise); sync needs the person moving")
+    return models, signals, notes
+
+
+def _cap_repeating(names, periods, confidence: dict[str, float], cfg: SyncConfig) -> list[str]:
+    """A motion that repeats caps the confidence (in place) of the camera's offset relative to
+    the reference at 1 - its self-correlation (the reference's own repetition caps all);
+    returns the note that says so, if any."""
+    ref = names[0]
+    for c in names[1:]:
+        p = max(periods[ref][0], periods[c][0])
+        if p >= cfg.periodic:
+            confidence[c] = min(confidence[c], 1.0 - p)
+    repeating = [c for c in names if periods[c][0] >= cfg.periodic]
+    if not repeating:
+        return []
+    return ["the motion repeats (" + ", ".join(
+        f"{c} every {periods[c][1]} frames, self-correlation {periods[c][0]:.2f}"
+        for c in repeating) + "): silhouettes cannot tell one cycle from the next, and "
+        "segmentation errors that repeat with the motion can move an offset by a frame; "
+        "the confidence of these cameras (all, if the reference is among them) is capped "
+        "at 1 - self-correlation"]
 
 
 def _periodicity(series: np.ndarray, max_lag: int, min_overlap: int) -> tuple[float, int | None]:
