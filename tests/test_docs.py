@@ -57,3 +57,47 @@ def test_no_references_to_numbered_rounds_of_work_or_issues():
                 found.append(f"{path.relative_to(root)}:{n}: {line.strip()}")
     assert not found, ("history references (date the figure or link the docs instead):\n"
                        + "\n".join(found))
+
+
+def _tracked_text_files():
+    root = DOCS.parent
+    for pattern in ("README.md", "docs/*.md", "src/hullmocap/**/*.py", "tests/*.py",
+                    "benchmarks/*.py"):
+        yield from root.glob(pattern)
+
+
+def test_every_module_and_path_named_in_docs_and_docstrings_exists():
+    """``hullmocap.x.y`` names and ``src/hullmocap/x.py``, ``tests/...``, ``docs/...`` paths in
+    the README, docs, code and tests resolve (a module moved or renamed leaves none behind)."""
+    import importlib
+
+    root = DOCS.parent
+    dotted = re.compile(r"(?<![\w/])hullmocap(?:\.[A-Za-z_]\w*)+")
+    paths = re.compile(r"(?:src/)?hullmocap/[\w/]+\.py|(?<![\w/.])(?:tests|benchmarks|docs)/[\w/.-]+\.(?:py|md)")
+
+    def resolves(ref: str) -> bool:
+        parts = ref.split(".")
+        for n in range(len(parts), 0, -1):
+            try:
+                obj = importlib.import_module(".".join(parts[:n]))
+            except ImportError:
+                continue
+            for name in parts[n:]:
+                if not hasattr(obj, name):
+                    return False
+                obj = getattr(obj, name)
+            return True
+        return False
+
+    bad = []
+    for file in _tracked_text_files():
+        text = file.read_text(encoding="utf-8")
+        for m in dotted.finditer(text):
+            ref = m.group(0).rstrip(".")
+            if not ref.endswith((".py", ".md", ".toml", ".html", ".json")) and not resolves(ref):
+                bad.append(f"{file.relative_to(root)}: {ref}")
+        for m in paths.finditer(text):
+            ref = m.group(0)
+            if not (root / ("src/" + ref if ref.startswith("hullmocap/") else ref)).exists():
+                bad.append(f"{file.relative_to(root)}: {ref}")
+    assert not bad, "\n".join(bad)
