@@ -91,6 +91,8 @@ def test_every_module_and_path_named_in_docs_and_docstrings_exists():
 
     bad = []
     for file in _tracked_text_files():
+        if file.resolve() == Path(__file__).resolve():      # its own examples
+            continue
         text = file.read_text(encoding="utf-8")
         for m in dotted.finditer(text):
             ref = m.group(0).rstrip(".")
