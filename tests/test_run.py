@@ -277,28 +277,51 @@ def test_check_warns_of_cameras_on_one_axis(tmp_path):
     assert any("nearly the same axis" in w for w in warnings), warnings
 
 
+def _interrupt_at(frame):
+    def progress(done, total):
+        if done == frame:
+            raise KeyboardInterrupt
+    return progress
+
+
+def _same_results(a, b):
+    ja, jb = np.load(a / "joints.npz"), np.load(b / "joints.npz")
+    assert ja.files == jb.files and all(np.array_equal(ja[k], jb[k]) for k in ja.files)
+    fa, fb = np.load(a / "features.npz"), np.load(b / "features.npz")
+    assert fa.files == fb.files
+    assert all(np.array_equal(fa[k], fb[k], equal_nan=fa[k].dtype.kind == "f") for k in fa.files)
+    assert (a / "body.toml").read_text() == (b / "body.toml").read_text()
+
+
 def test_resume_after_an_interruption_gives_the_same_results(results, capture, tmp_path):
     out = tmp_path / "resumed"
     config = RunConfig(checkpoint_every=10)
-
-    def interrupt(done, total):
-        if done == 25:
-            raise KeyboardInterrupt
     with pytest.raises(KeyboardInterrupt):
-        run_capture(capture, out, config, progress=interrupt)
+        run_capture(capture, out, config, progress=_interrupt_at(25))
     partial = tmp_path / ".resumed.partial"
-    assert (partial / "checkpoint.pkl").is_file() and not out.exists()
-    # the results so far in one chunk per checkpoint; checkpoint.pkl holds the rest
-    assert sorted(p.name for p in partial.glob("checkpoint-results-*.pkl")) == [
-        "checkpoint-results-00000.pkl", "checkpoint-results-00001.pkl"]
+    assert (partial / "checkpoint.toml").is_file() and not out.exists()
+    # the results so far in one chunk per checkpoint, the stages' state in the last state file
+    assert sorted(p.name for p in partial.glob("checkpoint*")) == [
+        "checkpoint-results-00000.npz", "checkpoint-results-00001.npz", "checkpoint-state-00001.npz",
+        "checkpoint.toml"]
     seen = []
     run_capture(capture, out, config, resume=True, progress=lambda d, t: seen.append(d))
     assert seen[0] == 21                      # continued after the checkpoint at 20 frames
     assert not partial.exists() and not list(out.glob("checkpoint*"))
-    a, b = np.load(results[0] / "joints.npz"), np.load(out / "joints.npz")
-    assert all(np.array_equal(a[k], b[k]) for k in a.files)
-    fa, fb = np.load(results[0] / "features.npz"), np.load(out / "features.npz")
-    assert all(np.array_equal(fa[k], fb[k], equal_nan=fa[k].dtype.kind == "f") for k in fa.files)
+    _same_results(results[0], out)
+
+
+def test_resume_from_a_checkpoint_while_the_body_frames_are_held(results, capture, tmp_path):
+    """A checkpoint every 3 frames: the first is taken while the init frames are held back for
+    the body (no fitter yet), resumed from after 3 frames; the same results."""
+    out = tmp_path / "resumed"
+    config = RunConfig(checkpoint_every=3)
+    with pytest.raises(KeyboardInterrupt):
+        run_capture(capture, out, config, progress=_interrupt_at(5))
+    seen = []
+    run_capture(capture, out, config, resume=True, progress=lambda d, t: seen.append(d))
+    assert seen[0] == 4
+    _same_results(results[0], out)
 
 
 def test_memory_stays_flat_over_a_long_capture(capture):

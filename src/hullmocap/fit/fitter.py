@@ -392,6 +392,41 @@ class SkeletonFitter:
         self._last_positions: np.ndarray | None = None    # the previous frame's joints (15, 3)
         self._smooth = (OneEuroFilter(rate, config.smooth_min_cutoff, config.smooth_beta)
                         if config.uses("smooth_features") else None)
+        self._missing = False      # the last frame had a feature missing
+
+    #: attributes carried from frame to frame (:meth:`checkpoint_state`); the rest is rebuilt
+    #: from the body, the grid and the configuration
+    CARRIED = ("state", "_last_features", "relocated", "_last_positions", "_missing", "_feet", "_smooth")
+    REBUILT = ("dims", "grid", "config", "lengths", "radii", "pattern", "offsets")
+
+    def checkpoint_state(self) -> dict:
+        """What the fit carries from frame to frame as plain data: ``state`` (the
+        :class:`FitState`'s fields, or None before :meth:`start`), ``last_features`` (5, 3),
+        ``relocated`` (5, 3), ``last_positions`` (15, 3) m (None before the first frame),
+        ``missing``, ``feet`` (:meth:`HullFeet.checkpoint_state`, None without
+        feet_from_hull), ``smooth`` (the feature filter's, None without smooth_features)."""
+        from hullmocap.pipeline.checkpoint import check_fields
+
+        check_fields(self, self.CARRIED, self.REBUILT)
+        s = self.state
+        return {"state": None if s is None else {f.name: getattr(s, f.name) for f in fields(s)},
+                "last_features": self._last_features, "relocated": self.relocated,
+                "last_positions": self._last_positions, "missing": self._missing,
+                "feet": None if self._feet is None else self._feet.checkpoint_state(),
+                "smooth": None if self._smooth is None else self._smooth.checkpoint_state()}
+
+    def load_checkpoint_state(self, state: dict) -> None:
+        """Take up :meth:`checkpoint_state`'s ``state`` (of a fitter with this body, grid and
+        configuration); ValueError when it does not fit this configuration."""
+        if (state["feet"] is None) != (self._feet is None) or (state["smooth"] is None) != (self._smooth is None):
+            raise ValueError("checkpoint: the fitter's state is of another fit configuration")
+        self.state = None if state["state"] is None else FitState(**state["state"])
+        self._last_features, self.relocated = state["last_features"], state["relocated"]
+        self._last_positions, self._missing = state["last_positions"], state["missing"]
+        if self._feet is not None:
+            self._feet.load_checkpoint_state(state["feet"])
+        if self._smooth is not None:
+            self._smooth.load_checkpoint_state(state["smooth"])
 
     # -- public ---------------------------------------------------------------------------
     def start(self, features: np.ndarray, occupancy: np.ndarray) -> FrameFit:
@@ -430,8 +465,7 @@ class SkeletonFitter:
         self.relocated = np.full((5, 3), np.nan)
         # the hands first: the feet's hull check leaves out the components the hands lie on,
         # and a hand's tracker on a foot (beyond reach) would take that foot's component away
-        # (getattr: a fitter pickled in a checkpoint before hands_in_reach has no _last_positions)
-        last = getattr(self, "_last_positions", None)
+        last = self._last_positions
         if cfg.uses("hands_in_reach") and last is not None and not _keep_torso:
             flags |= self._hands_in_reach(feats, last)
         if self._feet is not None and not _keep_torso:

@@ -299,6 +299,23 @@ class HullFeet:
         self.heading = None             # the lateral cue's axis (_lateral_axis)
         self.centre_height = 0.03       # the foot centre above a component's bottom (measured at start)
 
+    #: attributes carried from frame to frame (:meth:`checkpoint_state`)
+    CARRIED = ("pos", "vel", "since", "one_foot", "heading", "centre_height")
+
+    def checkpoint_state(self) -> dict:
+        """The attributes of :attr:`CARRIED`: ``pos``, ``vel`` (2, 3) m and m per frame (None
+        before :meth:`start`), ``since`` (2,) frames, ``one_foot`` voxels (or None),
+        ``heading`` (3,) (or None), ``centre_height`` m."""
+        from hullmocap.pipeline.checkpoint import check_fields
+
+        check_fields(self, self.CARRIED, ("grid", "settings", "slab_m"))
+        return {name: getattr(self, name) for name in self.CARRIED}
+
+    def load_checkpoint_state(self, state: dict) -> None:
+        """Take up :meth:`checkpoint_state`'s ``state``."""
+        for name in self.CARRIED:
+            setattr(self, name, state[name])
+
     def start(self, feet: np.ndarray, occupancy: np.ndarray) -> None:
         feet = np.asarray(feet, float)
         comps = foot_components(occupancy, self.grid, self.slab_m, self.settings, self.centre_height)
@@ -379,7 +396,7 @@ class HullFeet:
         if n < 1e-9:
             return right
         flat /= n
-        heading = getattr(self, "heading", None)            # (a state pickled before: none)
+        heading = self.heading
         s = self.settings
         if heading is None or math.degrees(math.acos(float(np.clip(flat @ heading, -1.0, 1.0)))) > s.turn_on:
             self.heading = flat

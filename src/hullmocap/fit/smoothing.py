@@ -42,6 +42,13 @@ class OneEuroFilter:
         self.value: np.ndarray | None = None     # (N, 3) last filtered points
         self.speed: np.ndarray | None = None     # (N, 3) their low-passed velocity, m/s
 
+    def checkpoint_state(self) -> dict:
+        """What the filter carries: ``value``, ``speed`` (N, 3) (None before the first frame)."""
+        return {"value": self.value, "speed": self.speed}
+
+    def load_checkpoint_state(self, state: dict) -> None:
+        self.value, self.speed = state["value"], state["speed"]
+
     def filter(self, points: np.ndarray) -> np.ndarray:
         x = np.asarray(points, float)
         if self.value is None or self.value.shape != x.shape:

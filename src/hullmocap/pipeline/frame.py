@@ -9,7 +9,7 @@ the end-to-end tests share it. The first frame must be the initialization pose.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -19,11 +19,14 @@ from hullmocap.fit.fitter import FitConfig, FrameFit, SkeletonFitter
 from hullmocap.fit.flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
 from hullmocap.hull.carve import HullCarver, intersect_partial_hulls
 from hullmocap.hull.grid import VoxelGrid
-from hullmocap.silhouette.model import SilhouetteConfig, fit_rig, segment_frame
+from hullmocap.silhouette.model import BackgroundModel, SilhouetteConfig, fit_rig, segment_frame
 from hullmocap.skeleton.body import BodyDims
 from hullmocap.skeleton.body_estimate import estimate_body
+from hullmocap.tracking.backends import backend_name, tracker_backend
 from hullmocap.tracking.start import InitPoseRecovery, start_tracking
 from hullmocap.tracking.tracker import FrameFeatures, TrackingConfig
+
+from .checkpoint import check_fields
 
 STAGES = ("silhouettes", "hull", "tracking", "fit")
 
@@ -74,22 +77,31 @@ class FramePipeline:
     (:class:`hullmocap.tracking.start.InitPoseRecovery`), and what the fit knows is passed back to
     the trackers (:meth:`_guide_trackers`).
 
-    The object pickles (without its lookup tables, rebuilt on first use), which is how the
-    runner checkpoints a run for ``--resume``: everything that carries from frame to frame
-    (background models, trackers, fitter) is in it; the runner saves the per-frame results
-    (``fits``, ``features``, ``hull_voxels``) beside it, in chunks.
+    :meth:`checkpoint_state` is what carries from frame to frame (background models, body,
+    trackers, init-pose recovery, fitter), as plain data, and :meth:`from_checkpoint_state`
+    builds the pipeline again from it: how the runner checkpoints a run for ``--resume``
+    (:mod:`hullmocap.pipeline.checkpoint`; it saves the per-frame results ``fits``,
+    ``features``, ``hull_voxels`` beside it, in chunks). ``models``: the background models
+    already fitted (``backgrounds`` is then not used).
     """
+
+    #: attributes :meth:`checkpoint_state` writes (under these or derived names)
+    CARRIED = ("dims", "seconds", "models", "tracker", "recovery", "fitter", "held", "held_masks")
+    #: attributes rebuilt from the run's configuration and the capture, or saved by the runner
+    REBUILT = ("rig", "grid", "front", "fit_config", "tracking", "body_frames", "fps", "centre",
+               "groups", "_carver", "_partials", "fits", "features", "hull_voxels")
 
     def __init__(self, rig: Rig, backgrounds: Sequence, grid: VoxelGrid, front: tuple[str, str],
                  dims: BodyDims | None = None, fit: FitConfig = FitConfig(),
                  tracking: TrackingConfig | None = None, silhouette: SilhouetteConfig | None = None,
-                 body_frames: int = 5, hull_groups="all", fps: float = 30.0):
+                 body_frames: int = 5, hull_groups="all", fps: float = 30.0, *,
+                 models: list[BackgroundModel] | None = None):
         if isinstance(body_frames, bool) or not isinstance(body_frames, int) or body_frames < 1:
             raise ValueError(f"body_frames: expected an integer >= 1, got {body_frames!r}")
         self.rig, self.grid, self.front, self.dims = rig, grid, tuple(front), dims
         self.fit_config, self.tracking, self.body_frames = fit, tracking, body_frames
         self.fps = float(fps)
-        self.models = fit_rig(rig, backgrounds, silhouette)
+        self.models = models if models is not None else fit_rig(rig, backgrounds, silhouette)
         lo, hi = grid.bounds
         self.centre = (lo + hi) / 2
         self.seconds = dict.fromkeys(STAGES, 0.0)
@@ -102,10 +114,57 @@ class FramePipeline:
         self.groups = camera_groups(rig, hull_groups)
         self._carver = self._partials = None
 
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        state["_carver"] = state["_partials"] = None
-        return state
+    def checkpoint_state(self) -> dict[str, dict]:
+        """What carries from frame to frame, per stage: ``pipeline`` (frames done, the body's
+        body.toml dict or None, seconds per stage, the background models' ``mean``/``sigma``
+        (H, W, 3) float32 per camera, the frames held back for the body and their silhouettes),
+        and, once started, ``tracker``, ``recovery``, ``fitter`` (their ``checkpoint_state``).
+        Values are plain data: numbers, strings, None, arrays, lists, tuples and dicts."""
+        check_fields(self, self.CARRIED, self.REBUILT)
+        out = {"pipeline": {
+            "frames_done": self.frames_done,
+            "dims": self.dims.to_toml_dict() if self.dims is not None else None,
+            "seconds": dict(self.seconds),
+            "background_mean": [m.mean for m in self.models],
+            "background_sigma": [m.sigma for m in self.models],
+            "held": [({f.name: getattr(ff, f.name) for f in fields(ff)}, hull) for ff, hull in self.held],
+            "held_masks": list(self.held_masks)}}
+        if self.tracker is not None:
+            out["tracker"] = {"backend": backend_name(self.tracker), **self.tracker.checkpoint_state()}
+            out["recovery"] = self.recovery.checkpoint_state()
+        if self.fitter is not None:
+            out["fitter"] = self.fitter.checkpoint_state()
+        return out
+
+    @classmethod
+    def from_checkpoint_state(cls, state: dict[str, dict], rig: Rig, grid: VoxelGrid,
+                              front: tuple[str, str], fit: FitConfig = FitConfig(),
+                              tracking: TrackingConfig | None = None,
+                              silhouette: SilhouetteConfig | None = None, body_frames: int = 5,
+                              hull_groups="all", fps: float = 30.0) -> "FramePipeline":
+        """The pipeline of :meth:`checkpoint_state`'s ``state``, with the configuration and rig
+        it was made with; the per-frame results (``fits``, ``features``, ``hull_voxels``) are
+        the caller's to put back."""
+        p = state["pipeline"]
+        config = silhouette or SilhouetteConfig()
+        models = [BackgroundModel(m, s, config) for m, s in zip(p["background_mean"], p["background_sigma"])]
+        if len(models) != len(rig):
+            raise ValueError(f"checkpoint: {len(models)} background models for {len(rig)} cameras")
+        dims = BodyDims.from_toml_dict(p["dims"], source="checkpoint") if p["dims"] is not None else None
+        pipe = cls(rig, None, grid, front, dims, fit, tracking, silhouette, body_frames, hull_groups,
+                   fps, models=models)
+        pipe.seconds = dict(p["seconds"])
+        pipe.held = [(FrameFeatures(**ff), hull) for ff, hull in p["held"]]
+        pipe.held_masks = list(p["held_masks"])
+        if "tracker" in state:
+            t = dict(state["tracker"])
+            backend = tracker_backend(t.pop("backend"))
+            pipe.tracker = backend.from_checkpoint_state(t, rig, tracking or TrackingConfig())
+            pipe.recovery = InitPoseRecovery.from_checkpoint_state(state["recovery"], pipe.tracker, rig, front)
+        if "fitter" in state:
+            pipe.fitter = SkeletonFitter(pipe.dims, grid, fit, rate=pipe.fps)
+            pipe.fitter.load_checkpoint_state(state["fitter"])
+        return pipe
 
     @property
     def frames_done(self) -> int:
@@ -156,7 +215,7 @@ class FramePipeline:
         self.hull_voxels.append(int(hull.sum()))
         if self.fitter is None and self.dims is None and i <= self.body_frames:
             self.held.append((ff, hull))
-            self.__dict__.setdefault("held_masks", []).append(masks)    # (a checkpoint from before: none)
+            self.held_masks.append(masks)
             if i < self.body_frames:
                 return
         if self.fitter is None:
@@ -192,7 +251,7 @@ class FramePipeline:
 
     def _start_fitter(self) -> None:
         if self.dims is None:
-            masks = getattr(self, "held_masks", [])
+            masks = self.held_masks
             self.dims = _body_from(self.held, self.grid, self.rig, masks if len(masks) == len(self.held) else None)
         self.held_masks = []
         self.fitter = SkeletonFitter(self.dims, self.grid, self.fit_config, rate=self.fps)

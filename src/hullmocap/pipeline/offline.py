@@ -9,11 +9,9 @@ previous complete results as they were; with checkpoints there, ``--resume`` con
 
 from __future__ import annotations
 
-import copy
 import json
 import logging
 import os
-import pickle
 import shutil
 import tempfile
 import time
@@ -33,6 +31,8 @@ from hullmocap.skeleton.body import BodyDims
 from hullmocap.skeleton.joints import FEATURE_NAMES
 from hullmocap.tracking.gvd import check_init_pose, front_facing, person_left_in_image
 
+from .checkpoint import (CHECKPOINT, OLD_CHECKPOINT, CheckpointError, read_checkpoint,
+                         remove_checkpoint, write_checkpoint)
 from .config import RunConfig
 from .frame import FramePipeline
 
@@ -112,8 +112,12 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
 
     The results are built in ``.OUT.partial`` beside ``out``, which replaces ``out`` only when
     complete. Every ``config.checkpoint_every`` frames the state of every stage is saved there
-    (``checkpoint.pkl``); an interrupted run keeps that folder, and ``resume=True`` continues
-    from its last checkpoint, giving the same joints.npz (bitwise) as an uninterrupted run.
+    (``checkpoint.toml`` and npz files, :mod:`hullmocap.pipeline.checkpoint`); an interrupted
+    run keeps that folder, and ``resume=True`` continues from its last checkpoint, giving the
+    same results (bitwise) as an uninterrupted run. A checkpoint that cannot be resumed from
+    (one of an older hullmocap, ``checkpoint.pkl``, is never opened) is a
+    :class:`~hullmocap.pipeline.checkpoint.CheckpointError` (a ValueError) saying to run again
+    without ``resume``.
 
     ``progress(done, total)`` is called after each frame. Raises FileExistsError when ``out``
     exists and not ``overwrite``, FileNotFoundError / ValueError for a bad capture (naming the
@@ -123,14 +127,11 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
     if out.exists() and not overwrite:
         raise FileExistsError(f"{out}: already exists (--overwrite replaces it)")
     partial = out.parent / f".{out.name}.partial"
-    checkpoint = partial / "checkpoint.pkl"
+    checkpoint = partial / CHECKPOINT
     capture = Capture.open(capture_path)
     with capture:
-        if resume and checkpoint.is_file():
-            with open(checkpoint, "rb") as fh:
-                state = pickle.load(fh)
-            effective, pipe, warnings_ = state["config"], state["pipeline"], state["warnings"]
-            chunks = _load_result_chunks(partial, pipe, state.get("chunks", []))
+        if resume and (checkpoint.is_file() or (partial / OLD_CHECKPOINT).exists()):
+            effective, pipe, warnings_, chunks = _resume(partial, capture)
             if config.frames is not None and config.frames != effective.frames or \
                     config.init_frame is not None and config.init_frame != effective.init_frame:
                 raise ValueError(f"{partial}: the checkpoint is of frames {effective.frames} from "
@@ -161,7 +162,7 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
                 pipe.push(images, keep)
                 every = effective.checkpoint_every
                 if every and pipe.frames_done % every == 0 and k + 1 < stop:
-                    chunks = _save_checkpoint(checkpoint, effective, pipe, warnings_, chunks)
+                    chunks = write_checkpoint(partial, effective, pipe, warnings_, chunks)
             result = pipe.finish()
             frame_ids = np.arange(init, init + len(result.fits))
             write_results(partial, result.fits, result.dims, capture.fps, extra={"frames": frame_ids})
@@ -178,9 +179,7 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
             atomic_write_text(partial / "run.json", json.dumps(summary.to_dict(), indent=2) + "\n")
             if effective.report:
                 _report(partial, capture, effective, warnings_)
-            checkpoint.unlink(missing_ok=True)
-            for name, _ in chunks:
-                (partial / name).unlink(missing_ok=True)
+            remove_checkpoint(partial)
         except BaseException:
             if not checkpoint.is_file():
                 shutil.rmtree(partial, ignore_errors=True)
@@ -231,49 +230,21 @@ def _report(folder: Path, capture: Capture, config: RunConfig, warnings_: list[s
         warnings_.append(f"report.html not written: {exc}")
 
 
-#: the pipeline's per-frame results, saved in chunks beside the checkpoint
-_RESULTS = ("fits", "features", "hull_voxels")
-
-
-def _save_checkpoint(path: Path, config: RunConfig, pipe, warnings_, chunks: list) -> list:
-    """Save the run's state at ``path`` (checkpoint.pkl). The per-frame results of the frames
-    since the previous checkpoint go to a chunk file of their own
-    (``checkpoint-results-NNNNN.pkl``) and checkpoint.pkl holds the pipeline without them and
-    the list of chunks, so that a checkpoint costs the frames since the last one, not the whole
-    run so far (whole, it grew by ~1.7 KB per frame: ~180 MB per checkpoint after an hour at 30
-    fps, every 100 frames). ``chunks``: [(file name, {list: count})] so far; returns it with
-    the new chunk. Each file is written atomically, the chunk first."""
-    done = {k: sum(n[k] for _, n in chunks) for k in _RESULTS}
-    new = {k: getattr(pipe, k)[done[k]:] for k in _RESULTS}
-    name = f"checkpoint-results-{len(chunks):05d}.pkl"
-    atomic_write_bytes(path.parent / name, pickle.dumps(new, protocol=pickle.HIGHEST_PROTOCOL))
-    chunks = chunks + [(name, {k: len(v) for k, v in new.items()})]
-    light = copy.copy(pipe)
-    for k in _RESULTS:
-        setattr(light, k, [])
-    data = pickle.dumps({"config": config, "pipeline": light, "warnings": list(warnings_), "chunks": chunks},
-                        protocol=pickle.HIGHEST_PROTOCOL)
-    atomic_write_bytes(path, data)
-    return chunks
-
-
-def _load_result_chunks(partial: Path, pipe, chunks: list) -> list:
-    """Put the per-frame results of a checkpoint's ``chunks`` back into ``pipe`` (in order);
-    returns ``chunks``. FileNotFoundError naming a missing chunk, ValueError for one whose
-    length is not what the checkpoint recorded."""
-    for name, counts in chunks:
-        path = partial / name
-        if not path.is_file():
-            raise FileNotFoundError(f"{path}: missing (part of the checkpoint); run without --resume "
-                                    "to start over")
-        with open(path, "rb") as fh:
-            part = pickle.load(fh)
-        for k in _RESULTS:
-            if len(part[k]) != counts[k]:
-                raise ValueError(f"{path}: {len(part[k])} {k}, the checkpoint says {counts[k]}; run "
-                                 "without --resume to start over")
-            getattr(pipe, k).extend(part[k])
-    return chunks
+def _resume(partial: Path, capture: Capture):
+    """(effective config, the FramePipeline, warnings, result chunks) of the checkpoint in
+    ``partial`` (:func:`hullmocap.pipeline.checkpoint.read_checkpoint`), the pipeline built
+    again on the capture's rig with the checkpoint's configuration."""
+    config, stages, warnings_, chunks, (fits, features, voxels) = read_checkpoint(partial)
+    rig = capture.rig
+    if len(stages["pipeline"]["background_mean"]) != len(rig):
+        raise CheckpointError(f"{partial}: the checkpoint is of {len(stages['pipeline']['background_mean'])} "
+                              f"cameras, the capture has {len(rig)}; run again without --resume to start over")
+    pipe = FramePipeline.from_checkpoint_state(
+        stages, rig, capture_grid(capture, config.voxels), capture.front_cameras, fit=config.fit,
+        tracking=config.tracking, silhouette=config.silhouette, body_frames=config.body_frames,
+        hull_groups=config.hull_groups, fps=capture.fps)
+    pipe.fits, pipe.features, pipe.hull_voxels = fits, features, voxels
+    return config, pipe, warnings_, chunks
 
 
 class _VolumeSaver:

@@ -84,7 +84,7 @@ class SkinAudit:
         cfg = self.config
         if len(self.rig) < 3:             # two views: the skin points are the trackers' own pairs
             return uv, xyz, err
-        if getattr(self, "_trusted", None) is None:
+        if self._trusted is None:
             self._trusted = self.xyz.copy()                  # position (5, 3), m
             self._trusted_v = np.zeros_like(self.xyz)        # velocity (5, 3), m per frame
             self._trusted_at = np.zeros(len(self.xyz), int)  # the frame it was trusted in
@@ -209,7 +209,7 @@ class SkinAudit:
         that; feet stand that far apart), a hand ``audit_near_m`` from the head, or
         ``audit_every`` frames since the last audit."""
         cfg = self.config
-        if self._audit_frame - getattr(self, "_audited_at", 0) >= cfg.audit_every:
+        if self._audit_frame - self._audited_at >= cfg.audit_every:
             return True
         for (i, j), near in zip(PAIRS, (cfg.audit_near_m, cfg.audit_apart_m)):
             if reinit[i] or reinit[j] or not (np.isfinite(xyz[i]).all() and np.isfinite(xyz[j]).all()):
@@ -284,7 +284,7 @@ class SkinAudit:
         ``_SKIN``; cached while the histograms are the same (they only change places)."""
         k = self.cameras.index(c) if c in self.cameras else 0
         key = frozenset(id(t.hist) for t in self.tracks[k])
-        cache = self.__dict__.setdefault("_skin_tables", {})
+        cache = self._skin_tables
         if c not in cache or cache[c][0] != key:
             table = np.zeros((256, 256), bool)
             for t in self.tracks[k]:
@@ -313,7 +313,7 @@ class SkinAudit:
         per point, per rig camera, (box, centre) of the blob it was seen on or None; and per
         point how many cameras saw it on a blob (P,)."""
         cfg = self.config
-        if getattr(self, "_geo_all", None) is None:
+        if self._geo_all is None:
             self._geo_all = RigGeometry(self.rig, list(range(len(self.rig))))
         geo = self._geo_all
         n = len(self.rig)

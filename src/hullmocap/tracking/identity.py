@@ -82,7 +82,7 @@ class IdentityChecks:
         side = (xyz[j, 0] - xyz[i, 0]) * lx + (xyz[j, 1] - xyz[i, 1]) * ly
         if not side < -self.config.feet_order_m or misses[i] or misses[j]:
             return uv, xyz, err, misses
-        raised = max(xyz[i, 2], xyz[j, 2]) - getattr(self, "_feet_z0", -math.inf)   # (older checkpoints)
+        raised = max(xyz[i, 2], xyz[j, 2]) - self._feet_z0
         if raised > self.config.feet_order_raised_m:    # a raised foot may cross: its order tells nothing
             return uv, xyz, err, misses
         return self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
@@ -144,7 +144,7 @@ class IdentityChecks:
         order = np.arange(len(FEATURE_NAMES))
         order[[i, j]] = j, i
         audit = ((self._trusted, self._trusted_v, self._trusted_at)
-                 if getattr(self, "_trusted", None) is not None else ())
+                 if self._trusted is not None else ())
         for a in (self.xyz, self.xyz_velocity, predicted_xyz) + audit:
             a[[i, j]] = a[[j, i]]                                 # the predictions follow
         self._pred_uv = {}

@@ -70,6 +70,31 @@ class InitPoseRecovery:
         self.layout0 = tracker.xyz - tracker.xyz[0]
         self.wait = 0
 
+    #: attributes carried from frame to frame (:meth:`checkpoint_state`); ``tracker``, ``rig``
+    #: and ``pair`` are rebuilt
+    CARRIED = ("front", "left", "arms0", "layout0", "wait")
+    REBUILT = ("tracker", "rig", "pair")
+
+    def checkpoint_state(self) -> dict:
+        """The attributes of :attr:`CARRIED` as plain data: ``front`` camera indices, ``left``
+        per front camera the person's left in the image (2,), ``arms0`` per front camera the
+        init frame's (hand row share, span), ``layout0`` (5, 3) m the init features relative to
+        the head, ``wait`` frames to the next look."""
+        from hullmocap.pipeline.checkpoint import check_fields
+
+        check_fields(self, self.CARRIED, self.REBUILT)
+        return {name: getattr(self, name) for name in self.CARRIED}
+
+    @classmethod
+    def from_checkpoint_state(cls, state: dict, tracker: FeatureTracker, rig: Rig,
+                              front: tuple[str, str]) -> "InitPoseRecovery":
+        """The recovery of :meth:`checkpoint_state`'s ``state``, restarting ``tracker``."""
+        self = cls.__new__(cls)
+        self.tracker, self.rig, self.pair = tracker, rig, rig.subset(list(front))
+        for name in cls.CARRIED:
+            setattr(self, name, state[name])
+        return self
+
     def check(self, images, masks, ff: FrameFeatures) -> FrameFeatures:
         """``ff``, this frame's tracked features, or the restarted ones (flagged)."""
         cfg = self.tracker.config

@@ -140,6 +140,52 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         self._hands_entry = None      # (frame, positions (2, 3), velocities (2, 3)) when they came close
         self._hands_apart = 0         # triangulated frames apart since
         self._frame_no = 0
+        self._turned = False          # the fitted hips' lateral axis is used (follow_body)
+        # the skin audit's trust (SkinAudit._audit): position (5, 3) m, velocity (5, 3) m per
+        # frame, the frame trusted in (5,); None until the first audit and after a reset
+        self._trusted = self._trusted_v = self._trusted_at = None
+        self._audit_frame = self._audited_at = 0
+        # rebuilt on demand: all cameras' geometry, skin tables per camera (SkinAudit)
+        self._geo_all: RigGeometry | None = None
+        self._skin_tables: dict = {}
+        # per frame (set at the start of update): silhouettes, projected predictions, boxes
+        self._masks = None
+        self._pred_uv: dict = {}
+        self._boxes: dict = {}
+        self._boxes_of = None
+
+    #: attributes carried from frame to frame, written by :meth:`checkpoint_state`
+    CARRIED = ("cameras", "_front", "tracks", "xyz", "xyz_velocity", "_shoulders", "_reach",
+               "_lateral", "_foot_top", "_lateral0", "_feet_z0", "_head_offset", "_head_z",
+               "_hand_hist", "_hands_entry", "_hands_apart", "_frame_no", "_turned", "_trusted",
+               "_trusted_v", "_trusted_at", "_audit_frame", "_audited_at")
+    #: attributes rebuilt on resume: the rig and configuration, caches, per-frame scratch
+    REBUILT = ("rig", "config", "sub", "_geo", "_geo_all", "_skin_tables", "_masks", "_pred_uv",
+               "_boxes", "_boxes_of", "_inside")
+    #: a track's fields carried (its back-projection table is rebuilt from its histogram)
+    TRACK_FIELDS = ("hist", "window", "centre", "velocity", "mass0", "lost", "size0", "lost_frames")
+
+    def checkpoint_state(self) -> dict:
+        """What the tracker carries from frame to frame, as plain data: every attribute of
+        :attr:`CARRIED`, ``tracks`` as per tracked camera a list of five dicts of
+        :attr:`TRACK_FIELDS`. :meth:`from_checkpoint_state` builds the tracker again from it."""
+        from hullmocap.pipeline.checkpoint import check_fields
+
+        check_fields(self, self.CARRIED, self.REBUILT)
+        state = {name: getattr(self, name) for name in self.CARRIED}
+        state["tracks"] = [[{f: getattr(t, f) for f in self.TRACK_FIELDS} for t in cam] for cam in self.tracks]
+        return state
+
+    @classmethod
+    def from_checkpoint_state(cls, state: dict, rig: Rig, config: TrackingConfig) -> "FeatureTracker":
+        """The tracker of :meth:`checkpoint_state`'s ``state``, on ``rig`` with ``config``
+        (those it was made with)."""
+        tracks = [[_Track(**t) for t in cam] for cam in state["tracks"]]
+        tracker = cls(rig, state["cameras"], tracks, state["xyz"], config, front=state["_front"])
+        for name in cls.CARRIED:
+            if name not in ("cameras", "_front", "tracks"):
+                setattr(tracker, name, state[name])
+        return tracker
 
     # -- initialization -----------------------------------------------------------------------
     @classmethod
@@ -301,7 +347,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
     def _silhouette_box(self, mask: np.ndarray):
         """:func:`_mask_box` of one of this frame's silhouettes, computed once per frame (the
         re-detection asks for it per lost feature)."""
-        if getattr(self, "_boxes_of", None) is not self._masks:
+        if self._boxes_of is not self._masks:
             self._boxes, self._boxes_of = {}, self._masks
         key = id(mask)
         if key not in self._boxes:
@@ -346,9 +392,9 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         width = float(np.linalg.norm(hips))
         if np.isfinite(width) and width > _MIN_HIP_WIDTH_M:
             fitted = hips / width
-            init = self.__dict__.setdefault("_lateral0", self._lateral.copy())   # (older checkpoints)
+            init = self._lateral0
             angle = math.degrees(math.acos(float(np.clip(fitted @ init, -1.0, 1.0))))
-            band = -_TURNED_BAND if getattr(self, "_turned", False) else _TURNED_BAND
+            band = -_TURNED_BAND if self._turned else _TURNED_BAND
             self._turned = angle > _TURNED_DEG + band
             self._lateral = fitted if self._turned else init
 
