@@ -324,6 +324,97 @@ def test_resume_from_a_checkpoint_while_the_body_frames_are_held(results, captur
     _same_results(results[0], out)
 
 
+class _WritesAFileWhenUnpickled:
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return open, (self.path, "w")
+
+
+def test_an_old_pickle_checkpoint_is_refused_unopened(capture, tmp_path):
+    """A ``checkpoint.pkl`` (hullmocap before checkpoint_format 1) is never unpickled: --resume
+    refuses it, naming the folder and saying to run again without --resume, and leaves it."""
+    import pickle
+
+    from hullmocap.pipeline.checkpoint import CheckpointError
+
+    partial = tmp_path / ".out.partial"
+    partial.mkdir()
+    marker = tmp_path / "unpickled"
+    (partial / "checkpoint.pkl").write_bytes(pickle.dumps(_WritesAFileWhenUnpickled(marker)))
+    with pytest.raises(CheckpointError, match="without --resume") as exc:
+        run_capture(capture, tmp_path / "out", RunConfig(), resume=True)
+    assert str(partial) in str(exc.value) and "checkpoint.pkl" in str(exc.value)
+    res = CliRunner().invoke(main, ["run", str(capture), str(tmp_path / "out"), "--resume"])
+    assert res.exit_code != 0 and "without --resume" in res.output, res.output
+    assert not marker.exists() and (partial / "checkpoint.pkl").is_file()
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_checkpoint_names_no_module_and_resumes_after_the_code_moves(results, capture, tmp_path):
+    """The checkpoint files are data only (TOML and npz, no pickle, no module or class names):
+    a checkpoint resumes after every class it holds the state of has moved to another module
+    under another name (where a pickle no longer loads), to the same results. A checkpoint of
+    a newer checkpoint_format is refused."""
+    import pickle
+    import zipfile
+
+    from hullmocap.camera.model import Camera, Rig
+    from hullmocap.fit.fitter import FitState, FrameFit, SkeletonFitter
+    from hullmocap.fit.hull_feet import HullFeet
+    from hullmocap.fit.smoothing import OneEuroFilter
+    from hullmocap.hull.grid import VoxelGrid
+    from hullmocap.pipeline.checkpoint import CheckpointError
+    from hullmocap.pipeline.frame import FramePipeline
+    from hullmocap.silhouette.model import BackgroundModel
+    from hullmocap.skeleton.body import BodyDims
+    from hullmocap.tracking import tracker as tracker_module
+    from hullmocap.tracking.reference import ReferenceTracker
+    from hullmocap.tracking.start import InitPoseRecovery
+
+    out = tmp_path / "resumed"
+    config = RunConfig(checkpoint_every=10)
+    with pytest.raises(KeyboardInterrupt):
+        run_capture(capture, out, config, progress=_interrupt_at(25))
+    partial = tmp_path / ".resumed.partial"
+    classes = [FramePipeline, tracker_module.FeatureTracker, ReferenceTracker, tracker_module._Track,
+               tracker_module.FrameFeatures, InitPoseRecovery, SkeletonFitter, FitState, FrameFit,
+               HullFeet, OneEuroFilter, BackgroundModel, BodyDims, RunConfig, Rig, Camera, VoxelGrid]
+    text = (partial / "checkpoint.toml").read_text()
+    for path in sorted(partial.glob("checkpoint*")):
+        data = path.read_bytes()
+        assert not data.startswith(b"\x80"), f"{path.name} is a pickle"
+        if path.suffix == ".npz":
+            assert zipfile.is_zipfile(path)
+            with np.load(path, allow_pickle=False) as npz:
+                assert all(npz[k].dtype != object for k in npz.files)
+                text += " ".join(npz.files)
+    for word in ["hullmocap.", "pickle"] + [c.__name__ for c in classes]:
+        assert word not in text, word
+    # a newer format is refused, naming it
+    toml = partial / "checkpoint.toml"
+    original = toml.read_text()
+    toml.write_text(original.replace("checkpoint_format = 1", "checkpoint_format = 2"))
+    with pytest.raises(CheckpointError, match="checkpoint_format 2.*without --resume"):
+        run_capture(capture, out, config, resume=True)
+    toml.write_text(original)
+    # every class moves to another module under another name: a pickle of them no longer loads
+    names = [(cls, cls.__module__, cls.__qualname__) for cls in classes]
+    seen = []
+    try:
+        for cls in classes:
+            cls.__module__, cls.__qualname__ = "hullmocap.moved_elsewhere", "Renamed" + cls.__name__
+        with pytest.raises((pickle.PicklingError, AttributeError, ModuleNotFoundError)):
+            pickle.loads(pickle.dumps(FitState(*[np.zeros(3)] * 4)))
+        run_capture(capture, out, config, resume=True, progress=lambda d, t: seen.append(d))
+    finally:
+        for cls, module, qualname in names:
+            cls.__module__, cls.__qualname__ = module, qualname
+    assert seen[0] == 21
+    _same_results(results[0], out)
+
+
 def test_memory_stays_flat_over_a_long_capture(capture):
     """Frames are streamed: over 80 frames (the capture's frames fed again and again) the
     memory the pipeline holds grows by its per-frame results only (a few KB per frame), not by

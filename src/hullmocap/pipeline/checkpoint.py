@@ -16,7 +16,8 @@ Files (``CHECKPOINT_FORMAT`` 1):
 The layout of a value: a TOML bool, integer, float or string stands for itself; every other
 value is an inline table of one key naming its kind: ``{ none = true }``, ``{ array = "k" }``
 (the npz array ``k``), ``{ scalar = "k" }`` (a numpy scalar, the 0-d npz array ``k``),
-``{ list = [...] }``, ``{ tuple = [...] }``, ``{ dict = { ... } }`` (string keys),
+``{ nan = "k" }`` (a NaN float, its bits in the 0-d array ``k``), ``{ list = [...] }``,
+``{ tuple = [...] }``, ``{ dict = { ... } }`` (string keys),
 ``{ items = [[key, value], ...] }`` (other keys). Each stage's object says which of its
 attributes it carries (``checkpoint_state`` / ``from_checkpoint_state``), so the files hold
 data only and a checkpoint resumes after a module is moved or renamed (tested).
@@ -64,9 +65,9 @@ def encode(value: Any, arrays: dict[str, np.ndarray], key: str) -> Any:
             raise TypeError(f"checkpoint {key}: integer {value} out of the 64-bit range")
         return value
     if isinstance(value, float):
-        if math.isnan(value):                   # a NaN's bits are kept: as a scalar array
+        if math.isnan(value):                   # a NaN's bits are kept: as a 0-d array
             arrays[key] = np.array(value)
-            return InlineTable(scalar=key)
+            return InlineTable(nan=key)
         return value
     if value is None:
         return InlineTable(none=True)
@@ -99,6 +100,8 @@ def decode(node: Any, arrays) -> Any:
         return np.array(arrays[v])
     if kind == "scalar":
         return np.asarray(arrays[v])[()]
+    if kind == "nan":
+        return float(np.asarray(arrays[v], np.float64)[()])
     if kind == "list":
         return [decode(x, arrays) for x in v]
     if kind == "tuple":

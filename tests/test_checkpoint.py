@@ -1,0 +1,66 @@
+"""The checkpoint files' value layout (hullmocap.pipeline.checkpoint; docs/formats.md
+section 15): a round trip through TOML and npz keeps every value and its type, with no
+pickle; a stage with an attribute its checkpoint does not place is refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hullmocap.fileio import read_toml, write_toml
+from hullmocap.pipeline.checkpoint import check_fields, decode, encode, load_npz, npz_bytes
+
+
+def _same(a, b):
+    assert type(a) is type(b), (a, b)
+    if isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.shape == b.shape
+        assert a.tobytes() == b.tobytes()
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b)
+        for x, y in zip(a, b):
+            _same(x, y)
+    elif isinstance(a, dict):
+        assert list(a) == list(b)
+        for k in a:
+            _same(a[k], b[k])
+    elif isinstance(a, float) and a != a:
+        assert np.array(a).tobytes() == np.array(b).tobytes()
+    else:
+        assert a == b
+
+
+def test_values_round_trip_with_their_types(tmp_path):
+    value = {"ints": [1, -2 ** 63, np.int64(7), np.int32(-3)], "floats": (0.1, -0.0, float("inf"),
+             float("nan"), np.float64(1 / 3), np.float32(2.5)), "flags": [True, np.bool_(False)],
+             "none": None, "text": "left hand", "arrays": [np.arange(6.0).reshape(2, 3),
+             np.zeros((0, 3), np.float32), np.array([True, False]), np.full(2, np.nan)],
+             "by_camera": {0: (np.ones(2), 3), 2: []}, "nested": {"a": {"b": [(1, None)]}}}
+    arrays: dict = {}
+    layout = {"state": {"value": encode(value, arrays, "state.value")}}
+    write_toml(tmp_path / "c.toml", layout)
+    (tmp_path / "c.npz").write_bytes(npz_bytes(arrays))
+    back = decode(read_toml(tmp_path / "c.toml")["state"]["value"], load_npz(tmp_path / "c.npz"))
+    _same(value, back)
+
+
+def test_objects_are_refused_naming_the_place():
+    class Thing:
+        pass
+
+    with pytest.raises(TypeError, match="tracker.x.1"):
+        encode({"x": [1, Thing()]}, {}, "tracker")
+    with pytest.raises(TypeError, match="objects"):
+        encode(np.array([Thing()]), {}, "a")
+
+
+def test_an_attribute_without_a_place_in_the_checkpoint_is_refused():
+    class Stage:
+        pass
+
+    s = Stage()
+    s.kept, s.cache = 1, 2
+    check_fields(s, ("kept",), ("cache",))
+    s.new = 3
+    with pytest.raises(RuntimeError, match=r"\['new'\]"):
+        check_fields(s, ("kept",), ("cache",))
