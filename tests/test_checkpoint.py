@@ -24,7 +24,7 @@ def _same(a, b):
         assert list(a) == list(b)
         for k in a:
             _same(a[k], b[k])
-    elif isinstance(a, float) and a != a:
+    elif isinstance(a, float) and np.isnan(a):
         assert np.array(a).tobytes() == np.array(b).tobytes()
     else:
         assert a == b

@@ -369,18 +369,18 @@ def test_a_checkpoint_names_no_module_and_resumes_after_the_code_moves(results, 
     from hullmocap.pipeline.frame import FramePipeline
     from hullmocap.silhouette.model import BackgroundModel
     from hullmocap.skeleton.body import BodyDims
-    from hullmocap.tracking import tracker as tracker_module
     from hullmocap.tracking.reference import ReferenceTracker
     from hullmocap.tracking.start import InitPoseRecovery
+    from hullmocap.tracking.state import Track
+    from hullmocap.tracking.tracker import FeatureTracker, FrameFeatures
 
     out = tmp_path / "resumed"
     config = RunConfig(checkpoint_every=10)
     with pytest.raises(KeyboardInterrupt):
         run_capture(capture, out, config, progress=_interrupt_at(25))
     partial = tmp_path / ".resumed.partial"
-    classes = [FramePipeline, tracker_module.FeatureTracker, ReferenceTracker, tracker_module._Track,
-               tracker_module.FrameFeatures, InitPoseRecovery, SkeletonFitter, FitState, FrameFit,
-               HullFeet, OneEuroFilter, BackgroundModel, BodyDims, RunConfig, Rig, Camera, VoxelGrid]
+    classes = [FramePipeline, FeatureTracker, ReferenceTracker, Track, FrameFeatures, InitPoseRecovery,
+               SkeletonFitter, FitState, FrameFit, HullFeet, OneEuroFilter, BackgroundModel, BodyDims, RunConfig, Rig, Camera, VoxelGrid]
     text = (partial / "checkpoint.toml").read_text()
     for path in sorted(partial.glob("checkpoint*")):
         data = path.read_bytes()

@@ -211,10 +211,10 @@ def test_reach_keeps_identities_and_recovers_after_occlusions(rendered):
 def _both(rec, mode):
     masks = silhouettes(rec)
     out = []
-    for cls in (FeatureTracker, ReferenceTracker):
+    for backend, cls in (("camshift", FeatureTracker), ("reference", ReferenceTracker)):
         tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
-                                 TrackingConfig(mode=mode))
-        tracker.__class__ = cls                # the same start; that class's per-frame code
+                                 TrackingConfig(mode=mode), backend=backend)
+        assert type(tracker) is cls            # the same start; that backend's per-frame code
         out.append(stack(track_sequence(tracker, zip(rec.images[1:], masks[1:]))))
     return out
 

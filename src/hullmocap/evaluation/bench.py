@@ -162,7 +162,6 @@ def bench_setup(cameras: int, size: tuple[int, int], voxels: int, frames: int = 
     from hullmocap.pipeline.frame import STAGES, FramePipeline
     from hullmocap.synth.config import SynthConfig
     from hullmocap.synth.inmemory import RenderedCapture
-    from hullmocap.tracking.reference import ReferenceTracker
     from hullmocap.tracking.start import start_tracking
 
     cfg = SynthConfig(motion="wave", frames=frames, cameras=cameras, size=size, camera_layout="axes",
@@ -201,8 +200,8 @@ def bench_setup(cameras: int, size: tuple[int, int], voxels: int, frames: int = 
     centre = (np.array(cfg.volume_min) + np.array(cfg.volume_max)) / 2
     m0 = warm.models
     from hullmocap.silhouette.model import segment_frame
-    ref = start_tracking(rec.rig, front, centre, rec.images[0], segment_frame(m0, rec.images[0]))
-    ref.__class__ = ReferenceTracker
+    ref = start_tracking(rec.rig, front, centre, rec.images[0], segment_frame(m0, rec.images[0]),
+                         backend="reference")
     seq = list(zip(rec.images[1:], masks))
     base["tracking"] = ("per-frame reference tracker", _ms(lambda x: ref.update(*x), seq))
     feats = [f.xyz for f in pipe.features]

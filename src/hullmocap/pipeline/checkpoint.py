@@ -58,7 +58,7 @@ def encode(value: Any, arrays: dict[str, np.ndarray], key: str) -> Any:
     if isinstance(value, np.generic):          # before float: numpy's float64 is a float
         arrays[key] = np.asarray(value)
         return InlineTable(scalar=key)
-    if isinstance(value, bool) or isinstance(value, str):
+    if isinstance(value, (bool, str)):
         return value
     if isinstance(value, int):
         if not -2 ** 63 <= value < 2 ** 63:

@@ -22,7 +22,7 @@ from hullmocap.hull.grid import VoxelGrid
 from hullmocap.silhouette.model import BackgroundModel, SilhouetteConfig, fit_rig, segment_frame
 from hullmocap.skeleton.body import BodyDims
 from hullmocap.skeleton.body_estimate import estimate_body
-from hullmocap.tracking.backends import backend_name, tracker_backend
+from hullmocap.tracking import backends
 from hullmocap.tracking.start import InitPoseRecovery, start_tracking
 from hullmocap.tracking.tracker import FrameFeatures, TrackingConfig
 
@@ -82,25 +82,27 @@ class FramePipeline:
     builds the pipeline again from it: how the runner checkpoints a run for ``--resume``
     (:mod:`hullmocap.pipeline.checkpoint`; it saves the per-frame results ``fits``,
     ``features``, ``hull_voxels`` beside it, in chunks). ``models``: the background models
-    already fitted (``backgrounds`` is then not used).
+    already fitted (``backgrounds`` is then not used); ``tracker_backend``: the tracker's
+    implementation (:func:`hullmocap.tracking.start.start_tracking`).
     """
 
     #: attributes :meth:`checkpoint_state` writes (under these or derived names)
     CARRIED = ("dims", "seconds", "models", "tracker", "recovery", "fitter", "held", "held_masks")
     #: attributes rebuilt from the run's configuration and the capture, or saved by the runner
-    REBUILT = ("rig", "grid", "front", "fit_config", "tracking", "body_frames", "fps", "centre",
-               "groups", "_carver", "_partials", "fits", "features", "hull_voxels")
+    REBUILT = ("rig", "grid", "front", "fit_config", "tracking", "tracker_backend", "body_frames",
+               "fps", "centre", "groups", "_carver", "_partials", "fits", "features", "hull_voxels")
 
     def __init__(self, rig: Rig, backgrounds: Sequence, grid: VoxelGrid, front: tuple[str, str],
                  dims: BodyDims | None = None, fit: FitConfig = FitConfig(),
                  tracking: TrackingConfig | None = None, silhouette: SilhouetteConfig | None = None,
                  body_frames: int = 5, hull_groups="all", fps: float = 30.0, *,
-                 models: list[BackgroundModel] | None = None):
+                 models: list[BackgroundModel] | None = None, tracker_backend: str = "camshift"):
         if isinstance(body_frames, bool) or not isinstance(body_frames, int) or body_frames < 1:
             raise ValueError(f"body_frames: expected an integer >= 1, got {body_frames!r}")
         self.rig, self.grid, self.front, self.dims = rig, grid, tuple(front), dims
         self.fit_config, self.tracking, self.body_frames = fit, tracking, body_frames
         self.fps = float(fps)
+        self.tracker_backend = tracker_backend
         self.models = models if models is not None else fit_rig(rig, backgrounds, silhouette)
         lo, hi = grid.bounds
         self.centre = (lo + hi) / 2
@@ -130,7 +132,8 @@ class FramePipeline:
             "held": [({f.name: getattr(ff, f.name) for f in fields(ff)}, hull) for ff, hull in self.held],
             "held_masks": list(self.held_masks)}}
         if self.tracker is not None:
-            out["tracker"] = {"backend": backend_name(self.tracker), **self.tracker.checkpoint_state()}
+            out["tracker"] = {"backend": backends.backend_name(self.tracker),
+                              **self.tracker.checkpoint_state()}
             out["recovery"] = self.recovery.checkpoint_state()
         if self.fitter is not None:
             out["fitter"] = self.fitter.checkpoint_state()
@@ -158,8 +161,9 @@ class FramePipeline:
         pipe.held_masks = list(p["held_masks"])
         if "tracker" in state:
             t = dict(state["tracker"])
-            backend = tracker_backend(t.pop("backend"))
-            pipe.tracker = backend.from_checkpoint_state(t, rig, tracking or TrackingConfig())
+            pipe.tracker_backend = t.pop("backend")
+            pipe.tracker = backends.tracker_backend(pipe.tracker_backend).from_checkpoint_state(
+                t, rig, tracking or TrackingConfig())
             pipe.recovery = InitPoseRecovery.from_checkpoint_state(state["recovery"], pipe.tracker, rig, front)
         if "fitter" in state:
             pipe.fitter = SkeletonFitter(pipe.dims, grid, fit, rate=pipe.fps)
@@ -200,7 +204,8 @@ class FramePipeline:
         hull = self.carve(masks)
         t2 = time.perf_counter()
         if self.tracker is None:
-            self.tracker = start_tracking(self.rig, self.front, self.centre, images, masks, self.tracking)
+            self.tracker = start_tracking(self.rig, self.front, self.centre, images, masks, self.tracking,
+                                          backend=self.tracker_backend)
             self.recovery = InitPoseRecovery(self.tracker, self.rig, self.front, self.centre, masks)
             ff = FrameFeatures(self.tracker.xyz.copy(), np.full((len(self.rig), 5, 2), np.nan),
                                np.zeros(5), np.zeros(5, bool), np.zeros(5, bool))

@@ -63,7 +63,7 @@ import cv2
 import numpy as np
 
 from .camshift import backproject, backprojection_table
-from .common import _RANGES, PAIRS, _mask_box
+from .common import HIST_RANGES, PAIRS, mask_box
 from .geometry import RigGeometry
 
 #: back-projection value (0-255) above which a pixel is skin
@@ -288,7 +288,7 @@ class SkinAudit:
         if c not in cache or cache[c][0] != key:
             table = np.zeros((256, 256), bool)
             for t in self.tracks[k]:
-                table |= backprojection_table(t.hist, _RANGES) > _SKIN
+                table |= backprojection_table(t.hist, HIST_RANGES) > _SKIN
             cache[c] = (key, table.astype(np.uint8))
         return cache[c][1]
 
@@ -296,7 +296,7 @@ class SkinAudit:
         """Camera ``c``'s skin blobs: (labels, x0, y0), the label image of the silhouette's box
         (int32, 0: none, blob n is n + 1) and its corner, or None where the silhouette is
         empty; boxes (N, 4), centres (N, 2)."""
-        box = _mask_box(mask)
+        box = mask_box(mask)
         if box is None:
             return None, [], np.zeros((0, 2))
         x0, y0, x1, y1 = box

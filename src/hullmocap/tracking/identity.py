@@ -17,7 +17,7 @@ import numpy as np
 
 from hullmocap.skeleton.joints import FEATURE_NAMES
 
-from .common import _RANGES, PAIRS
+from .common import HIST_RANGES, PAIRS
 
 
 class IdentityChecks:
@@ -247,7 +247,7 @@ class IdentityChecks:
                     and abs(other[0] - x - w / 2) <= w and abs(other[1] - y - h / 2) <= h):
                 continue                          # the other hand is not near: one hand's blobs
             hsv = cv2.cvtColor(np.ascontiguousarray(image[y:y + h, x:x + w]), cv2.COLOR_BGR2HSV)
-            bp = cv2.calcBackProject([hsv], [0, 1], t.hist, _RANGES, 1)
+            bp = cv2.calcBackProject([hsv], [0, 1], t.hist, HIST_RANGES, 1)
             bp[mask8[y:y + h, x:x + w] == 0] = 0
             n, labels, stats, _ = cv2.connectedComponentsWithStats((bp > 32).astype(np.uint8), connectivity=8)
             if n < 3:

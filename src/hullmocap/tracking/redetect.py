@@ -7,17 +7,13 @@ tracker's state; not a hot path, shared with the reference tracker.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import cv2
 import numpy as np
 
 from hullmocap.skeleton.joints import FEATURE_NAMES
 
-from .common import _PARTNER, _RANGES, PAIRS, _overlap
-
-if TYPE_CHECKING:
-    from .tracker import _Track
+from .common import FOOT_PARTNER, HIST_RANGES, PAIRS, window_overlap
+from .state import Track
 
 
 class Redetection:
@@ -59,18 +55,18 @@ class Redetection:
         box = self._silhouette_box(mask)   # blobs lie in the silhouette: its box only (the
         if box is not None:            # back-projection and labelling of a 320x240 image, 8x less)
             x0, y0, x1, y1 = box
-            bp = cv2.calcBackProject([np.ascontiguousarray(hsv[y0:y1, x0:x1])], [0, 1], t.hist, _RANGES, 1)
+            bp = cv2.calcBackProject([np.ascontiguousarray(hsv[y0:y1, x0:x1])], [0, 1], t.hist, HIST_RANGES, 1)
             blobs = ((bp > 32) & mask[y0:y1, x0:x1]).astype(np.uint8)
             for x, y, w, h in taken:
                 blobs[max(0, y - y0):max(0, y + h - y0), max(0, x - x0):max(0, x + w - x0)] = 0
             n, _, stats, cents = cv2.connectedComponentsWithStats(blobs, connectivity=8)
             for b in range(1, n):
                 bb = (int(stats[b, 0]) + x0, int(stats[b, 1]) + y0, int(stats[b, 2]), int(stats[b, 3]))
-                if stats[b, cv2.CC_STAT_AREA] >= 3 and not any(_overlap(bb, o) >= self.config.merge_overlap
+                if stats[b, cv2.CC_STAT_AREA] >= 3 and not any(window_overlap(bb, o) >= self.config.merge_overlap
                                                                 for o in taken):
                     boxes.append(bb)
                     centres.append(cents[b] + (x0, y0))
-        partner = _PARTNER.get(i)
+        partner = FOOT_PARTNER.get(i)
         if partner is not None and len(self.cameras) == 2 and not self.tracks[k][partner].lost:
             boxes.append(tuple(self.tracks[k][partner].window))
             centres.append(self.tracks[k][partner].centre)
@@ -101,7 +97,7 @@ class Redetection:
                      + trust * self.config.jump_px_per_m * np.linalg.norm(X - predicted_xyz[i], axis=1))
         return np.where(np.isfinite(score), score, np.inf)
 
-    def _take(self, t: _Track, box, centre) -> None:
+    def _take(self, t: Track, box, centre) -> None:
         t.window = tuple(int(v) for v in box)
         t.centre = np.array(centre, float)
         t.velocity = np.zeros(2)
@@ -157,7 +153,7 @@ class Redetection:
             uv[k1] = np.tile(c1, (len(c0), 1))
             score = self._score(i, *self._check_candidates(uv), predicted_xyz,
                                 1.0 / (1.0 + lost_frames / 5.0))
-            if i in _PARTNER and not (self.tracks[k0][_PARTNER[i]].lost or self.tracks[k1][_PARTNER[i]].lost):
+            if i in FOOT_PARTNER and not (self.tracks[k0][FOOT_PARTNER[i]].lost or self.tracks[k1][FOOT_PARTNER[i]].lost):
                 score[-1] = np.inf           # the partner's blob in both: the partner itself
             b = int(np.argmin(score))
             if score[b] < self.config.reacquire_px * (1 + 0.1 * min(lost_frames, 20)):

@@ -20,7 +20,8 @@ import numpy as np
 from hullmocap.skeleton.joints import FEATURE_NAMES
 
 from .common import PAIRS
-from .tracker import FeatureTracker, FrameFeatures, _Track
+from .state import Track
+from .tracker import FeatureTracker, FrameFeatures
 
 _DILATE = np.ones((5, 5), np.uint8)
 _TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)
@@ -107,7 +108,7 @@ class ReferenceTracker(FeatureTracker):
             self.tracks[int(np.argmax(dev))][i].lost = True
         return bool((misses > 0).any())
 
-    def _step(self, t: _Track, hsv, mask8) -> None:
+    def _step(self, t: Track, hsv, mask8) -> None:
         cfg = self.config
         h, w = mask8.shape
         x, y, ww, hh = t.window

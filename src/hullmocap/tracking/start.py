@@ -9,22 +9,25 @@ import numpy as np
 from hullmocap.camera.model import Rig
 from hullmocap.skeleton.joints import FEATURE_NAMES
 
+from .backends import tracker_backend
 from .gvd import NotInitPose, decompose, front_facing, person_left_in_image
 from .tracker import FeatureTracker, FrameFeatures, TrackingConfig
 
 
 def start_tracking(rig: Rig, front: tuple[str, str], volume_centre, images, masks,
-                   config: TrackingConfig | None = None) -> FeatureTracker:
+                   config: TrackingConfig | None = None, backend: str = "camshift") -> FeatureTracker:
     """Decompose the front pair's init-frame silhouettes and start the trackers.
 
     ``images``/``masks``: the init frame, one per camera of ``rig``; ``front``: the front pair's
-    names; ``volume_centre`` (3,): where the person stands, facing the front pair.
+    names; ``volume_centre`` (3,): where the person stands, facing the front pair; ``backend``:
+    the tracker's implementation (:data:`hullmocap.tracking.backends.BACKENDS`: ``"camshift"``,
+    or ``"reference"`` the straightforward per-frame code, the same start).
     Raises :class:`hullmocap.tracking.gvd.NotInitPose` naming the camera when the frame is not the pose.
     """
     front_idx = [rig.index(n) for n in front]
     decs = [decompose(masks[c], left, name=f"the silhouette of {rig[c].name}")
             for c, left in zip(front_idx, front_left_dirs(rig, front, volume_centre))]
-    return FeatureTracker.start(rig, front_idx, images, masks, decs, config)
+    return tracker_backend(backend).start(rig, front_idx, images, masks, decs, config)
 
 
 def front_left_dirs(rig: Rig, front: tuple[str, str], volume_centre) -> list[np.ndarray]:

@@ -57,11 +57,12 @@ from hullmocap.skeleton.joints import FEATURE_NAMES, JOINT_INDEX, JOINT_NAMES
 
 from .audit import SkinAudit
 from .camshift import backprojection_table, track_step
-from .common import _RANGES, _TERM, PAIRS, _mask_box, _overlap
+from .common import CAMSHIFT_TERM, HIST_RANGES, PAIRS, mask_box, window_overlap
 from .config import TrackingConfig
 from .geometry import RigGeometry
 from .identity import IdentityChecks
 from .redetect import Redetection
+from .state import Track
 
 __all__ = ["PAIRS", "TrackingConfig", "FrameFeatures", "FeatureTracker", "skin_histogram"]
 
@@ -84,20 +85,6 @@ class FrameFeatures:
     confidence: np.ndarray
     reinitialized: np.ndarray
     predicted: np.ndarray
-
-
-@dataclass
-class _Track:
-    hist: np.ndarray          # hue-saturation histogram, 0..255
-    window: tuple             # x, y, w, h
-    centre: np.ndarray        # (u, v)
-    velocity: np.ndarray      # pixels per frame
-    mass0: float
-    lost: bool = False
-    size0: tuple = (0, 0)     # the window's size at initialization
-    lost_frames: int = 0
-    table: np.ndarray | None = None     # hist's back-projection per (hue, saturation) byte pair
-    table_of: np.ndarray | None = None  # the hist it was made from
 
 
 def skin_histogram(hsv: np.ndarray, region: np.ndarray, config: TrackingConfig):
@@ -123,7 +110,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
     """Tracks the five features through a capture; build with :meth:`start`, then call
     :meth:`update` once per frame with that frame's images and silhouettes (all cameras)."""
 
-    def __init__(self, rig: Rig, cameras: list[int], tracks: list[list[_Track]], xyz: np.ndarray,
+    def __init__(self, rig: Rig, cameras: list[int], tracks: list[list[Track]], xyz: np.ndarray,
                  config: TrackingConfig, front: list[int] | None = None):
         self.rig, self.cameras, self.tracks, self.config = rig, cameras, tracks, config
         self._front = list(front) if front is not None else list(cameras[:2])
@@ -180,7 +167,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
     def from_checkpoint_state(cls, state: dict, rig: Rig, config: TrackingConfig) -> "FeatureTracker":
         """The tracker of :meth:`checkpoint_state`'s ``state``, on ``rig`` with ``config``
         (those it was made with)."""
-        tracks = [[_Track(**t) for t in cam] for cam in state["tracks"]]
+        tracks = [[Track(**t) for t in cam] for cam in state["tracks"]]
         tracker = cls(rig, state["cameras"], tracks, state["xyz"], config, front=state["_front"])
         for name in cls.CARRIED:
             if name not in ("cameras", "_front", "tracks"):
@@ -215,12 +202,12 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         return cls(rig, cameras, [per_cam[c] for c in cameras], xyz, config, front=list(front))
 
     @staticmethod
-    def _track_from_region(hsv, region, config) -> _Track:
+    def _track_from_region(hsv, region, config) -> Track:
         hist, inside = skin_histogram(hsv, region, config)
         window, centre = _region_window(region)
         bp = cv2.calcBackProject([hsv], [0, 1], hist, [0, 180, 0, 256], 1)
         mass = float(bp[region].sum())
-        return _Track(hist, window, centre, np.zeros(2), max(mass, 1.0), size0=window[2:])
+        return Track(hist, window, centre, np.zeros(2), max(mass, 1.0), size0=window[2:])
 
     @classmethod
     def _tracks_from_projection(cls, cam, hsv, mask, xyz, ref_tracks, ref_cam, config):
@@ -239,11 +226,11 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             skin = region & (bp > 0)
             use = skin if skin.sum() >= 3 else region
             if use.sum() < 3:
-                tracks.append(_Track(t.hist, (0, 0, 1, 1), np.full(2, np.nan), np.zeros(2), t.mass0, lost=True))
+                tracks.append(Track(t.hist, (0, 0, 1, 1), np.full(2, np.nan), np.zeros(2), t.mass0, lost=True))
                 continue
             ys, xs = np.nonzero(use)
             box = (int(xs.min()), int(ys.min()), int(np.ptp(xs) + 1), int(np.ptp(ys) + 1))
-            tracks.append(_Track(t.hist, box, np.array([xs.mean(), ys.mean()]), np.zeros(2),
+            tracks.append(Track(t.hist, box, np.array([xs.mean(), ys.mean()]), np.zeros(2),
                                  max(float(bp[use].sum()), 1.0), size0=box[2:]))
         return tracks
 
@@ -345,13 +332,13 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
                              np.zeros(len(FEATURE_NAMES), bool))
 
     def _silhouette_box(self, mask: np.ndarray):
-        """:func:`_mask_box` of one of this frame's silhouettes, computed once per frame (the
+        """:func:`mask_box` of one of this frame's silhouettes, computed once per frame (the
         re-detection asks for it per lost feature)."""
         if self._boxes_of is not self._masks:
             self._boxes, self._boxes_of = {}, self._masks
         key = id(mask)
         if key not in self._boxes:
-            self._boxes[key] = _mask_box(mask)
+            self._boxes[key] = mask_box(mask)
         return self._boxes[key]
 
     def relocate(self, i: int, point: np.ndarray) -> None:
@@ -466,7 +453,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             self.tracks[int(np.argmax(dev))][i].lost = True
         return len(bad) > 0
 
-    def _step(self, t: _Track, image, mask8) -> None:
+    def _step(self, t: Track, image, mask8) -> None:
         """One CAMShift step of track ``t`` in ``image`` (H, W, 3) BGR, the silhouette ``mask8``
         (H, W) uint8 0/1; HSV is computed for the search window only."""
         cfg = self.config
@@ -482,7 +469,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             t.lost = True
             return
         if t.table_of is not t.hist:                   # (histograms move in _fix_swaps)
-            t.table, t.table_of = backprojection_table(t.hist, _RANGES), t.hist
+            t.table, t.table_of = backprojection_table(t.hist, HIST_RANGES), t.hist
         ix, iy = int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0))
         # HSV and back-projection inside the silhouette (mask is 0/1), CamShift, at most
         # max_growth times the initial size, the moments there: one call (tracking_camshift)
@@ -491,7 +478,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             min(ix, x1 - x0 - 1), min(iy, y1 - y0 - 1),
             min(max(int(ww), 1), x1 - x0 - ix), min(max(int(hh), 1), y1 - y0 - iy),
             max(8, int(cfg.max_growth * t.size0[0])), max(8, int(cfg.max_growth * t.size0[1])),
-            _TERM[1], _TERM[2])
+            CAMSHIFT_TERM[1], CAMSHIFT_TERM[2])
         if m00 < cfg.lost_fraction * t.mass0:
             t.lost = True
             return
@@ -506,7 +493,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         for i in range(len(tracks)):
             for j in range(i + 1, len(tracks)):
                 a, b = tracks[i], tracks[j]
-                if a.lost or b.lost or _overlap(a.window, b.window) < limit:
+                if a.lost or b.lost or window_overlap(a.window, b.window) < limit:
                     continue
                 proj = self._predicted_uv(k, predicted_xyz)
                 da = np.linalg.norm(proj[i] - a.centre)
