@@ -64,3 +64,61 @@ def test_an_attribute_without_a_place_in_the_checkpoint_is_refused():
     s.new = 3
     with pytest.raises(RuntimeError, match=r"\['new'\]"):
         check_fields(s, ("kept",), ("cache",))
+
+
+@pytest.fixture(scope="module")
+def frames(tmp_path_factory):
+    from hullmocap.capture.folder import Capture
+    from hullmocap.pipeline.offline import capture_grid
+    from hullmocap.synth.config import SynthConfig
+    from hullmocap.synth.generate import generate_capture
+
+    path = tmp_path_factory.mktemp("captures") / "wave"
+    generate_capture(path, SynthConfig(motion="wave", frames=30, camera_layout="axes"))
+    with Capture.open(path) as cap:
+        images = [im for _, im in cap.frames()]
+        backgrounds = [cap.background_frames(c, 10) for c in cap.camera_names]
+        return cap.rig, backgrounds, capture_grid(cap), cap.front_cameras, cap.fps, images
+
+
+@pytest.mark.parametrize("tracking_mode, fit_mode, backend, at", [
+    ("all", "paper", "reference", 12),      # every camera tracked, no hull feet or filter
+    ("paper", "improved", "camshift", 3),   # while the body frames are held: no fitter yet
+])
+def test_a_pipeline_continues_from_its_checkpoint_state_to_the_same_results(
+        frames, tmp_path, tracking_mode, fit_mode, backend, at):
+    """A FramePipeline written through the checkpoint's files (TOML and npz) after ``at``
+    frames and built again continues to the same fits and features, bit for bit, as one that
+    was not interrupted."""
+    from dataclasses import fields
+
+    from hullmocap.fit.fitter import FitConfig
+    from hullmocap.pipeline.frame import FramePipeline
+    from hullmocap.tracking.config import TrackingConfig
+
+    rig, backgrounds, grid, front, fps, images = frames
+    kw = dict(fit=FitConfig(mode=fit_mode), tracking=TrackingConfig(mode=tracking_mode),
+              hull_groups="pairs", fps=fps)
+    whole = FramePipeline(rig, backgrounds, grid, front, tracker_backend=backend, **kw)
+    part = FramePipeline(rig, backgrounds, grid, front, tracker_backend=backend, **kw)
+    for im in images:
+        whole.push(im)
+    for im in images[:at]:
+        part.push(im)
+    arrays: dict = {}
+    layout = {k: {a: encode(v, arrays, f"{k}.{a}") for a, v in s.items()}
+              for k, s in part.checkpoint_state().items()}
+    write_toml(tmp_path / "c.toml", layout)
+    (tmp_path / "c.npz").write_bytes(npz_bytes(arrays))
+    loaded = load_npz(tmp_path / "c.npz")
+    state = {k: {a: decode(v, loaded) for a, v in s.items()} for k, s in read_toml(tmp_path / "c.toml").items()}
+    resumed = FramePipeline.from_checkpoint_state(state, rig, grid, front, **kw)
+    assert type(resumed.tracker) is type(part.tracker) and (resumed.fitter is None) == (at <= 5)
+    resumed.fits, resumed.features, resumed.hull_voxels = part.fits, part.features, part.hull_voxels
+    for im in images[at:]:
+        resumed.push(im)
+    a, b = whole.finish(), resumed.finish()
+    assert a.hull_voxels == b.hull_voxels and a.dims == b.dims
+    for x, y in zip(a.features + a.fits, b.features + b.fits):
+        for f in fields(x):
+            _same(getattr(x, f.name), getattr(y, f.name))
