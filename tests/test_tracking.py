@@ -405,7 +405,7 @@ def test_feet_the_wrong_way_round_are_relabelled_unless_one_is_raised(rendered, 
     # walk's feet passing); the right foot raised 35 cm (a kick across the midline, cmu_131),
     # its order tells nothing and the labels stay
     _, _, tracker, truth = _tracker_at_init(rendered)
-    lateral = np.r_[tracker._lateral, 0.0]
+    lateral = np.r_[tracker.state.lateral, 0.0]
     xyz = truth.copy()
     xyz[1:3] = np.nan                                    # hands unknown: only the feet's checks
     mid = truth[3:5].mean(axis=0)
@@ -454,7 +454,7 @@ def test_the_fitted_body_guides_the_trackers_once_the_person_turns(rendered):
 
     rec, masks, tracker, _ = _tracker_at_init(rendered)
     joints = rec.scene.joints[rec.frame_indices[1], :15].copy()
-    init_lateral = tracker._lateral.copy()
+    init_lateral = tracker.state.lateral.copy()
     centre = joints[JI["pelvis"]]
 
     def turned(deg):
@@ -463,22 +463,22 @@ def test_the_fitted_body_guides_the_trackers_once_the_person_turns(rendered):
         return (joints - centre) @ rz.T + centre
 
     tracker.follow_body(turned(20))
-    assert np.allclose(tracker._lateral, init_lateral)                      # kept
+    assert np.allclose(tracker.state.lateral, init_lateral)                      # kept
     body = turned(90)
     tracker.follow_body(body)
     hips = body[JI["r_hip"], :2] - body[JI["l_hip"], :2]
-    assert np.allclose(tracker._lateral, hips / np.linalg.norm(hips))
-    assert abs(float(tracker._lateral @ init_lateral)) < 0.2                # turned 90 degrees
-    assert np.allclose(tracker._shoulders, body[[JI["l_shoulder"], JI["r_shoulder"]]] - body[JI["head"]])
-    before, lateral = tracker._shoulders.copy(), tracker._lateral.copy()
+    assert np.allclose(tracker.state.lateral, hips / np.linalg.norm(hips))
+    assert abs(float(tracker.state.lateral @ init_lateral)) < 0.2                # turned 90 degrees
+    assert np.allclose(tracker.state.shoulders, body[[JI["l_shoulder"], JI["r_shoulder"]]] - body[JI["head"]])
+    before, lateral = tracker.state.shoulders.copy(), tracker.state.lateral.copy()
     tracker.follow_body(np.full((15, 3), np.nan))                           # nothing to go by
-    assert np.allclose(tracker._shoulders, before) and np.allclose(tracker._lateral, lateral)
+    assert np.allclose(tracker.state.shoulders, before) and np.allclose(tracker.state.lateral, lateral)
     tracker.follow_body(turned(44))                     # turned back, within the 40-50 band:
-    assert not np.allclose(tracker._lateral, init_lateral)                  # still the fitted
+    assert not np.allclose(tracker.state.lateral, init_lateral)                  # still the fitted
     tracker.follow_body(turned(30))
-    assert np.allclose(tracker._lateral, init_lateral)                      # the init axis again
+    assert np.allclose(tracker.state.lateral, init_lateral)                      # the init axis again
     tracker.follow_body(turned(47))                                         # not yet turned
-    assert np.allclose(tracker._lateral, init_lateral)
+    assert np.allclose(tracker.state.lateral, init_lateral)
     with pytest.raises(ValueError, match="follow_body"):
         tracker.follow_body(np.zeros((5, 3)))
 
@@ -506,16 +506,16 @@ def test_a_restart_gives_the_skin_audit_new_trusted_positions(rendered):
     positions too, works in between, and tracking goes on."""
     rec, masks, tracker, truth = _tracker_at_init(rendered)
     tracker.update(rec.images[1], masks[1])
-    assert tracker._trusted is not None
+    assert tracker.state.trusted is not None
     decs = [decompose(masks[1][c], left) for c, left in zip((0, 1), left_dirs(rec))]
     tracker.reset(rec.images[1], masks[1], decs)
-    assert tracker._trusted is None
+    assert tracker.state.trusted is None
     uv = tracker._uv()
     xyz = tracker.sub.triangulate(uv)
     tracker._relabel(uv, xyz, np.zeros((2, 5)), np.zeros(5, int), xyz.copy(), 1, 2)
     tracker._relabel(uv, xyz, np.zeros((2, 5)), np.zeros(5, int), xyz.copy(), 1, 2)
     out = tracker.update(rec.images[1], masks[1])
-    assert np.all(np.linalg.norm(tracker._trusted[1:] - truth[1:], axis=1) < 0.05)
+    assert np.all(np.linalg.norm(tracker.state.trusted[1:] - truth[1:], axis=1) < 0.05)
     assert np.all(np.linalg.norm(out.xyz - truth, axis=1) < 0.06)
 
 
@@ -526,16 +526,16 @@ def test_the_audit_trusts_only_points_seen_by_three_cameras(rendered):
     trusted there, it stayed: whole clip 71.2 -> 66.1 mm with the rule)."""
     rec, masks, tracker, truth = _tracker_at_init(rendered)
     tracker.update(rec.images[1], masks[1])
-    before = tracker._trusted.copy()
+    before = tracker.state.trusted.copy()
     xyz = truth.copy()
     xyz[4] = truth[4] + (0.0, 0.3, 0.0)                      # the right foot's tracker elsewhere
     points = xyz.copy()                                      # everybody on a point of its own
     near, holds = np.arange(5), np.ones(5, bool)
     for support, moved in ((np.array([4, 4, 4, 4, 2]), False), (np.array([4, 4, 4, 4, 3]), True)):
-        tracker._trusted = before.copy()
+        tracker.state.trusted = before.copy()
         tracker._update_trust(xyz, points, near, holds, tracker._supported(support))
-        assert np.allclose(tracker._trusted[4], points[4]) == moved
-        assert np.allclose(tracker._trusted[3], points[3])   # the left foot: seen by four
+        assert np.allclose(tracker.state.trusted[4], points[4]) == moved
+        assert np.allclose(tracker.state.trusted[3], points[3])   # the left foot: seen by four
 
 
 def test_skin_points_without_one_cameras_silhouette_and_no_audit_with_two_cameras(rendered):
@@ -572,11 +572,11 @@ def test_a_hidden_hand_re_detected_on_the_heads_blob_is_dropped_again(rendered):
         cv2.circle(im, (int(round(u)), int(round(v))), 9, (90, 90, 90), -1)
     for near_head in (False, True):
         if near_head:
-            tracker._trusted[1] = tracker.xyz[0] + (0.0, 0.0, -0.15)
+            tracker.state.trusted[1] = tracker.xyz[0] + (0.0, 0.0, -0.15)
         t = tracker.tracks[1][1]                                 # cam1's left hand, re-detected
         t.window, t.centre, t.lost = tracker.tracks[1][0].window, tracker.tracks[1][0].centre.copy(), False
         tracker.tracks[0][1].lost = True                         # and lost in cam0
-        tracker._audited_at = -100                               # an audit is due
+        tracker.state.audited_at = -100                               # an audit is due
         uv = tracker._uv()
         xyz, err, _ = tracker._triangulate_and_check(uv, silhouettes=False)
         reinit = np.zeros(5, bool)

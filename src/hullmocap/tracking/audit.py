@@ -84,15 +84,15 @@ class SkinAudit:
         cfg = self.config
         if len(self.rig) < 3:             # two views: the skin points are the trackers' own pairs
             return uv, xyz, err
-        if self._trusted is None:
-            self._trusted = self.xyz.copy()                  # position (5, 3), m
-            self._trusted_v = np.zeros_like(self.xyz)        # velocity (5, 3), m per frame
-            self._trusted_at = np.zeros(len(self.xyz), int)  # the frame it was trusted in
-            self._audit_frame = self._audited_at = 0
-        self._audit_frame += 1
+        if self.state.trusted is None:
+            self.state.trusted = self.state.xyz.copy()                  # position (5, 3), m
+            self.state.trusted_v = np.zeros_like(self.state.xyz)        # velocity (5, 3), m per frame
+            self.state.trusted_at = np.zeros(len(self.state.xyz), int)  # the frame it was trusted in
+            self.state.audit_frame = self.state.audited_at = 0
+        self.state.audit_frame += 1
         if not self._audit_due(xyz, err, reinit):
             return uv, xyz, err
-        self._audited_at = self._audit_frame
+        self.state.audited_at = self.state.audit_frame
         blobs = [self._skin_blobs(c, images[c], masks[c]) for c in range(len(self.rig))]
         points, seen, support = self._skin_points(blobs, masks)
         if not len(points):
@@ -106,7 +106,7 @@ class SkinAudit:
         dropped = self._drop_borrowed_views(uv, points, seen, near, holds, reinit)
         supported = self._supported(support)                                     # (P,)
         self._update_trust(xyz, points, near, holds, supported)
-        head = xyz[0] if np.isfinite(xyz[0]).all() else self.xyz[0]
+        head = xyz[0] if np.isfinite(xyz[0]).all() else self.state.xyz[0]
         clean = (~(dist < cfg.audit_on_m).any(axis=0) & supported
                  & (np.linalg.norm(points - head, axis=1) > cfg.audit_head_m))         # (P,)
         moved = False
@@ -130,14 +130,14 @@ class SkinAudit:
             if len(views) != 1 or not reinit[f]:
                 continue
             k = int(views[0])
-            c, (u, v) = self.cameras[k], uv[k, f]
+            c, (u, v) = self.state.cameras[k], uv[k, f]
             for o in range(len(holds)):
                 if o == f or not holds[o] or seen[near[o]][c] is None:
                     continue
                 x, y, w, h = seen[near[o]][c][0]
-                far = np.linalg.norm(points[near[o]] - self._trusted[f]) >= self.config.audit_near_m
+                far = np.linalg.norm(points[near[o]] - self.state.trusted[f]) >= self.config.audit_near_m
                 if far and x <= u < x + w and y <= v < y + h:
-                    self.tracks[k][f].lost = dropped = True
+                    self.state.tracks[k][f].lost = dropped = True
                     break
         return dropped
 
@@ -154,16 +154,16 @@ class SkinAudit:
         one camera's blob supports is where a tracker that jumped onto a merged blob sits,
         and trusting it there made the jump permanent in mocapbank's crouch: whole clip 71.2
         -> 66.1 mm); the velocity from consecutive trusted frames."""
-        cfg, now = self.config, self._audit_frame
+        cfg, now = self.config, self.state.audit_frame
         for pair, close in zip(PAIRS, (cfg.audit_apart_m, cfg.feet_apart_m)):
             for i, j in (pair, pair[::-1]):
                 apart = not np.linalg.norm(xyz[i] - xyz[j]) <= close      # (NaN: apart)
                 alone = not any(holds[o] and near[o] == near[i] for o in range(len(xyz)) if o != i)
                 if holds[i] and apart and alone and supported[near[i]]:
-                    step = points[near[i]] - self._trusted[i]
-                    self._trusted_v[i] = (0.5 * self._trusted_v[i] + 0.5 * step
-                                          if self._trusted_at[i] == now - 1 else 0.0)
-                    self._trusted[i], self._trusted_at[i] = points[near[i]], now
+                    step = points[near[i]] - self.state.trusted[i]
+                    self.state.trusted_v[i] = (0.5 * self.state.trusted_v[i] + 0.5 * step
+                                          if self.state.trusted_at[i] == now - 1 else 0.0)
+                    self.state.trusted[i], self.state.trusted_at[i] = points[near[i]], now
 
     def _fix_pair(self, pair, points, seen, near, holds, clean, reinit) -> bool:
         """Re-place ``pair`` (module docstring, steps 3-5) when it is in trouble and a clean
@@ -194,12 +194,12 @@ class SkinAudit:
             if holds[f] and near[f] == p and not shared:
                 continue
             self._reseed(f, seen[p])
-            self._trusted[f], self._trusted_v[f], self._trusted_at[f] = points[p], 0.0, self._audit_frame
-            self.xyz[f], self.xyz_velocity[f] = points[p], 0.0      # where it is predicted next
+            self.state.trusted[f], self.state.trusted_v[f], self.state.trusted_at[f] = points[p], 0.0, self.state.audit_frame
+            self.state.xyz[f], self.state.xyz_velocity[f] = points[p], 0.0      # where it is predicted next
             clean[p] = False                                        # (for the other pair)
             reinit[f] = moved = True
         if moved and pair == PAIRS[0]:       # the crossing check's states were the wrong hands'
-            self._hand_hist, self._hands_entry, self._hands_apart = [], None, 0
+            self.state.hand_hist, self.state.hands_entry, self.state.hands_apart = [], None, 0
         return moved
 
     def _audit_due(self, xyz, err, reinit) -> bool:
@@ -209,7 +209,7 @@ class SkinAudit:
         that; feet stand that far apart), a hand ``audit_near_m`` from the head, or
         ``audit_every`` frames since the last audit."""
         cfg = self.config
-        if self._audit_frame - self._audited_at >= cfg.audit_every:
+        if self.state.audit_frame - self.state.audited_at >= cfg.audit_every:
             return True
         for (i, j), near in zip(PAIRS, (cfg.audit_near_m, cfg.audit_apart_m)):
             if reinit[i] or reinit[j] or not (np.isfinite(xyz[i]).all() and np.isfinite(xyz[j]).all()):
@@ -230,22 +230,22 @@ class SkinAudit:
         if not np.isfinite(X).all():
             return False
         if i in PAIRS[1]:
-            return bool(X[2] <= self._foot_top)
+            return bool(X[2] <= self.state.foot_top)
         if i in PAIRS[0]:
-            return self._beyond_reach(i, X, self.xyz[0]) <= self.config.reach_swap_m
+            return self._beyond_reach(i, X, self.state.xyz[0]) <= self.config.reach_swap_m
         return True
 
     def _cost(self, f, X) -> float:
         """What putting feature ``f`` at skin point ``X`` costs (metres): the distance from its
         last trusted position, plus 1 m per metre beyond arm's reach; inf for a foot above knee
         height."""
-        if f in PAIRS[1] and X[2] > self._foot_top:
+        if f in PAIRS[1] and X[2] > self.state.foot_top:
             return math.inf
-        ahead = min(self._audit_frame - self._trusted_at[f], _AHEAD_FRAMES)
-        ref = self._trusted[f] + ahead * self._trusted_v[f]
-        cost = float(np.linalg.norm(X - ref)) + self._beyond_reach(f, X, self.xyz[0])
+        ahead = min(self.state.audit_frame - self.state.trusted_at[f], _AHEAD_FRAMES)
+        ref = self.state.trusted[f] + ahead * self.state.trusted_v[f]
+        cost = float(np.linalg.norm(X - ref)) + self._beyond_reach(f, X, self.state.xyz[0])
         if f in PAIRS[0]:                 # nearer its own shoulder than the other's
-            own, other = (self.xyz[0] + self._shoulders[a] for a in (PAIRS[0].index(f), 1 - PAIRS[0].index(f)))
+            own, other = (self.state.xyz[0] + self.state.shoulders[a] for a in (PAIRS[0].index(f), 1 - PAIRS[0].index(f)))
             cost += self.config.audit_side_w * float(np.linalg.norm(X - own) - np.linalg.norm(X - other))
         return cost
 
@@ -254,7 +254,7 @@ class SkinAudit:
         along the body's lateral axis cost ``audit_side_w`` per metre more."""
         cost = self._cost(pair[0], Xa) + self._cost(pair[1], Xb)
         if pair == PAIRS[1]:
-            order = float((Xb[:2] - Xa[:2]) @ self._lateral)         # the right foot to the right
+            order = float((Xb[:2] - Xa[:2]) @ self.state.lateral)         # the right foot to the right
             cost += self.config.audit_side_w * max(0.0, -order)
         return cost
 
@@ -271,8 +271,8 @@ class SkinAudit:
     def _reseed(self, f, seen) -> None:
         """Feature ``f``'s trackers onto a skin point: in each tracked camera the blob it was
         seen on (``seen``: per rig camera, (box, centre) or None), lost where it was not."""
-        for k, c in enumerate(self.cameras):
-            t = self.tracks[k][f]
+        for k, c in enumerate(self.state.cameras):
+            t = self.state.tracks[k][f]
             if seen[c] is None:
                 t.lost = True
             else:
@@ -282,12 +282,12 @@ class SkinAudit:
         """(256, 256) uint8 0/1: which (hue, saturation) byte pairs any feature's histogram
         (camera ``c``'s if it is tracked, else the first tracked camera's) back-projects above
         ``_SKIN``; cached while the histograms are the same (they only change places)."""
-        k = self.cameras.index(c) if c in self.cameras else 0
-        key = frozenset(id(t.hist) for t in self.tracks[k])
+        k = self.state.cameras.index(c) if c in self.state.cameras else 0
+        key = frozenset(id(t.hist) for t in self.state.tracks[k])
         cache = self._skin_tables
         if c not in cache or cache[c][0] != key:
             table = np.zeros((256, 256), bool)
-            for t in self.tracks[k]:
+            for t in self.state.tracks[k]:
                 table |= backprojection_table(t.hist, HIST_RANGES) > _SKIN
             cache[c] = (key, table.astype(np.uint8))
         return cache[c][1]

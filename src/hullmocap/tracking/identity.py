@@ -34,7 +34,7 @@ class IdentityChecks:
         head, hand_i, hand_j = xyz[[0, i, j]].tolist()            # scalar: three points
         if not all(map(math.isfinite, head + hand_i + hand_j)):
             return uv, xyz, err, misses
-        (si, sj), (ri, rj) = self._shoulders.tolist(), self._reach.tolist()
+        (si, sj), (ri, rj) = self.state.shoulders.tolist(), self.state.reach.tolist()
         beyond = max(math.dist(hand_i, [h + o for h, o in zip(head, si)]) - ri,
                      math.dist(hand_j, [h + o for h, o in zip(head, sj)]) - rj)
         if beyond < self.config.reach_swap_m:
@@ -57,7 +57,7 @@ class IdentityChecks:
         Returns uv, xyz, err, misses; shared with the reference tracker."""
         i, j = PAIRS[1]
         for f in (i, j):
-            if xyz[f, 2] > self._foot_top:               # (NaN compares False)
+            if xyz[f, 2] > self.state.foot_top:               # (NaN compares False)
                 misses[f] += 1
         for f in PAIRS[0]:                               # a hand far beyond arm's reach
             if (np.isfinite(xyz[f]).all() and np.isfinite(xyz[0]).all()
@@ -78,11 +78,11 @@ class IdentityChecks:
         i, j = PAIRS[1]
         if not np.isfinite(xyz[[i, j]]).all():
             return uv, xyz, err, misses
-        lx, ly = self._lateral
+        lx, ly = self.state.lateral
         side = (xyz[j, 0] - xyz[i, 0]) * lx + (xyz[j, 1] - xyz[i, 1]) * ly
         if not side < -self.config.feet_order_m or misses[i] or misses[j]:
             return uv, xyz, err, misses
-        raised = max(xyz[i, 2], xyz[j, 2]) - self._feet_z0
+        raised = max(xyz[i, 2], xyz[j, 2]) - self.state.feet_z0
         if raised > self.config.feet_order_raised_m:    # a raised foot may cross: its order tells nothing
             return uv, xyz, err, misses
         return self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
@@ -98,28 +98,28 @@ class IdentityChecks:
         cfg = self.config
         i, j = PAIRS[0]
         hands = xyz[[i, j]]
-        self._frame_no += 1
+        self.state.frame_no += 1
         if not np.isfinite(hands).all():
             return uv, xyz, err
-        now, hist = self._frame_no, self._hand_hist
+        now, hist = self.state.frame_no, self.state.hand_hist
         hist.append((now, hands.copy()))
         if len(hist) > 4:
             del hist[0]
         d = float(np.linalg.norm(hands[0] - hands[1]))
-        if self._hands_entry is None:
+        if self.state.hands_entry is None:
             if d < cfg.hands_close_m and len(hist) >= 3 and now - hist[-3][0] <= 6:
                 (f0, p0), (fb, pb) = hist[-2], hist[-3]
-                self._hands_entry = (f0, p0, (p0 - pb) / (f0 - fb))
-                self._hands_apart = 0
+                self.state.hands_entry = (f0, p0, (p0 - pb) / (f0 - fb))
+                self.state.hands_apart = 0
             return uv, xyz, err
         if d < cfg.hands_apart_m:
-            self._hands_apart = 0
+            self.state.hands_apart = 0
             return uv, xyz, err
-        self._hands_apart += 1
-        if self._hands_apart < 3:
+        self.state.hands_apart += 1
+        if self.state.hands_apart < 3:
             return uv, xyz, err
-        f0, p0, v0 = self._hands_entry
-        self._hands_entry = None
+        f0, p0, v0 = self.state.hands_entry
+        self.state.hands_entry = None
         (f1, p1), (fb, pb) = hist[-1], hist[-3]
         v1, T = (p1 - pb) / (f1 - fb), float(f1 - f0)
 
@@ -138,14 +138,14 @@ class IdentityChecks:
         """Exchange features ``i`` and ``j`` in every camera (their colours stay), and in the
         predictions and the skin audit's trusted positions (in place); returns uv, xyz, err,
         misses exchanged."""
-        for tr in self.tracks:
+        for tr in self.state.tracks:
             tr[i], tr[j] = tr[j], tr[i]
             tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist      # keep each feature's colours
         order = np.arange(len(FEATURE_NAMES))
         order[[i, j]] = j, i
-        audit = ((self._trusted, self._trusted_v, self._trusted_at)
-                 if self._trusted is not None else ())
-        for a in (self.xyz, self.xyz_velocity, predicted_xyz) + audit:
+        audit = ((self.state.trusted, self.state.trusted_v, self.state.trusted_at)
+                 if self.state.trusted is not None else ())
+        for a in (self.state.xyz, self.state.xyz_velocity, predicted_xyz) + audit:
             a[[i, j]] = a[[j, i]]                                 # the predictions follow
         self._pred_uv = {}
         return uv[:, order], xyz[order], err[:, order], misses[order]
@@ -162,13 +162,13 @@ class IdentityChecks:
         cfg = self.config
         if not cfg.head_fix:
             return False
-        feet = self.xyz[3:5]
+        feet = self.state.xyz[3:5]
         if not np.isfinite(feet).all():
             return False
-        anchor = np.array([*(feet[:, :2].mean(axis=0) + self._head_offset), self._head_z])
+        anchor = np.array([*(feet[:, :2].mean(axis=0) + self.state.head_offset), self.state.head_z])
         changed = False
-        for k, c in enumerate(self.cameras):
-            tr = self.tracks[k]
+        for k, c in enumerate(self.state.cameras):
+            tr = self.state.tracks[k]
             a = self._geo.project(c, anchor[None])[0]
             size = float(max(tr[0].size0))
             if not np.isfinite(a).all() or size <= 0:
@@ -198,7 +198,7 @@ class IdentityChecks:
         if not self.config.split_hands:
             return {}
         i, j = PAIRS[0]
-        a, b = self.tracks[k][i], self.tracks[k][j]
+        a, b = self.state.tracks[k][i], self.state.tracks[k][j]
         if a.lost or b.lost:
             return {}
         boxes = [_search_box(t, self.config, mask8.shape) for t in (a, b)]
@@ -232,8 +232,8 @@ class IdentityChecks:
         projects within a window's size of it (else the blobs are parts of one hand). Shared
         with the reference tracker."""
         cfg = self.config
-        tracks = self.tracks[k]
-        speed = np.linalg.norm(self.xyz_velocity[list(PAIRS[0])], axis=1)
+        tracks = self.state.tracks[k]
+        speed = np.linalg.norm(self.state.xyz_velocity[list(PAIRS[0])], axis=1)
         if not (speed < cfg.split_speed_m).all():
             return
         for a, i in enumerate(PAIRS[0]):
@@ -275,7 +275,7 @@ class IdentityChecks:
         away from its 3D prediction, and exchanged it fits much better. (Reprojection alone
         cannot tell: with cameras at one height, both hands lie on nearly the same epipolar
         line.) Returns whether anything was exchanged."""
-        if len(self.cameras) < 2:
+        if len(self.state.cameras) < 2:
             return False
         cfg = self.config
         changed = False
@@ -299,7 +299,7 @@ class IdentityChecks:
         """Exchange features i and j in the one camera where that makes ``score`` (a pair
         score, lower is better) ``swap_gain`` times better than ``base``; whether it did."""
         best, best_k = base, None
-        for k in range(len(self.cameras)):
+        for k in range(len(self.state.cameras)):
             alt = uv.copy()
             alt[k, [i, j]] = alt[k, [j, i]]
             e = score(alt, i, j, predicted_xyz)
@@ -307,7 +307,7 @@ class IdentityChecks:
                 best, best_k = e, k
         if best_k is None or best * self.config.swap_gain >= base:
             return False
-        tr = self.tracks[best_k]
+        tr = self.state.tracks[best_k]
         tr[i], tr[j] = tr[j], tr[i]
         tr[i].hist, tr[j].hist = tr[j].hist, tr[i].hist   # keep each feature's colours
         return True
@@ -350,7 +350,7 @@ class IdentityChecks:
         if f not in PAIRS[0]:
             return 0.0
         a = PAIRS[0].index(f)
-        return max(0.0, float(np.linalg.norm(point - head - self._shoulders[a])) - self._reach[a])
+        return max(0.0, float(np.linalg.norm(point - head - self.state.shoulders[a])) - self.state.reach[a])
 
     def _pair_score(self, uv, i, j, predicted_xyz) -> float:
         """How badly a left/right pair fits: worst reprojection error (pixels), 25 pixels per

@@ -28,9 +28,9 @@ class Redetection:
         place; returns whether any tracker was lost. (Joint re-detection is for the feet only:
         for the hands, crossing near the head in ``reach``, it made identity swaps longer.)"""
         lost_any = False
-        n = len(self.cameras)
+        n = len(self.state.cameras)
         for i in range(len(FEATURE_NAMES)):
-            lost = [k for k in range(n) if self.tracks[k][i].lost]
+            lost = [k for k in range(n) if self.state.tracks[k][i].lost]
             if not lost:
                 continue
             lost_any = True
@@ -39,7 +39,7 @@ class Redetection:
                     reinit[i] = True
                 lost = lost[2:]
             for k in lost:
-                if self._reacquire(k, i, hsv_of(k), masks[self.cameras[k]], predicted_xyz):
+                if self._reacquire(k, i, hsv_of(k), masks[self.state.cameras[k]], predicted_xyz):
                     reinit[i] = True
         return lost_any
 
@@ -49,8 +49,8 @@ class Redetection:
         trackers hold (so a hand touching the head is a blob of its own); and, a foot tracked
         in the front pair only, the blob the other foot holds (in walks one foot often hides
         the other in one front view; with more views the foot is seen elsewhere)."""
-        t = self.tracks[k][i]
-        taken = [o.window for o in self.tracks[k] if o is not t and not o.lost]
+        t = self.state.tracks[k][i]
+        taken = [o.window for o in self.state.tracks[k] if o is not t and not o.lost]
         boxes, centres = [], []
         box = self._silhouette_box(mask)   # blobs lie in the silhouette: its box only (the
         if box is not None:            # back-projection and labelling of a 320x240 image, 8x less)
@@ -67,9 +67,9 @@ class Redetection:
                     boxes.append(bb)
                     centres.append(cents[b] + (x0, y0))
         partner = FOOT_PARTNER.get(i)
-        if partner is not None and len(self.cameras) == 2 and not self.tracks[k][partner].lost:
-            boxes.append(tuple(self.tracks[k][partner].window))
-            centres.append(self.tracks[k][partner].centre)
+        if partner is not None and len(self.state.cameras) == 2 and not self.state.tracks[k][partner].lost:
+            boxes.append(tuple(self.state.tracks[k][partner].window))
+            centres.append(self.state.tracks[k][partner].centre)
         return boxes, np.array(centres, float).reshape(-1, 2)
 
     def _check_candidates(self, uv):
@@ -83,10 +83,10 @@ class Redetection:
         knee height counts as a silhouette missed (25 px); a hand beyond arm's reach of its
         shoulder (the head at ``head``), its distance beyond at ``jump_px_per_m``."""
         if i in PAIRS[1]:
-            return np.where(X[:, 2] > self._foot_top, 25.0, 0.0)
+            return np.where(X[:, 2] > self.state.foot_top, 25.0, 0.0)
         if i in PAIRS[0] and np.isfinite(head).all():
             a = PAIRS[0].index(i)
-            d = np.linalg.norm(X - head - self._shoulders[a], axis=1) - self._reach[a]
+            d = np.linalg.norm(X - head - self.state.shoulders[a], axis=1) - self.state.reach[a]
             return self.config.jump_px_per_m * np.maximum(0.0, d)
         return np.zeros(len(X))
 
@@ -109,18 +109,18 @@ class Redetection:
         other cameras' observations of the feature, triangulates inside every silhouette, where
         the feature can be, and nearest its prediction; or, seen nowhere else, the blob nearest
         where the prediction projects. ``hsv``: the whole image in HSV."""
-        t = self.tracks[k][i]
+        t = self.state.tracks[k][i]
         cfg = self.config
         boxes, cents = self._candidates(k, i, hsv, mask)
-        others = [kk for kk in range(len(self.cameras)) if kk != k and not self.tracks[kk][i].lost]
+        others = [kk for kk in range(len(self.state.cameras)) if kk != k and not self.state.tracks[kk][i].lost]
         trust = 1.0 / (1.0 + t.lost_frames / 5.0)        # an old prediction counts less
         limit = cfg.reacquire_px * (1 + 0.1 * min(t.lost_frames, 20))
         best = None
         if len(cents) and others:     # every candidate triangulated with the other views at once
-            uv = np.full((len(self.cameras), len(cents), 2), np.nan)
+            uv = np.full((len(self.state.cameras), len(cents), 2), np.nan)
             uv[k] = cents
             for kk in others:
-                uv[kk] = self.tracks[kk][i].centre
+                uv[kk] = self.state.tracks[kk][i].centre
             score = self._score(i, *self._check_candidates(uv), predicted_xyz, trust)
             b = int(np.argmin(score))
             if score[b] < limit:
@@ -143,17 +143,17 @@ class Redetection:
         once: the pair of candidate blobs whose triangulation scores best (as in
         :meth:`_reacquire`)."""
         k0, k1 = ks
-        t0, t1 = self.tracks[k0][i], self.tracks[k1][i]
-        b0, c0 = self._candidates(k0, i, hsv_of(k0), masks[self.cameras[k0]])
-        b1, c1 = self._candidates(k1, i, hsv_of(k1), masks[self.cameras[k1]])
+        t0, t1 = self.state.tracks[k0][i], self.state.tracks[k1][i]
+        b0, c0 = self._candidates(k0, i, hsv_of(k0), masks[self.state.cameras[k0]])
+        b1, c1 = self._candidates(k1, i, hsv_of(k1), masks[self.state.cameras[k1]])
         lost_frames = min(t0.lost_frames, t1.lost_frames)
         if len(c0) and len(c1):
-            uv = np.full((len(self.cameras), len(c0) * len(c1), 2), np.nan)
+            uv = np.full((len(self.state.cameras), len(c0) * len(c1), 2), np.nan)
             uv[k0] = np.repeat(c0, len(c1), axis=0)
             uv[k1] = np.tile(c1, (len(c0), 1))
             score = self._score(i, *self._check_candidates(uv), predicted_xyz,
                                 1.0 / (1.0 + lost_frames / 5.0))
-            if i in FOOT_PARTNER and not (self.tracks[k0][FOOT_PARTNER[i]].lost or self.tracks[k1][FOOT_PARTNER[i]].lost):
+            if i in FOOT_PARTNER and not (self.state.tracks[k0][FOOT_PARTNER[i]].lost or self.state.tracks[k1][FOOT_PARTNER[i]].lost):
                 score[-1] = np.inf           # the partner's blob in both: the partner itself
             b = int(np.argmin(score))
             if score[b] < self.config.reacquire_px * (1 + 0.1 * min(lost_frames, 20)):

@@ -34,16 +34,16 @@ class ReferenceTracker(FeatureTracker):
     def update(self, images, masks) -> FrameFeatures:
         """Track one frame (``images``, ``masks``: one per camera of the rig)."""
         reinit = np.zeros(len(FEATURE_NAMES), bool)
-        predicted_xyz = self.xyz + self.xyz_velocity
+        predicted_xyz = self.state.xyz + self.state.xyz_velocity
         self._inside = [cv2.dilate(m.view(np.uint8), _DILATE) for m in masks]
         self._masks, self._pred_uv = masks, {}     # for the shared swap checks
         hsvs = []
-        for k, c in enumerate(self.cameras):
+        for k, c in enumerate(self.state.cameras):
             hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
             hsvs.append(hsv)
             mask8 = masks[c].view(np.uint8)
             split = self._split_masks(k, mask8)                      # shared
-            for i, t in enumerate(self.tracks[k]):
+            for i, t in enumerate(self.state.tracks[k]):
                 if not t.lost:
                     self._step(t, hsv, split.get(i, mask8))
             self._one_blob(k, images[c], mask8, predicted_xyz)      # shared
@@ -104,8 +104,8 @@ class ReferenceTracker(FeatureTracker):
         Returns whether any tracker was dropped."""
         for i in np.flatnonzero(misses > 0):
             dev = [np.linalg.norm(uv[k, i] - self.sub[k].project(predicted_xyz[i][None])[0])
-                   if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.cameras))]
-            self.tracks[int(np.argmax(dev))][i].lost = True
+                   if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.state.cameras))]
+            self.state.tracks[int(np.argmax(dev))][i].lost = True
         return bool((misses > 0).any())
 
     def _step(self, t: Track, hsv, mask8) -> None:
@@ -138,7 +138,7 @@ class ReferenceTracker(FeatureTracker):
         t.window = (x0 + wx, y0 + wy, wwid, whei)
 
     def _resolve_merges(self, k: int, predicted_xyz) -> None:
-        tracks = self.tracks[k]
+        tracks = self.state.tracks[k]
         proj = None
         for i in range(len(tracks)):
             for j in range(i + 1, len(tracks)):
@@ -146,7 +146,7 @@ class ReferenceTracker(FeatureTracker):
                 if a.lost or b.lost or _overlap(a.window, b.window) < self.config.merge_overlap:
                     continue
                 if proj is None:
-                    proj = self.rig[self.cameras[k]].project(predicted_xyz)
+                    proj = self.rig[self.state.cameras[k]].project(predicted_xyz)
                 da = np.linalg.norm(proj[i] - a.centre)
                 db = np.linalg.norm(proj[j] - b.centre)
                 (a if da > db else b).lost = True

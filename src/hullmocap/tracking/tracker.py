@@ -34,7 +34,9 @@ feet's left and right from the fitted hips once the person has turned.
 The failure handling lives in three parts, mixins of :class:`FeatureTracker`:
 :mod:`hullmocap.tracking.identity` (the identity checks), :mod:`hullmocap.tracking.redetect`
 (re-detection) and :mod:`hullmocap.tracking.audit` (the skin audit); constants shared by all
-in :mod:`hullmocap.tracking.common`.
+in :mod:`hullmocap.tracking.common`. Everything the tracker carries from frame to frame is one
+:class:`~hullmocap.tracking.state.TrackerState` (``tracker.state``), which the parts read and
+update; a run's checkpoint writes it (:meth:`FeatureTracker.checkpoint_state`).
 
 Speed: the per-frame work is a few small windows per camera, so per-call overhead is what
 counts; the hot parts are numba kernels (:mod:`hullmocap.tracking.camshift`: HSV,
@@ -47,7 +49,7 @@ per-frame code as the tests' oracle and the benchmark's baseline.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import cv2
 import numpy as np
@@ -62,7 +64,7 @@ from .config import TrackingConfig
 from .geometry import RigGeometry
 from .identity import IdentityChecks
 from .redetect import Redetection
-from .state import Track
+from .state import Track, TrackerState
 
 __all__ = ["PAIRS", "TrackingConfig", "FrameFeatures", "FeatureTracker", "skin_histogram"]
 
@@ -112,26 +114,15 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
 
     def __init__(self, rig: Rig, cameras: list[int], tracks: list[list[Track]], xyz: np.ndarray,
                  config: TrackingConfig, front: list[int] | None = None):
-        self.rig, self.cameras, self.tracks, self.config = rig, cameras, tracks, config
-        self._front = list(front) if front is not None else list(cameras[:2])
+        self.rig, self.config = rig, config
+        shoulders, reach = _arm_reach(xyz, config.reach_margin)
+        lateral, foot_top = _body_axes(xyz, config.foot_max_height)
+        self.state = TrackerState(
+            cameras, list(front) if front is not None else list(cameras[:2]), tracks, xyz.copy(),
+            np.zeros_like(xyz), shoulders, reach, lateral, lateral.copy(), foot_top,
+            float(xyz[3:5, 2].mean()), xyz[0, :2] - xyz[3:5, :2].mean(axis=0), float(xyz[0, 2]))
         self.sub = rig.subset(cameras)
         self._geo = RigGeometry(rig, cameras)
-        self.xyz = xyz.copy()
-        self.xyz_velocity = np.zeros_like(xyz)
-        self._shoulders, self._reach = _arm_reach(xyz, config.reach_margin)
-        self._lateral, self._foot_top = _body_axes(xyz, config.foot_max_height)
-        self._lateral0 = self._lateral.copy()
-        self._feet_z0 = float(xyz[3:5, 2].mean())
-        self._head_offset, self._head_z = xyz[0, :2] - xyz[3:5, :2].mean(axis=0), float(xyz[0, 2])
-        self._hand_hist = []          # (frame, hands (2, 3)) of the last triangulated frames
-        self._hands_entry = None      # (frame, positions (2, 3), velocities (2, 3)) when they came close
-        self._hands_apart = 0         # triangulated frames apart since
-        self._frame_no = 0
-        self._turned = False          # the fitted hips' lateral axis is used (follow_body)
-        # the skin audit's trust (SkinAudit._audit): position (5, 3) m, velocity (5, 3) m per
-        # frame, the frame trusted in (5,); None until the first audit and after a reset
-        self._trusted = self._trusted_v = self._trusted_at = None
-        self._audit_frame = self._audited_at = 0
         # rebuilt on demand: all cameras' geometry, skin tables per camera (SkinAudit)
         self._geo_all: RigGeometry | None = None
         self._skin_tables: dict = {}
@@ -141,25 +132,36 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         self._boxes: dict = {}
         self._boxes_of = None
 
-    #: attributes carried from frame to frame, written by :meth:`checkpoint_state`
-    CARRIED = ("cameras", "_front", "tracks", "xyz", "xyz_velocity", "_shoulders", "_reach",
-               "_lateral", "_foot_top", "_lateral0", "_feet_z0", "_head_offset", "_head_z",
-               "_hand_hist", "_hands_entry", "_hands_apart", "_frame_no", "_turned", "_trusted",
-               "_trusted_v", "_trusted_at", "_audit_frame", "_audited_at")
-    #: attributes rebuilt on resume: the rig and configuration, caches, per-frame scratch
+    @property
+    def cameras(self) -> list[int]:
+        """The tracked cameras' rig indices."""
+        return self.state.cameras
+
+    @property
+    def tracks(self) -> list[list[Track]]:
+        """Per tracked camera, the five features' :class:`Track`."""
+        return self.state.tracks
+
+    @property
+    def xyz(self) -> np.ndarray:
+        """(5, 3) m: the features' last positions."""
+        return self.state.xyz
+
+    #: attributes rebuilt on resume (besides ``state``): the rig and configuration, caches,
+    #: per-frame scratch
     REBUILT = ("rig", "config", "sub", "_geo", "_geo_all", "_skin_tables", "_masks", "_pred_uv",
                "_boxes", "_boxes_of", "_inside")
     #: a track's fields carried (its back-projection table is rebuilt from its histogram)
     TRACK_FIELDS = ("hist", "window", "centre", "velocity", "mass0", "lost", "size0", "lost_frames")
 
     def checkpoint_state(self) -> dict:
-        """What the tracker carries from frame to frame, as plain data: every attribute of
-        :attr:`CARRIED`, ``tracks`` as per tracked camera a list of five dicts of
-        :attr:`TRACK_FIELDS`. :meth:`from_checkpoint_state` builds the tracker again from it."""
+        """:attr:`state` as plain data: every field of :class:`TrackerState`, ``tracks`` as per
+        tracked camera a list of five dicts of :attr:`TRACK_FIELDS`.
+        :meth:`from_checkpoint_state` builds the tracker again from it."""
         from hullmocap.pipeline.checkpoint import check_fields
 
-        check_fields(self, self.CARRIED, self.REBUILT)
-        state = {name: getattr(self, name) for name in self.CARRIED}
+        check_fields(self, ("state",), self.REBUILT)
+        state = {f.name: getattr(self.state, f.name) for f in fields(TrackerState)}
         state["tracks"] = [[{f: getattr(t, f) for f in self.TRACK_FIELDS} for t in cam] for cam in self.tracks]
         return state
 
@@ -167,11 +169,9 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
     def from_checkpoint_state(cls, state: dict, rig: Rig, config: TrackingConfig) -> "FeatureTracker":
         """The tracker of :meth:`checkpoint_state`'s ``state``, on ``rig`` with ``config``
         (those it was made with)."""
-        tracks = [[Track(**t) for t in cam] for cam in state["tracks"]]
-        tracker = cls(rig, state["cameras"], tracks, state["xyz"], config, front=state["_front"])
-        for name in cls.CARRIED:
-            if name not in ("cameras", "_front", "tracks"):
-                setattr(tracker, name, state[name])
+        state = {**state, "tracks": [[Track(**t) for t in cam] for cam in state["tracks"]]}
+        tracker = cls(rig, state["cameras"], state["tracks"], state["xyz"], config, front=state["front"])
+        tracker.state = TrackerState(**state)
         return tracker
 
     # -- initialization -----------------------------------------------------------------------
@@ -245,13 +245,13 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
     def update(self, images, masks) -> FrameFeatures:
         """Track one frame (``images``, ``masks``: one per camera of the rig)."""
         reinit = np.zeros(len(FEATURE_NAMES), bool)
-        predicted_xyz = self.xyz + self.xyz_velocity
+        predicted_xyz = self.state.xyz + self.state.xyz_velocity
         self._masks = masks
         self._pred_uv = {}                  # the prediction projected, per tracked camera, on demand
-        for k, c in enumerate(self.cameras):
+        for k, c in enumerate(self.state.cameras):
             image, mask8 = images[c], masks[c].view(np.uint8)
             split = self._split_masks(k, mask8)
-            for i, t in enumerate(self.tracks[k]):
+            for i, t in enumerate(self.state.tracks[k]):
                 if not t.lost:
                     self._step(t, image, split.get(i, mask8))
             self._one_blob(k, image, mask8, predicted_xyz)
@@ -271,9 +271,9 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
 
         def hsv_of(k):                   # once, when needed, in the silhouette's box only
             if k not in hsvs:                # (what re-detection looks at; zeros elsewhere)
-                image = images[self.cameras[k]]
+                image = images[self.state.cameras[k]]
                 hsvs[k] = np.zeros_like(image)
-                box = self._silhouette_box(masks[self.cameras[k]])
+                box = self._silhouette_box(masks[self.state.cameras[k]])
                 if box is not None:
                     x0, y0, x1, y1 = box
                     hsvs[k][y0:y1, x0:x1] = cv2.cvtColor(np.ascontiguousarray(image[y0:y1, x0:x1]),
@@ -298,36 +298,36 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         ``reinitialized`` where a feature moved by more than ``reset_m``. ValueError when the
         regions do not triangulate."""
         cfg = self.config
-        uv = np.full((len(self.cameras), len(FEATURE_NAMES), 2), np.nan)
-        front = {c: dec for c, dec in zip(self._front, decompositions)}
-        for k, c in enumerate(self.cameras):
+        uv = np.full((len(self.state.cameras), len(FEATURE_NAMES), 2), np.nan)
+        front = {c: dec for c, dec in zip(self.state.front, decompositions)}
+        for k, c in enumerate(self.state.cameras):
             if c not in front:
                 continue
             for i, n in enumerate(FEATURE_NAMES):
-                t = self.tracks[k][i]
+                t = self.state.tracks[k][i]
                 t.window, t.centre = _region_window(front[c].regions[n].mask)
                 t.velocity, t.lost, t.lost_frames = np.zeros(2), False, 0
                 uv[k, i] = t.centre
         xyz = self.sub.triangulate(uv)
         if np.isnan(xyz).any():
             raise ValueError("reset: the front pair's regions do not triangulate")
-        moved = np.linalg.norm(xyz - self.xyz, axis=1) > cfg.reset_m
-        for k, c in enumerate(self.cameras):            # all mode: the others from the projection
+        moved = np.linalg.norm(xyz - self.state.xyz, axis=1) > cfg.reset_m
+        for k, c in enumerate(self.state.cameras):            # all mode: the others from the projection
             if c not in front:
                 hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
-                ref = self.cameras.index(self._front[0])
-                fresh = self._tracks_from_projection(self.rig[c], hsv, masks[c], xyz, self.tracks[ref],
-                                                     self.rig[self._front[0]], cfg)
-                for t, f in zip(self.tracks[k], fresh):
+                ref = self.state.cameras.index(self.state.front[0])
+                fresh = self._tracks_from_projection(self.rig[c], hsv, masks[c], xyz, self.state.tracks[ref],
+                                                     self.rig[self.state.front[0]], cfg)
+                for t, f in zip(self.state.tracks[k], fresh):
                     t.window, t.centre, t.velocity, t.lost, t.lost_frames = f.window, f.centre, f.velocity, f.lost, 0
-        self.xyz, self.xyz_velocity = xyz, np.zeros_like(xyz)
-        self._hand_hist, self._hands_entry, self._hands_apart = [], None, 0
-        self._trusted = None                  # the skin audit trusts the new positions
+        self.state.xyz, self.state.xyz_velocity = xyz, np.zeros_like(xyz)
+        self.state.hand_hist, self.state.hands_entry, self.state.hands_apart = [], None, 0
+        self.state.trusted = None                  # the skin audit trusts the new positions
         self._pred_uv = {}
         tracked = self._uv()
         err = self.sub.reprojection_error(xyz, tracked)               # (C_tracked, 5) pixels
         full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
-        full_uv[self.cameras] = tracked
+        full_uv[self.state.cameras] = tracked
         return FrameFeatures(xyz.copy(), full_uv, np.sqrt(np.nanmean(err ** 2, axis=0)), moved,
                              np.zeros(len(FEATURE_NAMES), bool))
 
@@ -349,9 +349,9 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         point = np.asarray(point, float)
         if point.shape != (3,) or not np.isfinite(point).all():
             raise ValueError(f"relocate: expected a finite point (3,), got {point!r}")
-        self.xyz[i], self.xyz_velocity[i] = point, 0.0
-        for k, c in enumerate(self.cameras):
-            t = self.tracks[k][i]
+        self.state.xyz[i], self.state.xyz_velocity[i] = point, 0.0
+        for k, c in enumerate(self.state.cameras):
+            t = self.state.tracks[k][i]
             uv = self._geo.project(c, point[None])[0]
             if not t.lost and not (np.linalg.norm(t.centre - uv) <= self.config.reacquire_px / 2):
                 t.lost = True
@@ -374,16 +374,16 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             raise ValueError(f"follow_body: expected joints ({len(JOINT_NAMES)}, 3), got {joints.shape}")
         shoulders = joints[[JOINT_INDEX["l_shoulder"], JOINT_INDEX["r_shoulder"]]] - joints[JOINT_INDEX["head"]]
         if np.isfinite(shoulders).all():
-            self._shoulders = shoulders
+            self.state.shoulders = shoulders
         hips = joints[JOINT_INDEX["r_hip"], :2] - joints[JOINT_INDEX["l_hip"], :2]
         width = float(np.linalg.norm(hips))
         if np.isfinite(width) and width > _MIN_HIP_WIDTH_M:
             fitted = hips / width
-            init = self._lateral0
+            init = self.state.lateral0
             angle = math.degrees(math.acos(float(np.clip(fitted @ init, -1.0, 1.0))))
-            band = -_TURNED_BAND if self._turned else _TURNED_BAND
-            self._turned = angle > _TURNED_DEG + band
-            self._lateral = fitted if self._turned else init
+            band = -_TURNED_BAND if self.state.turned else _TURNED_BAND
+            self.state.turned = angle > _TURNED_DEG + band
+            self.state.lateral = fitted if self.state.turned else init
 
     def _finish(self, uv, xyz, err, reinit, predicted_xyz) -> FrameFeatures:
         """The frame's result from the final tracked centres ``uv`` (C_tracked, 5, 2), their
@@ -397,7 +397,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             confidence = np.sqrt(np.where(seen, err ** 2, 0.0).sum(axis=0) / n_seen)
         predicted = ~np.isfinite(xyz).all(axis=1)
         if predicted.any():
-            xyz[predicted] = self.xyz[predicted]
+            xyz[predicted] = self.state.xyz[predicted]
             for i in np.flatnonzero(predicted & (n_seen == 1)):
                 k = int(np.flatnonzero(seen[:, i])[0])     # one camera: the point of its ray
                 cam = self.sub[k]                           # nearest to the prediction
@@ -406,13 +406,13 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             confidence[predicted] = np.nan
             # only a triangulated position moves the prediction on: a guess (one view, or none)
             # feeding its own velocity would run away
-            self.xyz_velocity = np.where(predicted[:, None], 0.0, xyz - self.xyz)
-            xyz = np.where(predicted[:, None] & ~(n_seen == 1)[:, None], self.xyz, xyz)
+            self.state.xyz_velocity = np.where(predicted[:, None], 0.0, xyz - self.state.xyz)
+            xyz = np.where(predicted[:, None] & ~(n_seen == 1)[:, None], self.state.xyz, xyz)
         else:
-            self.xyz_velocity = xyz - self.xyz
-        self.xyz = xyz
+            self.state.xyz_velocity = xyz - self.state.xyz
+        self.state.xyz = xyz
         full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
-        full_uv[self.cameras] = uv
+        full_uv[self.state.cameras] = uv
         return FrameFeatures(xyz.copy(), full_uv, confidence, reinit, predicted)
 
     def _triangulate_and_check(self, uv, silhouettes: bool = True):
@@ -430,13 +430,13 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
     def _predicted_uv(self, k: int, predicted_xyz) -> np.ndarray:
         """The 3D prediction (5, 3) projected into tracked camera ``k``: (5, 2), once a frame."""
         if k not in self._pred_uv:
-            self._pred_uv[k] = self._geo.project(self.cameras[k], predicted_xyz)
+            self._pred_uv[k] = self._geo.project(self.state.cameras[k], predicted_xyz)
         return self._pred_uv[k]
 
     def _uv(self) -> np.ndarray:
         """Tracked centres (C_tracked, 5, 2), NaN where lost."""
-        uv = np.full((len(self.tracks), len(FEATURE_NAMES), 2), np.nan)
-        for k, tracks in enumerate(self.tracks):
+        uv = np.full((len(self.state.tracks), len(FEATURE_NAMES), 2), np.nan)
+        for k, tracks in enumerate(self.state.tracks):
             for i, t in enumerate(tracks):
                 if not t.lost:
                     uv[k, i] = t.centre
@@ -449,8 +449,8 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         bad = np.flatnonzero(misses > 0)
         for i in bad:
             dev = [np.linalg.norm(uv[k, i] - self._predicted_uv(k, predicted_xyz)[i])
-                   if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.cameras))]
-            self.tracks[int(np.argmax(dev))][i].lost = True
+                   if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.state.cameras))]
+            self.state.tracks[int(np.argmax(dev))][i].lost = True
         return len(bad) > 0
 
     def _step(self, t: Track, image, mask8) -> None:
@@ -488,7 +488,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         t.window = (x0 + wx, y0 + wy, wwid, whei)
 
     def _resolve_merges(self, k: int, predicted_xyz) -> None:
-        tracks = self.tracks[k]
+        tracks = self.state.tracks[k]
         limit = self.config.merge_overlap
         for i in range(len(tracks)):
             for j in range(i + 1, len(tracks)):
