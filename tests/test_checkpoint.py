@@ -1,4 +1,4 @@
-"""The checkpoint files' value layout (hullmocap.pipeline.checkpoint; docs/formats.md
+"""The checkpoint files' value layout (hullmocap.fileio, hullmocap.pipeline.checkpoint; docs/formats.md
 section 15): a round trip through TOML and npz keeps every value and its type, with no
 pickle; a stage with an attribute its checkpoint does not place is refused."""
 
@@ -7,8 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hullmocap.fileio import read_toml, write_toml
-from hullmocap.pipeline.checkpoint import check_fields, decode, encode, load_npz, npz_bytes
+from hullmocap.fileio import check_state_fields as check_fields
+from hullmocap.fileio import decode_state_value as decode
+from hullmocap.fileio import encode_state_value as encode
+from hullmocap.fileio import load_npz, npz_bytes, read_toml, write_toml
 
 
 def _same(a, b):

@@ -1,7 +1,9 @@
-"""File helpers shared by every reader and writer: TOML with clear errors, atomic writes."""
+"""File helpers shared by every reader and writer: TOML with clear errors, atomic writes, and
+objects' state written as data (TOML layout and npz arrays; the checkpoints of a run)."""
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -11,6 +13,8 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -179,3 +183,92 @@ def check_format_version(data: dict, supported: int, source: str) -> None:
     if v > supported:
         raise ValueError(f"{source}: format_version {v} is newer than this hullmocap reads "
                          f"(up to {supported}); upgrade hullmocap")
+
+
+# -- state as data (checkpoints) ------------------------------------------------------------
+def encode_state_value(value: Any, arrays: dict[str, np.ndarray], key: str) -> Any:
+    """The TOML layout of ``value``, data only: a TOML bool, integer, float or string stands for
+    itself; every other value is an inline table of one key naming its kind (``none``,
+    ``array`` / ``scalar`` / ``nan`` naming an array of ``arrays``, ``list``, ``tuple``,
+    ``dict`` (string keys), ``items`` (other keys); docs/formats.md section 15). Arrays and numpy scalars go
+    to ``arrays`` under names starting with ``key``. TypeError naming ``key`` for a value of
+    another kind (an object: its stage must say what of it to carry)."""
+    if isinstance(value, np.generic):          # before float: numpy's float64 is a float
+        arrays[key] = np.asarray(value)
+        return InlineTable(scalar=key)
+    if isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, int):
+        if not -2 ** 63 <= value < 2 ** 63:
+            raise TypeError(f"checkpoint {key}: integer {value} out of the 64-bit range")
+        return value
+    if isinstance(value, float):
+        if math.isnan(value):                   # a NaN's bits are kept: as a 0-d array
+            arrays[key] = np.array(value)
+            return InlineTable(nan=key)
+        return value
+    if value is None:
+        return InlineTable(none=True)
+    if isinstance(value, np.ndarray):
+        if value.dtype.hasobject:
+            raise TypeError(f"checkpoint {key}: an array of Python objects")
+        arrays[key] = value
+        return InlineTable(array=key)
+    if isinstance(value, (list, tuple)):
+        items = [encode_state_value(v, arrays, f"{key}.{i}") for i, v in enumerate(value)]
+        return InlineTable(list=items) if isinstance(value, list) else InlineTable(tuple=items)
+    if isinstance(value, dict):
+        if all(isinstance(k, str) for k in value):
+            return InlineTable(dict=InlineTable({k: encode_state_value(v, arrays, f"{key}.{k}") for k, v in value.items()}))
+        return InlineTable(items=[[encode_state_value(k, arrays, f"{key}.k{i}"), encode_state_value(v, arrays, f"{key}.{i}")]
+                                  for i, (k, v) in enumerate(value.items())])
+    raise TypeError(f"checkpoint {key}: cannot write a {type(value).__name__}")
+
+
+def decode_state_value(node: Any, arrays) -> Any:
+    """The value of a layout written by :func:`encode_state_value`; ``arrays`` the npz file's arrays."""
+    if isinstance(node, (bool, int, float, str)):
+        return node
+    if not isinstance(node, dict) or len(node) != 1:
+        raise ValueError(f"not a checkpoint value: {node!r}")
+    (kind, v), = node.items()
+    if kind == "none":
+        return None
+    if kind == "array":
+        return np.array(arrays[v])
+    if kind == "scalar":
+        return np.asarray(arrays[v])[()]
+    if kind == "nan":
+        return float(np.asarray(arrays[v], np.float64)[()])
+    if kind == "list":
+        return [decode_state_value(x, arrays) for x in v]
+    if kind == "tuple":
+        return tuple(decode_state_value(x, arrays) for x in v)
+    if kind == "dict":
+        return {k: decode_state_value(x, arrays) for k, x in v.items()}
+    if kind == "items":
+        return {decode_state_value(k, arrays): decode_state_value(x, arrays) for k, x in v}
+    raise ValueError(f"not a checkpoint value: {node!r}")
+
+
+def check_state_fields(obj, carried, rebuilt) -> None:
+    """Refuse (RuntimeError) to checkpoint ``obj`` when it has an attribute that is neither in
+    ``carried`` (written) nor in ``rebuilt`` (caches and per-frame scratch, rebuilt on
+    resume): a new attribute must be given a place in the checkpoint."""
+    unknown = sorted(set(vars(obj)) - set(carried) - set(rebuilt))
+    if unknown:
+        raise RuntimeError(f"{type(obj).__name__}: attributes {unknown} are not in its checkpoint "
+                           "state (checkpoint_state); add them as carried or rebuilt")
+
+
+def npz_bytes(arrays: dict[str, np.ndarray], compress: bool = False) -> bytes:
+    """An npz file's bytes of ``arrays`` (no object arrays: readable without pickle)."""
+    buf = io.BytesIO()
+    (np.savez_compressed if compress else np.savez)(buf, **arrays)
+    return buf.getvalue()
+
+
+def load_npz(path: Path) -> dict[str, np.ndarray]:
+    """Every array of the npz file ``path`` (read without pickle)."""
+    with np.load(path, allow_pickle=False) as npz:
+        return {k: npz[k] for k in npz.files}

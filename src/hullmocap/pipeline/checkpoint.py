@@ -1,6 +1,6 @@
 """Checkpoints of a run for ``hullmocap run --resume``: the state of every stage written
 explicitly as TOML and npz files in ``.OUT.partial/`` (docs/formats.md, "Checkpoints of a
-run"), never as pickles, so that a checkpoint names no module or class of the code.
+run", section 15), never as pickles, so that a checkpoint names no module or class of the code.
 
 Files (``CHECKPOINT_FORMAT`` 1):
 
@@ -18,7 +18,8 @@ value is an inline table of one key naming its kind: ``{ none = true }``, ``{ ar
 (the npz array ``k``), ``{ scalar = "k" }`` (a numpy scalar, the 0-d npz array ``k``),
 ``{ nan = "k" }`` (a NaN float, its bits in the 0-d array ``k``), ``{ list = [...] }``,
 ``{ tuple = [...] }``, ``{ dict = { ... } }`` (string keys),
-``{ items = [[key, value], ...] }`` (other keys). Each stage's object says which of its
+``{ items = [[key, value], ...] }`` (other keys); written and read by
+:func:`hullmocap.fileio.encode_state_value` / :func:`~hullmocap.fileio.decode_state_value`. Each stage's object says which of its
 attributes it carries (``checkpoint_state`` / ``from_checkpoint_state``), so the files hold
 data only and a checkpoint resumes after a module is moved or renamed (tested).
 
@@ -28,15 +29,21 @@ so an interruption while checkpointing leaves the previous checkpoint whole.
 
 from __future__ import annotations
 
-import io
-import math
 import re
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from hullmocap.fileio import InlineTable, atomic_write_bytes, read_toml, write_toml
+from hullmocap.fileio import (
+    InlineTable,
+    atomic_write_bytes,
+    decode_state_value,
+    encode_state_value,
+    load_npz,
+    npz_bytes,
+    read_toml,
+    write_toml,
+)
 
 #: the version of the checkpoint files this hullmocap writes and reads
 CHECKPOINT_FORMAT = 1
@@ -49,90 +56,6 @@ _OWN_FILE = re.compile(r"^checkpoint(\.toml|-(state|results)-\d{5}\.npz)$")
 class CheckpointError(ValueError):
     """A checkpoint that cannot be resumed from; the message names the folder and says to
     run again without --resume."""
-
-
-def encode(value: Any, arrays: dict[str, np.ndarray], key: str) -> Any:
-    """The TOML layout of ``value`` (see the module's docstring); arrays and numpy scalars go
-    to ``arrays`` under names starting with ``key``. TypeError naming ``key`` for a value of
-    another kind (an object: its stage must say what of it to carry)."""
-    if isinstance(value, np.generic):          # before float: numpy's float64 is a float
-        arrays[key] = np.asarray(value)
-        return InlineTable(scalar=key)
-    if isinstance(value, (bool, str)):
-        return value
-    if isinstance(value, int):
-        if not -2 ** 63 <= value < 2 ** 63:
-            raise TypeError(f"checkpoint {key}: integer {value} out of the 64-bit range")
-        return value
-    if isinstance(value, float):
-        if math.isnan(value):                   # a NaN's bits are kept: as a 0-d array
-            arrays[key] = np.array(value)
-            return InlineTable(nan=key)
-        return value
-    if value is None:
-        return InlineTable(none=True)
-    if isinstance(value, np.ndarray):
-        if value.dtype.hasobject:
-            raise TypeError(f"checkpoint {key}: an array of Python objects")
-        arrays[key] = value
-        return InlineTable(array=key)
-    if isinstance(value, (list, tuple)):
-        items = [encode(v, arrays, f"{key}.{i}") for i, v in enumerate(value)]
-        return InlineTable(list=items) if isinstance(value, list) else InlineTable(tuple=items)
-    if isinstance(value, dict):
-        if all(isinstance(k, str) for k in value):
-            return InlineTable(dict=InlineTable({k: encode(v, arrays, f"{key}.{k}") for k, v in value.items()}))
-        return InlineTable(items=[[encode(k, arrays, f"{key}.k{i}"), encode(v, arrays, f"{key}.{i}")]
-                                  for i, (k, v) in enumerate(value.items())])
-    raise TypeError(f"checkpoint {key}: cannot write a {type(value).__name__}")
-
-
-def decode(node: Any, arrays) -> Any:
-    """The value of a layout written by :func:`encode`; ``arrays`` the npz file's arrays."""
-    if isinstance(node, (bool, int, float, str)):
-        return node
-    if not isinstance(node, dict) or len(node) != 1:
-        raise ValueError(f"not a checkpoint value: {node!r}")
-    (kind, v), = node.items()
-    if kind == "none":
-        return None
-    if kind == "array":
-        return np.array(arrays[v])
-    if kind == "scalar":
-        return np.asarray(arrays[v])[()]
-    if kind == "nan":
-        return float(np.asarray(arrays[v], np.float64)[()])
-    if kind == "list":
-        return [decode(x, arrays) for x in v]
-    if kind == "tuple":
-        return tuple(decode(x, arrays) for x in v)
-    if kind == "dict":
-        return {k: decode(x, arrays) for k, x in v.items()}
-    if kind == "items":
-        return {decode(k, arrays): decode(x, arrays) for k, x in v}
-    raise ValueError(f"not a checkpoint value: {node!r}")
-
-
-def check_fields(obj, carried, rebuilt) -> None:
-    """Refuse (RuntimeError) to checkpoint ``obj`` when it has an attribute that is neither in
-    ``carried`` (written) nor in ``rebuilt`` (caches and per-frame scratch, rebuilt on
-    resume): a new attribute must be given a place in the checkpoint."""
-    unknown = sorted(set(vars(obj)) - set(carried) - set(rebuilt))
-    if unknown:
-        raise RuntimeError(f"{type(obj).__name__}: attributes {unknown} are not in its checkpoint "
-                           "state (checkpoint_state); add them as carried or rebuilt")
-
-
-def npz_bytes(arrays: dict[str, np.ndarray], compress: bool = False) -> bytes:
-    buf = io.BytesIO()
-    (np.savez_compressed if compress else np.savez)(buf, **arrays)
-    return buf.getvalue()
-
-
-def load_npz(path: Path) -> dict[str, np.ndarray]:
-    """Every array of the npz file ``path`` (read without pickle)."""
-    with np.load(path, allow_pickle=False) as npz:
-        return {k: npz[k] for k in npz.files}
 
 
 def results_arrays(fits, features, hull_voxels) -> dict[str, np.ndarray]:
@@ -191,7 +114,7 @@ def write_checkpoint(partial: Path, config, pipe, warnings_: list[str], chunks: 
                                                                 new["hull_voxels"])))
     chunks = chunks + [{"file": name, **{k: len(v) for k, v in new.items()}}]
     arrays: dict[str, np.ndarray] = {}
-    stages = {stage: {k: encode(v, arrays, f"{stage}.{k}") for k, v in state.items()}
+    stages = {stage: {k: encode_state_value(v, arrays, f"{stage}.{k}") for k, v in state.items()}
               for stage, state in pipe.checkpoint_state().items()}
     state_file = f"checkpoint-state-{n:05d}.npz"
     atomic_write_bytes(partial / state_file, npz_bytes(arrays))
@@ -231,7 +154,7 @@ def read_checkpoint(partial: Path):
     try:
         config = RunConfig.from_toml_dict(data["config"], source=f"{partial / CHECKPOINT} [config]")
         arrays = load_npz(partial / data["state_file"])
-        stages = {k: {a: decode(v, arrays) for a, v in data[k].items()}
+        stages = {k: {a: decode_state_value(v, arrays) for a, v in data[k].items()}
                   for k in ("pipeline", "tracker", "recovery", "fitter") if k in data}
         fits, features, voxels = [], [], []
         chunks = [dict(c) for c in data["chunks"]]

@@ -15,8 +15,9 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from hullmocap.camera.model import Rig
+from hullmocap.fileio import check_state_fields
 from hullmocap.fit.fitter import FitConfig, FrameFit, SkeletonFitter
-from hullmocap.fit.flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
+from hullmocap.fit.flags import tracking_flags
 from hullmocap.hull.carve import HullCarver, intersect_partial_hulls
 from hullmocap.hull.grid import VoxelGrid
 from hullmocap.silhouette.model import BackgroundModel, SilhouetteConfig, fit_rig, segment_frame
@@ -26,9 +27,11 @@ from hullmocap.tracking import backends
 from hullmocap.tracking.start import InitPoseRecovery, start_tracking
 from hullmocap.tracking.tracker import FrameFeatures, TrackingConfig
 
-from .checkpoint import check_fields
-
 STAGES = ("silhouettes", "hull", "tracking", "fit")
+#: the default camera groups of the partial hulls (:func:`camera_groups`; ``[run] hull_groups``)
+HULL_GROUPS = "pairs"
+#: initialization frames held back to estimate the body (``[run] body_frames``)
+BODY_FRAMES = 5
 
 
 @dataclass
@@ -47,15 +50,15 @@ class PipelineResult:
 def process_frames(rig: Rig, backgrounds: Sequence, frames: Iterable[Sequence[np.ndarray]],
                    grid: VoxelGrid, front: tuple[str, str], dims: BodyDims | None = None,
                    fit: FitConfig = FitConfig(), tracking: TrackingConfig | None = None,
-                   silhouette: SilhouetteConfig | None = None, body_frames: int = 5,
-                   keep=None, fps: float = 30.0) -> PipelineResult:
+                   silhouette: SilhouetteConfig | None = None, body_frames: int = BODY_FRAMES,
+                   keep=None, fps: float = 30.0, hull_groups=HULL_GROUPS) -> PipelineResult:
     """Run every stage over ``frames`` (an iterable of one (H, W, 3) uint8 BGR image per
     camera of ``rig``), the first being the initialization pose (:class:`FramePipeline`).
 
     ``keep``: optional callable ``keep(index, masks, hull)`` called per frame (to save
     volumes) before they are dropped."""
     pipe = FramePipeline(rig, backgrounds, grid, front, dims, fit, tracking, silhouette, body_frames,
-                         fps=fps)
+                         hull_groups=hull_groups, fps=fps)
     for images in frames:
         pipe.push(images, keep)
     return pipe.finish()
@@ -71,7 +74,9 @@ class FramePipeline:
     initialization pose: the trackers have settled on the skin regions by then, while frame
     0's features are the GVD regions' centroids) and the highest hull of those frames; those
     frames are held back until the body is known. ``fps``: the capture's frame rate (the fit's
-    feature filter works in time).
+    feature filter works in time). ``hull_groups``: see :func:`camera_groups`. ``models``: the
+    background models already fitted to ``backgrounds`` (:func:`fit_rig`), if the caller has
+    them; else they are fitted here.
 
     Between the stages: the trackers restart where the init pose recurs
     (:class:`hullmocap.tracking.start.InitPoseRecovery`), and what the fit knows is passed back to
@@ -81,8 +86,7 @@ class FramePipeline:
     trackers, init-pose recovery, fitter), as plain data, and :meth:`from_checkpoint_state`
     builds the pipeline again from it: how the runner checkpoints a run for ``--resume``
     (:mod:`hullmocap.pipeline.checkpoint`; it saves the per-frame results ``fits``,
-    ``features``, ``hull_voxels`` beside it, in chunks). ``models``: the background models
-    already fitted (``backgrounds`` is then not used); ``tracker_backend``: the tracker's
+    ``features``, ``hull_voxels`` beside it, in chunks). ``tracker_backend``: the tracker's
     implementation (:func:`hullmocap.tracking.start.start_tracking`).
     """
 
@@ -95,15 +99,15 @@ class FramePipeline:
     def __init__(self, rig: Rig, backgrounds: Sequence, grid: VoxelGrid, front: tuple[str, str],
                  dims: BodyDims | None = None, fit: FitConfig = FitConfig(),
                  tracking: TrackingConfig | None = None, silhouette: SilhouetteConfig | None = None,
-                 body_frames: int = 5, hull_groups="all", fps: float = 30.0, *,
-                 models: list[BackgroundModel] | None = None, tracker_backend: str = "camshift"):
+                 body_frames: int = BODY_FRAMES, hull_groups=HULL_GROUPS, fps: float = 30.0,
+                 models=None, *, tracker_backend: str = "camshift"):
         if isinstance(body_frames, bool) or not isinstance(body_frames, int) or body_frames < 1:
             raise ValueError(f"body_frames: expected an integer >= 1, got {body_frames!r}")
         self.rig, self.grid, self.front, self.dims = rig, grid, tuple(front), dims
         self.fit_config, self.tracking, self.body_frames = fit, tracking, body_frames
         self.fps = float(fps)
         self.tracker_backend = tracker_backend
-        self.models = models if models is not None else fit_rig(rig, backgrounds, silhouette)
+        self.models = fit_rig(rig, backgrounds, silhouette) if models is None else list(models)
         lo, hi = grid.bounds
         self.centre = (lo + hi) / 2
         self.seconds = dict.fromkeys(STAGES, 0.0)
@@ -122,7 +126,7 @@ class FramePipeline:
         (H, W, 3) float32 per camera, the frames held back for the body and their silhouettes),
         and, once started, ``tracker``, ``recovery``, ``fitter`` (their ``checkpoint_state``).
         Values are plain data: numbers, strings, None, arrays, lists, tuples and dicts."""
-        check_fields(self, self.CARRIED, self.REBUILT)
+        check_state_fields(self, self.CARRIED, self.REBUILT)
         out = {"pipeline": {
             "frames_done": self.frames_done,
             "dims": self.dims.to_toml_dict() if self.dims is not None else None,
@@ -264,10 +268,7 @@ class FramePipeline:
     def _fit(self, ff: FrameFeatures, hull: np.ndarray) -> None:
         t = time.perf_counter()
         frame_fit = self.fitter.fit(ff.xyz, hull) if self.fits else self.fitter.start(ff.xyz, hull)
-        if ff.reinitialized.any():
-            frame_fit.flags |= FLAG_REINITIALIZED
-        if ff.predicted.any():
-            frame_fit.flags |= FLAG_FEATURE_MISSING
+        frame_fit.flags |= tracking_flags(ff.reinitialized, ff.predicted)
         self.seconds["fit"] += time.perf_counter() - t
         self.fits.append(frame_fit)
 

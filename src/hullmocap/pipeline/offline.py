@@ -29,10 +29,16 @@ from hullmocap.hull.grid import VoxelGrid
 from hullmocap.silhouette.model import fit_rig
 from hullmocap.skeleton.body import BodyDims
 from hullmocap.skeleton.joints import FEATURE_NAMES
-from hullmocap.tracking.gvd import check_init_pose, front_facing, person_left_in_image
+from hullmocap.tracking.start import find_init_frame
 
-from .checkpoint import (CHECKPOINT, OLD_CHECKPOINT, CheckpointError, read_checkpoint,
-                         remove_checkpoint, write_checkpoint)
+from .checkpoint import (
+    CHECKPOINT,
+    OLD_CHECKPOINT,
+    CheckpointError,
+    read_checkpoint,
+    remove_checkpoint,
+    write_checkpoint,
+)
 from .config import RunConfig
 from .frame import FramePipeline
 
@@ -75,33 +81,6 @@ class RunSummary:
 def capture_grid(capture: Capture, voxels: int | None = None) -> VoxelGrid:
     c = capture.config
     return VoxelGrid.from_bounds(c.volume_min, c.volume_max, voxels or c.voxels)
-
-
-def find_init_frame(capture: Capture, models, start: int, stop: int, limit: int) -> int:
-    """The first capture frame in [start, min(stop, start + limit)) whose front-pair
-    silhouettes both show the initialization pose; ValueError with the reasons otherwise."""
-    rig = capture.rig
-    lo, hi = capture.config.volume_min, capture.config.volume_max
-    centre = (np.asarray(lo) + np.asarray(hi)) / 2
-    facing = front_facing(rig, capture.front_cameras, centre)
-    front = [rig.index(n) for n in capture.front_cameras]
-    lefts = [person_left_in_image(rig[c], centre, facing) for c in front]
-    reasons: dict[str, int] = {}
-    for k, images in capture.frames(start, min(stop, start + limit)):
-        ok = True
-        for c, left in zip(front, lefts):
-            good, why = check_init_pose(models[c].segment(images[c], name=f"camera {rig[c].name} frame {k}"), left)
-            if not good:
-                reasons[f"{rig[c].name}: {why}"] = reasons.get(f"{rig[c].name}: {why}", 0) + 1
-                ok = False
-                break
-        if ok:
-            return k
-    top = ", ".join(f"{r} ({n} frames)" for r, n in sorted(reasons.items(), key=lambda x: -x[1])[:3])
-    raise ValueError(f"{capture.path}: no frame in [{start}, {min(stop, start + limit)}) shows the "
-                     f"initialization pose (standing, facing {' and '.join(capture.front_cameras)}, "
-                     f"arms spread horizontally, legs apart) in both front cameras; most common "
-                     f"reasons: {top or 'none'}. Pass --init-frame N if you know it.")
 
 
 def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
@@ -177,8 +156,6 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
                                  time.perf_counter() - t_wall, reinit, empty, warnings_,
                                  str(Path(capture_path).resolve()))
             atomic_write_text(partial / "run.json", json.dumps(summary.to_dict(), indent=2) + "\n")
-            if effective.report:
-                _report(partial, capture, effective, warnings_)
             remove_checkpoint(partial)
         except BaseException:
             if not checkpoint.is_file():
@@ -199,6 +176,7 @@ def _start(capture: Capture, config: RunConfig):
         first, stop = a, b
     grid = capture_grid(capture, config.voxels)
     backgrounds = [capture.background_frames(c, config.background_frames) for c in capture.camera_names]
+    models = None
     if config.init_frame is None:
         models = fit_rig(capture.rig, backgrounds, config.silhouette)
         init = find_init_frame(capture, models, first, stop, config.init_search)
@@ -216,18 +194,8 @@ def _start(capture: Capture, config: RunConfig):
     pipe = FramePipeline(capture.rig, backgrounds, grid, capture.front_cameras, dims=dims,
                          fit=config.fit, tracking=config.tracking, silhouette=config.silhouette,
                          body_frames=config.body_frames, hull_groups=config.hull_groups,
-                         fps=capture.fps)
+                         fps=capture.fps, models=models)
     return effective, pipe, warnings_
-
-
-def _report(folder: Path, capture: Capture, config: RunConfig, warnings_: list[str]) -> None:
-    """report.html and its pictures (hullmocap.viz); a failure there is a warning, not a lost run."""
-    try:
-        from hullmocap.viz.report import write_report
-        write_report(folder, capture, video=config.report_video)
-    except Exception as exc:                     # noqa: BLE001 - the results are complete
-        log.warning("report.html not written: %s", exc)
-        warnings_.append(f"report.html not written: {exc}")
 
 
 def _resume(partial: Path, capture: Capture):
@@ -249,7 +217,8 @@ def _resume(partial: Path, capture: Capture):
 
 class _VolumeSaver:
     """volumes/: per frame the hull and each camera's silhouette, HMRL-encoded (docs/formats.md
-    section 15): ``hull/NNNNNN.rle``, ``masks/<cam>/NNNNNN.rle``, and ``grid.toml``."""
+    section 11; the folder: section 13): ``hull/NNNNNN.rle``, ``masks/<cam>/NNNNNN.rle``, and
+    ``grid.toml``."""
 
     def __init__(self, root: Path, cameras, grid: VoxelGrid, first: int):
         self.root, self.cameras, self.first = root, tuple(cameras), first
@@ -259,7 +228,7 @@ class _VolumeSaver:
         write_toml(root / "grid.toml", {"format_version": 1, "origin": list(map(float, grid.origin)),
                                         "voxel_size": float(grid.voxel_size),
                                         "shape": list(map(int, grid.shape))},
-                   header="the voxel grid of volumes/hull (docs/formats.md section 15)")
+                   header="the voxel grid of volumes/hull (docs/formats.md section 13)")
 
     def save(self, i: int, masks, hull) -> None:
         # plain writes: the whole results folder is swapped in atomically once complete, so
@@ -297,16 +266,18 @@ def _write_features(out: Path, features, cameras, frames: np.ndarray) -> None:
 
 @dataclass
 class Refit:
-    """What :func:`refit` did: ``config`` written, ``report`` (report.html redrawn, or None),
-    ``notes`` (what it left out or removed, and why)."""
+    """What :func:`refit` did: ``config`` written; ``capture`` the capture folder the results
+    were made from, where known (for the report's overlays and the scores); ``report``
+    (report.html redrawn, or None) and ``notes`` (what was left out or removed, and why), filled
+    by :func:`hullmocap.viz.refresh.refresh_after_refit`."""
 
     config: RunConfig
+    capture: Path | None = None
     report: Path | None = None
     notes: list[str] = field(default_factory=list)
 
 
-def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = None,
-          report: bool = True) -> Refit:
+def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = None) -> Refit:
     """Fit the skeleton again from a results folder's saved features and volumes, with
     ``fit`` (a FitConfig; None: the folder's config.toml's), and rewrite joints.npz,
     motion.bvh, joints.trc, body.toml and config.toml. The other stages are not recomputed:
@@ -315,13 +286,13 @@ def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = 
 
     The new files are written beside the old ones first and moved into place together once
     all are complete, so an error or an interruption while fitting or writing leaves the
-    folder as it was. What showed the previous fit is not left behind: with ``report`` and a
-    report.html there, the report is redrawn (overlays from ``capture``, or the capture folder
-    run.json names, where it still opens); eval.json is re-scored against that capture's
-    truth. What cannot be redrawn is removed, and the returned notes say so."""
+    folder as it was. ``capture``: the capture folder the results were made from (it must
+    exist), else the one run.json names where it is still there, else None; returned in the
+    :class:`Refit`. report.html and eval.json still show the previous fit:
+    :func:`hullmocap.viz.refresh.refit_results` refits and brings them in step."""
     from hullmocap.fileio import read_toml
     from hullmocap.fit.fitter import SkeletonFitter
-    from hullmocap.fit.flags import FLAG_FEATURE_MISSING, FLAG_REINITIALIZED
+    from hullmocap.fit.flags import tracking_flags
 
     out = Path(out)
     for need in ("config.toml", "features.npz", "body.toml", "volumes/grid.toml"):
@@ -351,10 +322,7 @@ def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = 
         if hull.shape != grid.shape:
             raise ValueError(f"{path}: a hull of shape {hull.shape}, expected {grid.shape} (volumes/grid.toml)")
         fr = fitter.start(xyz[i], hull) if i == 0 else fitter.fit(xyz[i], hull)
-        if reinit[i].any():
-            fr.flags |= FLAG_REINITIALIZED
-        if predicted[i].any():
-            fr.flags |= FLAG_FEATURE_MISSING
+        fr.flags |= tracking_flags(reinit[i], predicted[i])
         fits.append(fr)
     seconds = time.perf_counter() - t0
     stage = Path(tempfile.mkdtemp(prefix=".refit.", suffix=".tmp", dir=out))
@@ -366,7 +334,7 @@ def refit(out: str | os.PathLike, fit=None, capture: str | os.PathLike | None = 
             os.replace(new, out / new.name)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-    return _redraw_fit_views(out, Refit(config), capture, report)
+    return Refit(config, capture)
 
 
 def _record_refit(run_json: Path, staged: Path, mode: str, seconds: float) -> None:
@@ -397,53 +365,3 @@ def _refit_capture(out: Path, capture) -> Path | None:
     except (OSError, ValueError, AttributeError):
         return None
     return Path(named) if named and (Path(named) / "capture.toml").is_file() else None
-
-
-def _redraw_fit_views(out: Path, result: Refit, capture: Path | None, report: bool) -> Refit:
-    """After a refit: redraw report.html (if there was one and ``report``), re-score eval.json,
-    remove what still shows the previous fit; the reasons go to ``result.notes``."""
-    videos: list[Path] = []
-    had_report = (out / "report.html").is_file()
-    if had_report and report:
-        from hullmocap.viz.report import write_report
-
-        try:
-            drawn = write_report(out, capture, video=result.config.report_video)
-            result.report, videos = drawn.path, drawn.videos
-            if capture is None:
-                result.notes.append("report.html redrawn without overlays: the capture folder is not "
-                                    "known or not there (--capture CAPTURE draws them)")
-        except Exception as exc:                    # noqa: BLE001 - the refit itself is complete
-            result.notes.append(f"report.html not redrawn ({exc})")
-    if had_report and result.report is None:
-        (out / "report.html").unlink(missing_ok=True)
-        shutil.rmtree(out / "pictures", ignore_errors=True)
-        result.notes.append("report.html removed: it showed the previous fit (hullmocap report "
-                            "OUT --capture CAPTURE draws it again)")
-    stale = [name for name in ("overlay.mp4", "overlays") if out / name not in videos]
-    if (out / "eval.json").is_file() and not _rescore(out, capture, result):
-        stale.append("eval.json")
-    for name in stale:
-        path = out / name
-        if path.exists():
-            if path.is_dir():
-                shutil.rmtree(path)
-            else:
-                path.unlink()
-            result.notes.append(f"{name} removed: it showed the previous fit")
-    return result
-
-
-def _rescore(out: Path, capture: Path | None, result: Refit) -> bool:
-    """Score eval.json again against ``capture``'s truth; False where it cannot be."""
-    from hullmocap.evaluation.evaluate import evaluate_results
-
-    if capture is None:
-        return False
-    try:
-        m = evaluate_results(out, capture)
-    except (FileNotFoundError, ValueError, KeyError) as exc:
-        result.notes.append(f"eval.json not re-scored ({exc})")
-        return False
-    atomic_write_text(out / "eval.json", json.dumps(m, indent=2) + "\n")
-    return True
