@@ -7,24 +7,28 @@ from __future__ import annotations
 import numpy as np
 
 from hullmocap.camera.model import Rig
+from hullmocap.fileio import check_state_fields
 from hullmocap.skeleton.joints import FEATURE_NAMES
 
+from .backends import tracker_backend
 from .gvd import NotInitPose, check_init_pose, decompose, front_facing, person_left_in_image
 from .tracker import FeatureTracker, FrameFeatures, TrackingConfig
 
 
 def start_tracking(rig: Rig, front: tuple[str, str], volume_centre, images, masks,
-                   config: TrackingConfig | None = None) -> FeatureTracker:
+                   config: TrackingConfig | None = None, backend: str = "camshift") -> FeatureTracker:
     """Decompose the front pair's init-frame silhouettes and start the trackers.
 
     ``images``/``masks``: the init frame, one per camera of ``rig``; ``front``: the front pair's
-    names; ``volume_centre`` (3,): where the person stands, facing the front pair.
+    names; ``volume_centre`` (3,): where the person stands, facing the front pair; ``backend``:
+    the tracker's implementation (:data:`hullmocap.tracking.backends.BACKENDS`: ``"camshift"``,
+    or ``"reference"`` the straightforward per-frame code, the same start).
     Raises :class:`hullmocap.tracking.gvd.NotInitPose` naming the camera when the frame is not the pose.
     """
     front_idx = [rig.index(n) for n in front]
     decs = [decompose(masks[c], left, name=f"the silhouette of {rig[c].name}")
             for c, left in zip(front_idx, front_left_dirs(rig, front, volume_centre))]
-    return FeatureTracker.start(rig, front_idx, images, masks, decs, config)
+    return tracker_backend(backend).start(rig, front_idx, images, masks, decs, config)
 
 
 def front_left_dirs(rig: Rig, front: tuple[str, str], volume_centre) -> list[np.ndarray]:
@@ -69,6 +73,29 @@ class InitPoseRecovery:
         self.arms0 = [_arm_line(masks[c], [t.centre for t in tracks[1:3]]) for c, tracks in zip(self.front, hands)]
         self.layout0 = tracker.xyz - tracker.xyz[0]
         self.wait = 0
+
+    #: attributes carried from frame to frame (:meth:`checkpoint_state`); ``tracker``, ``rig``
+    #: and ``pair`` are rebuilt
+    CARRIED = ("front", "left", "arms0", "layout0", "wait")
+    REBUILT = ("tracker", "rig", "pair")
+
+    def checkpoint_state(self) -> dict:
+        """The attributes of :attr:`CARRIED` as plain data: ``front`` camera indices, ``left``
+        per front camera the person's left in the image (2,), ``arms0`` per front camera the
+        init frame's (hand row share, span), ``layout0`` (5, 3) m the init features relative to
+        the head, ``wait`` frames to the next look."""
+        check_state_fields(self, self.CARRIED, self.REBUILT)
+        return {name: getattr(self, name) for name in self.CARRIED}
+
+    @classmethod
+    def from_checkpoint_state(cls, state: dict, tracker: FeatureTracker, rig: Rig,
+                              front: tuple[str, str]) -> "InitPoseRecovery":
+        """The recovery of :meth:`checkpoint_state`'s ``state``, restarting ``tracker``."""
+        self = cls.__new__(cls)
+        self.tracker, self.rig, self.pair = tracker, rig, rig.subset(list(front))
+        for name in cls.CARRIED:
+            setattr(self, name, state[name])
+        return self
 
     def check(self, images, masks, ff: FrameFeatures) -> FrameFeatures:
         """``ff``, this frame's tracked features, or the restarted ones (flagged)."""

@@ -12,7 +12,10 @@ Failures (lost, merged, swapped in one camera or in all, a hand's tracker on the
 wrong but consistent in the front pair) are handled by three mixins of
 :class:`FeatureTracker`: :mod:`hullmocap.tracking.identity` (the identity checks),
 :mod:`hullmocap.tracking.redetect` (re-detection) and :mod:`hullmocap.tracking.audit` (the
-skin audit); constants shared by all in :mod:`hullmocap.tracking.common`. In the pipeline the
+skin audit); constants shared by all in :mod:`hullmocap.tracking.common`. Everything the
+tracker carries from frame to frame is one :class:`~hullmocap.tracking.state.TrackerState`
+(``tracker.state``), which the parts read and update; a run's checkpoint writes it
+(:meth:`FeatureTracker.checkpoint_state`). In the pipeline the
 skeleton fit guides the trackers (:meth:`FeatureTracker.follow_body`). The hot parts are numba
 kernels (:mod:`hullmocap.tracking.camshift`, :mod:`hullmocap.tracking.geometry`), each tested
 against OpenCV or numpy; :mod:`hullmocap.tracking.reference` keeps the straightforward
@@ -23,21 +26,23 @@ figures and why each setting: docs/tracking.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import cv2
 import numpy as np
 
 from hullmocap.camera.model import Rig
+from hullmocap.fileio import check_state_fields
 from hullmocap.skeleton.joints import FEATURE_NAMES, JOINT_INDEX, JOINT_NAMES
 
 from .audit import SkinAudit
 from .camshift import backprojection_table, track_step
-from .common import _RANGES, _TERM, PAIRS, _mask_box, _overlap
+from .common import CAMSHIFT_TERM, HIST_RANGES, PAIRS, mask_box, window_overlap
 from .config import TrackingConfig
 from .geometry import RigGeometry
 from .identity import IdentityChecks
 from .redetect import Redetection
+from .state import Track, TrackerState
 
 __all__ = ["PAIRS", "TrackingConfig", "FrameFeatures", "FeatureTracker", "skin_histogram"]
 
@@ -60,20 +65,6 @@ class FrameFeatures:
     confidence: np.ndarray
     reinitialized: np.ndarray
     predicted: np.ndarray
-
-
-@dataclass
-class _Track:
-    hist: np.ndarray          # hue-saturation histogram, 0..255
-    window: tuple             # x, y, w, h
-    centre: np.ndarray        # (u, v)
-    velocity: np.ndarray      # pixels per frame
-    mass0: float
-    lost: bool = False
-    size0: tuple = (0, 0)     # the window's size at initialization
-    lost_frames: int = 0
-    table: np.ndarray | None = None     # hist's back-projection per (hue, saturation) byte pair
-    table_of: np.ndarray | None = None  # the hist it was made from
 
 
 def skin_histogram(hsv: np.ndarray, region: np.ndarray, config: TrackingConfig):
@@ -99,23 +90,65 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
     """Tracks the five features through a capture; build with :meth:`start`, then call
     :meth:`update` once per frame with that frame's images and silhouettes (all cameras)."""
 
-    def __init__(self, rig: Rig, cameras: list[int], tracks: list[list[_Track]], xyz: np.ndarray,
+    def __init__(self, rig: Rig, cameras: list[int], tracks: list[list[Track]], xyz: np.ndarray,
                  config: TrackingConfig, front: list[int] | None = None):
-        self.rig, self.cameras, self.tracks, self.config = rig, cameras, tracks, config
-        self._front = list(front) if front is not None else list(cameras[:2])
+        self.rig, self.config = rig, config
+        shoulders, reach = _arm_reach(xyz, config.reach_margin)
+        lateral, foot_top = _body_axes(xyz, config.foot_max_height)
+        self.state = TrackerState(
+            cameras, list(front) if front is not None else list(cameras[:2]), tracks, xyz.copy(),
+            np.zeros_like(xyz), shoulders, reach, lateral, lateral.copy(), foot_top,
+            float(xyz[3:5, 2].mean()), xyz[0, :2] - xyz[3:5, :2].mean(axis=0), float(xyz[0, 2]))
         self.sub = rig.subset(cameras)
         self._geo = RigGeometry(rig, cameras)
-        self.xyz = xyz.copy()
-        self.xyz_velocity = np.zeros_like(xyz)
-        self._shoulders, self._reach = _arm_reach(xyz, config.reach_margin)
-        self._lateral, self._foot_top = _body_axes(xyz, config.foot_max_height)
-        self._lateral0 = self._lateral.copy()
-        self._feet_z0 = float(xyz[3:5, 2].mean())
-        self._head_offset, self._head_z = xyz[0, :2] - xyz[3:5, :2].mean(axis=0), float(xyz[0, 2])
-        self._hand_hist = []          # (frame, hands (2, 3)) of the last triangulated frames
-        self._hands_entry = None      # (frame, positions (2, 3), velocities (2, 3)) when they came close
-        self._hands_apart = 0         # triangulated frames apart since
-        self._frame_no = 0
+        # rebuilt on demand: all cameras' geometry, skin tables per camera (SkinAudit)
+        self._geo_all: RigGeometry | None = None
+        self._skin_tables: dict = {}
+        # per frame (set at the start of update): silhouettes, projected predictions, boxes
+        self._masks = None
+        self._pred_uv: dict = {}
+        self._boxes: dict = {}
+        self._boxes_of = None
+
+    @property
+    def cameras(self) -> list[int]:
+        """The tracked cameras' rig indices."""
+        return self.state.cameras
+
+    @property
+    def tracks(self) -> list[list[Track]]:
+        """Per tracked camera, the five features' :class:`Track`."""
+        return self.state.tracks
+
+    @property
+    def xyz(self) -> np.ndarray:
+        """(5, 3) m: the features' last positions."""
+        return self.state.xyz
+
+    #: attributes rebuilt on resume (besides ``state``): the rig and configuration, caches,
+    #: per-frame scratch
+    REBUILT = ("rig", "config", "sub", "_geo", "_geo_all", "_skin_tables", "_masks", "_pred_uv",
+               "_boxes", "_boxes_of", "_inside")
+    #: a track's fields carried (its back-projection table is rebuilt from its histogram)
+    TRACK_FIELDS = ("hist", "window", "centre", "velocity", "mass0", "lost", "size0", "lost_frames")
+
+    def checkpoint_state(self) -> dict:
+        """:attr:`state` as plain data: every field of :class:`TrackerState`, ``tracks`` as per
+        tracked camera a list of five dicts of :attr:`TRACK_FIELDS`.
+        :meth:`from_checkpoint_state` builds the tracker again from it."""
+        check_state_fields(self, ("state",), self.REBUILT)
+        state = {f.name: getattr(self.state, f.name) for f in fields(TrackerState)}
+        state["tracks"] = [[{f: getattr(t, f) for f in self.TRACK_FIELDS} for t in cam] for cam in self.tracks]
+        return state
+
+    @classmethod
+    def from_checkpoint_state(cls, state: dict, rig: Rig, config: TrackingConfig) -> "FeatureTracker":
+        """The tracker of :meth:`checkpoint_state`'s ``state``, on ``rig`` with ``config``
+        (those it was made with)."""
+        state = {**state, "tracks": [[Track(**t) for t in cam] for cam in state["tracks"]]}
+        tracker = cls(rig, state["cameras"], state["tracks"], state["xyz"], config, front=state["front"])
+        tracker.state = TrackerState(**state)
+        return tracker
 
     # -- initialization -----------------------------------------------------------------------
     @classmethod
@@ -145,12 +178,12 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         return cls(rig, cameras, [per_cam[c] for c in cameras], xyz, config, front=list(front))
 
     @staticmethod
-    def _track_from_region(hsv, region, config) -> _Track:
+    def _track_from_region(hsv, region, config) -> Track:
         hist, inside = skin_histogram(hsv, region, config)
         window, centre = _region_window(region)
         bp = cv2.calcBackProject([hsv], [0, 1], hist, [0, 180, 0, 256], 1)
         mass = float(bp[region].sum())
-        return _Track(hist, window, centre, np.zeros(2), max(mass, 1.0), size0=window[2:])
+        return Track(hist, window, centre, np.zeros(2), max(mass, 1.0), size0=window[2:])
 
     @classmethod
     def _tracks_from_projection(cls, cam, hsv, mask, xyz, ref_tracks, ref_cam, config):
@@ -169,11 +202,11 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             skin = region & (bp > 0)
             use = skin if skin.sum() >= 3 else region
             if use.sum() < 3:
-                tracks.append(_Track(t.hist, (0, 0, 1, 1), np.full(2, np.nan), np.zeros(2), t.mass0, lost=True))
+                tracks.append(Track(t.hist, (0, 0, 1, 1), np.full(2, np.nan), np.zeros(2), t.mass0, lost=True))
                 continue
             ys, xs = np.nonzero(use)
             box = (int(xs.min()), int(ys.min()), int(np.ptp(xs) + 1), int(np.ptp(ys) + 1))
-            tracks.append(_Track(t.hist, box, np.array([xs.mean(), ys.mean()]), np.zeros(2),
+            tracks.append(Track(t.hist, box, np.array([xs.mean(), ys.mean()]), np.zeros(2),
                                  max(float(bp[use].sum()), 1.0), size0=box[2:]))
         return tracks
 
@@ -188,13 +221,13 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
     def update(self, images, masks) -> FrameFeatures:
         """Track one frame (``images``, ``masks``: one per camera of the rig)."""
         reinit = np.zeros(len(FEATURE_NAMES), bool)
-        predicted_xyz = self.xyz + self.xyz_velocity
+        predicted_xyz = self.state.xyz + self.state.xyz_velocity
         self._masks = masks
         self._pred_uv = {}                  # the prediction projected, per tracked camera, on demand
-        for k, c in enumerate(self.cameras):
+        for k, c in enumerate(self.state.cameras):
             image, mask8 = images[c], masks[c].view(np.uint8)
             split = self._split_masks(k, mask8)
-            for i, t in enumerate(self.tracks[k]):
+            for i, t in enumerate(self.state.tracks[k]):
                 if not t.lost:
                     self._step(t, image, split.get(i, mask8))
             self._one_blob(k, image, mask8, predicted_xyz)
@@ -214,9 +247,9 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
 
         def hsv_of(k):                   # once, when needed, in the silhouette's box only
             if k not in hsvs:                # (what re-detection looks at; zeros elsewhere)
-                image = images[self.cameras[k]]
+                image = images[self.state.cameras[k]]
                 hsvs[k] = np.zeros_like(image)
-                box = self._silhouette_box(masks[self.cameras[k]])
+                box = self._silhouette_box(masks[self.state.cameras[k]])
                 if box is not None:
                     x0, y0, x1, y1 = box
                     hsvs[k][y0:y1, x0:x1] = cv2.cvtColor(np.ascontiguousarray(image[y0:y1, x0:x1]),
@@ -241,47 +274,47 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         ``reinitialized`` where a feature moved by more than ``reset_m``. ValueError when the
         regions do not triangulate."""
         cfg = self.config
-        uv = np.full((len(self.cameras), len(FEATURE_NAMES), 2), np.nan)
-        front = {c: dec for c, dec in zip(self._front, decompositions)}
-        for k, c in enumerate(self.cameras):
+        uv = np.full((len(self.state.cameras), len(FEATURE_NAMES), 2), np.nan)
+        front = {c: dec for c, dec in zip(self.state.front, decompositions)}
+        for k, c in enumerate(self.state.cameras):
             if c not in front:
                 continue
             for i, n in enumerate(FEATURE_NAMES):
-                t = self.tracks[k][i]
+                t = self.state.tracks[k][i]
                 t.window, t.centre = _region_window(front[c].regions[n].mask)
                 t.velocity, t.lost, t.lost_frames = np.zeros(2), False, 0
                 uv[k, i] = t.centre
         xyz = self.sub.triangulate(uv)
         if np.isnan(xyz).any():
             raise ValueError("reset: the front pair's regions do not triangulate")
-        moved = np.linalg.norm(xyz - self.xyz, axis=1) > cfg.reset_m
-        for k, c in enumerate(self.cameras):            # all mode: the others from the projection
+        moved = np.linalg.norm(xyz - self.state.xyz, axis=1) > cfg.reset_m
+        for k, c in enumerate(self.state.cameras):            # all mode: the others from the projection
             if c not in front:
                 hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
-                ref = self.cameras.index(self._front[0])
-                fresh = self._tracks_from_projection(self.rig[c], hsv, masks[c], xyz, self.tracks[ref],
-                                                     self.rig[self._front[0]], cfg)
-                for t, f in zip(self.tracks[k], fresh):
+                ref = self.state.cameras.index(self.state.front[0])
+                fresh = self._tracks_from_projection(self.rig[c], hsv, masks[c], xyz, self.state.tracks[ref],
+                                                     self.rig[self.state.front[0]], cfg)
+                for t, f in zip(self.state.tracks[k], fresh):
                     t.window, t.centre, t.velocity, t.lost, t.lost_frames = f.window, f.centre, f.velocity, f.lost, 0
-        self.xyz, self.xyz_velocity = xyz, np.zeros_like(xyz)
-        self._hand_hist, self._hands_entry, self._hands_apart = [], None, 0
-        self._trusted = None                  # the skin audit trusts the new positions
+        self.state.xyz, self.state.xyz_velocity = xyz, np.zeros_like(xyz)
+        self.state.hand_hist, self.state.hands_entry, self.state.hands_apart = [], None, 0
+        self.state.trusted = None                  # the skin audit trusts the new positions
         self._pred_uv = {}
         tracked = self._uv()
         err = self.sub.reprojection_error(xyz, tracked)               # (C_tracked, 5) pixels
         full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
-        full_uv[self.cameras] = tracked
+        full_uv[self.state.cameras] = tracked
         return FrameFeatures(xyz.copy(), full_uv, np.sqrt(np.nanmean(err ** 2, axis=0)), moved,
                              np.zeros(len(FEATURE_NAMES), bool))
 
     def _silhouette_box(self, mask: np.ndarray):
-        """:func:`_mask_box` of one of this frame's silhouettes, computed once per frame (the
+        """:func:`mask_box` of one of this frame's silhouettes, computed once per frame (the
         re-detection asks for it per lost feature)."""
-        if getattr(self, "_boxes_of", None) is not self._masks:
+        if self._boxes_of is not self._masks:
             self._boxes, self._boxes_of = {}, self._masks
         key = id(mask)
         if key not in self._boxes:
-            self._boxes[key] = _mask_box(mask)
+            self._boxes[key] = mask_box(mask)
         return self._boxes[key]
 
     def relocate(self, i: int, point: np.ndarray) -> None:
@@ -292,9 +325,9 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         point = np.asarray(point, float)
         if point.shape != (3,) or not np.isfinite(point).all():
             raise ValueError(f"relocate: expected a finite point (3,), got {point!r}")
-        self.xyz[i], self.xyz_velocity[i] = point, 0.0
-        for k, c in enumerate(self.cameras):
-            t = self.tracks[k][i]
+        self.state.xyz[i], self.state.xyz_velocity[i] = point, 0.0
+        for k, c in enumerate(self.state.cameras):
+            t = self.state.tracks[k][i]
             uv = self._geo.project(c, point[None])[0]
             if not t.lost and not (np.linalg.norm(t.centre - uv) <= self.config.reacquire_px / 2):
                 t.lost = True
@@ -317,16 +350,16 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             raise ValueError(f"follow_body: expected joints ({len(JOINT_NAMES)}, 3), got {joints.shape}")
         shoulders = joints[[JOINT_INDEX["l_shoulder"], JOINT_INDEX["r_shoulder"]]] - joints[JOINT_INDEX["head"]]
         if np.isfinite(shoulders).all():
-            self._shoulders = shoulders
+            self.state.shoulders = shoulders
         hips = joints[JOINT_INDEX["r_hip"], :2] - joints[JOINT_INDEX["l_hip"], :2]
         width = float(np.linalg.norm(hips))
         if np.isfinite(width) and width > _MIN_HIP_WIDTH_M:
             fitted = hips / width
-            init = self.__dict__.setdefault("_lateral0", self._lateral.copy())   # (older checkpoints)
+            init = self.state.lateral0
             angle = math.degrees(math.acos(float(np.clip(fitted @ init, -1.0, 1.0))))
-            band = -_TURNED_BAND if getattr(self, "_turned", False) else _TURNED_BAND
-            self._turned = angle > _TURNED_DEG + band
-            self._lateral = fitted if self._turned else init
+            band = -_TURNED_BAND if self.state.turned else _TURNED_BAND
+            self.state.turned = angle > _TURNED_DEG + band
+            self.state.lateral = fitted if self.state.turned else init
 
     def _finish(self, uv, xyz, err, reinit, predicted_xyz) -> FrameFeatures:
         """The frame's result from the final tracked centres ``uv`` (C_tracked, 5, 2), their
@@ -340,7 +373,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             confidence = np.sqrt(np.where(seen, err ** 2, 0.0).sum(axis=0) / n_seen)
         predicted = ~np.isfinite(xyz).all(axis=1)
         if predicted.any():
-            xyz[predicted] = self.xyz[predicted]
+            xyz[predicted] = self.state.xyz[predicted]
             for i in np.flatnonzero(predicted & (n_seen == 1)):
                 k = int(np.flatnonzero(seen[:, i])[0])     # one camera: the point of its ray
                 cam = self.sub[k]                           # nearest to the prediction
@@ -349,13 +382,13 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             confidence[predicted] = np.nan
             # only a triangulated position moves the prediction on: a guess (one view, or none)
             # feeding its own velocity would run away
-            self.xyz_velocity = np.where(predicted[:, None], 0.0, xyz - self.xyz)
-            xyz = np.where(predicted[:, None] & ~(n_seen == 1)[:, None], self.xyz, xyz)
+            self.state.xyz_velocity = np.where(predicted[:, None], 0.0, xyz - self.state.xyz)
+            xyz = np.where(predicted[:, None] & ~(n_seen == 1)[:, None], self.state.xyz, xyz)
         else:
-            self.xyz_velocity = xyz - self.xyz
-        self.xyz = xyz
+            self.state.xyz_velocity = xyz - self.state.xyz
+        self.state.xyz = xyz
         full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
-        full_uv[self.cameras] = uv
+        full_uv[self.state.cameras] = uv
         return FrameFeatures(xyz.copy(), full_uv, confidence, reinit, predicted)
 
     def _triangulate_and_check(self, uv, silhouettes: bool = True):
@@ -373,13 +406,13 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
     def _predicted_uv(self, k: int, predicted_xyz) -> np.ndarray:
         """The 3D prediction (5, 3) projected into tracked camera ``k``: (5, 2), once a frame."""
         if k not in self._pred_uv:
-            self._pred_uv[k] = self._geo.project(self.cameras[k], predicted_xyz)
+            self._pred_uv[k] = self._geo.project(self.state.cameras[k], predicted_xyz)
         return self._pred_uv[k]
 
     def _uv(self) -> np.ndarray:
         """Tracked centres (C_tracked, 5, 2), NaN where lost."""
-        uv = np.full((len(self.tracks), len(FEATURE_NAMES), 2), np.nan)
-        for k, tracks in enumerate(self.tracks):
+        uv = np.full((len(self.state.tracks), len(FEATURE_NAMES), 2), np.nan)
+        for k, tracks in enumerate(self.state.tracks):
             for i, t in enumerate(tracks):
                 if not t.lost:
                     uv[k, i] = t.centre
@@ -392,11 +425,11 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         bad = np.flatnonzero(misses > 0)
         for i in bad:
             dev = [np.linalg.norm(uv[k, i] - self._predicted_uv(k, predicted_xyz)[i])
-                   if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.cameras))]
-            self.tracks[int(np.argmax(dev))][i].lost = True
+                   if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.state.cameras))]
+            self.state.tracks[int(np.argmax(dev))][i].lost = True
         return len(bad) > 0
 
-    def _step(self, t: _Track, image, mask8) -> None:
+    def _step(self, t: Track, image, mask8) -> None:
         """One CAMShift step of track ``t`` in ``image`` (H, W, 3) BGR, the silhouette ``mask8``
         (H, W) uint8 0/1; HSV is computed for the search window only."""
         cfg = self.config
@@ -412,7 +445,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             t.lost = True
             return
         if t.table_of is not t.hist:                   # (histograms move in _fix_swaps)
-            t.table, t.table_of = backprojection_table(t.hist, _RANGES), t.hist
+            t.table, t.table_of = backprojection_table(t.hist, HIST_RANGES), t.hist
         ix, iy = int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0))
         # HSV and back-projection inside the silhouette (mask is 0/1), CamShift, at most
         # max_growth times the initial size, the moments there: one call (tracking_camshift)
@@ -421,7 +454,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             min(ix, x1 - x0 - 1), min(iy, y1 - y0 - 1),
             min(max(int(ww), 1), x1 - x0 - ix), min(max(int(hh), 1), y1 - y0 - iy),
             max(8, int(cfg.max_growth * t.size0[0])), max(8, int(cfg.max_growth * t.size0[1])),
-            _TERM[1], _TERM[2])
+            CAMSHIFT_TERM[1], CAMSHIFT_TERM[2])
         if m00 < cfg.lost_fraction * t.mass0:
             t.lost = True
             return
@@ -431,12 +464,12 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         t.window = (x0 + wx, y0 + wy, wwid, whei)
 
     def _resolve_merges(self, k: int, predicted_xyz) -> None:
-        tracks = self.tracks[k]
+        tracks = self.state.tracks[k]
         limit = self.config.merge_overlap
         for i in range(len(tracks)):
             for j in range(i + 1, len(tracks)):
                 a, b = tracks[i], tracks[j]
-                if a.lost or b.lost or _overlap(a.window, b.window) < limit:
+                if a.lost or b.lost or window_overlap(a.window, b.window) < limit:
                     continue
                 proj = self._predicted_uv(k, predicted_xyz)
                 da = np.linalg.norm(proj[i] - a.centre)
