@@ -420,7 +420,7 @@ def test_a_checkpoint_names_no_module_and_resumes_after_the_code_moves(results, 
     seen = []
     try:
         for cls in classes:
-            cls.__module__, cls.__qualname__ = "hullmocap.moved_elsewhere", "Renamed" + cls.__name__
+            cls.__module__, cls.__qualname__ = "hullmocap_moved.elsewhere", "Renamed" + cls.__name__
         with pytest.raises((pickle.PicklingError, AttributeError, ModuleNotFoundError)):
             pickle.loads(pickle.dumps(FitState(*[np.zeros(3)] * 4)))
         run_capture(capture, out, config, resume=True, progress=lambda d, t: seen.append(d))

@@ -30,11 +30,9 @@ import cv2
 import numpy as np
 
 from .camshift import backproject, backprojection_table
-from .common import HIST_RANGES, PAIRS, mask_box
+from .common import HIST_RANGES, PAIRS, SKIN_BACKPROJECTION, mask_box
 from .geometry import RigGeometry
 
-#: back-projection value (0-255) above which a pixel is skin
-_SKIN = 32
 #: the cost of a pair member that sits on no skin point (metres of distance)
 _MISSING_M = 0.30
 #: a trusted position is carried on with its velocity for at most this many frames
@@ -247,14 +245,14 @@ class SkinAudit:
     def _skin_table(self, c) -> np.ndarray:
         """(256, 256) uint8 0/1: which (hue, saturation) byte pairs any feature's histogram
         (camera ``c``'s if it is tracked, else the first tracked camera's) back-projects above
-        ``_SKIN``; cached while the histograms are the same (they only change places)."""
+        ``SKIN_BACKPROJECTION``; cached while the histograms are the same (they only change places)."""
         k = self.state.cameras.index(c) if c in self.state.cameras else 0
         key = frozenset(id(t.hist) for t in self.state.tracks[k])
         cache = self._skin_tables
         if c not in cache or cache[c][0] != key:
             table = np.zeros((256, 256), bool)
             for t in self.state.tracks[k]:
-                table |= backprojection_table(t.hist, HIST_RANGES) > _SKIN
+                table |= backprojection_table(t.hist, HIST_RANGES) > SKIN_BACKPROJECTION
             cache[c] = (key, table.astype(np.uint8))
         return cache[c][1]
 

@@ -15,9 +15,9 @@ import math
 import cv2
 import numpy as np
 
-from hullmocap.skeleton.joints import FEATURE_NAMES
+from hullmocap.skeleton.joints import FEATURE_NAMES, FOOT_FEATURES
 
-from .common import HIST_RANGES, PAIRS
+from .common import HIST_RANGES, MISSED_SILHOUETTE_PX, PAIRS, SKIN_BACKPROJECTION
 
 
 class IdentityChecks:
@@ -162,7 +162,7 @@ class IdentityChecks:
         cfg = self.config
         if not cfg.head_fix:
             return False
-        feet = self.state.xyz[3:5]
+        feet = self.state.xyz[list(FOOT_FEATURES)]
         if not np.isfinite(feet).all():
             return False
         anchor = np.array([*(feet[:, :2].mean(axis=0) + self.state.head_offset), self.state.head_z])
@@ -249,7 +249,7 @@ class IdentityChecks:
             hsv = cv2.cvtColor(np.ascontiguousarray(image[y:y + h, x:x + w]), cv2.COLOR_BGR2HSV)
             bp = cv2.calcBackProject([hsv], [0, 1], t.hist, HIST_RANGES, 1)
             bp[mask8[y:y + h, x:x + w] == 0] = 0
-            n, labels, stats, _ = cv2.connectedComponentsWithStats((bp > 32).astype(np.uint8), connectivity=8)
+            n, labels, stats, _ = cv2.connectedComponentsWithStats((bp > SKIN_BACKPROJECTION).astype(np.uint8), connectivity=8)
             if n < 3:
                 continue
             mass = np.bincount(labels.ravel(), weights=bp.ravel().astype(float), minlength=n)[1:]
@@ -288,7 +288,7 @@ class IdentityChecks:
                 continue
             if np.isnan(jumps[i]) or np.isnan(jumps[j]):
                 continue
-            base = (float(max(worst_err[i], worst_err[j])) + 25.0 * int(misses[i] + misses[j])
+            base = (float(max(worst_err[i], worst_err[j])) + MISSED_SILHOUETTE_PX * int(misses[i] + misses[j])
                     + cfg.jump_px_per_m * float(max(jumps[i], jumps[j])))
             if base < cfg.swap_threshold:
                 continue
@@ -332,7 +332,7 @@ class IdentityChecks:
         for a, f in enumerate((i, j)):
             seen = np.flatnonzero(np.isfinite(uv[:, f, 0]))
             if np.isfinite(pts[a]).all():
-                total += (float(np.nanmax(err[:, a])) + 25.0 * int(misses[a])
+                total += (float(np.nanmax(err[:, a])) + MISSED_SILHOUETTE_PX * int(misses[a])
                           + cfg.jump_px_per_m * (float(np.linalg.norm(pts[a] - predicted_xyz[f]))
                                                  + self._beyond_reach(f, pts[a], predicted_xyz[0])))
             elif len(seen) == 1:
@@ -360,7 +360,7 @@ class IdentityChecks:
         if not np.all(np.isfinite(pts)):
             return np.inf
         jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))
-        return float(np.nanmax(err)) + 25.0 * int(misses.sum()) + self.config.jump_px_per_m * jump
+        return float(np.nanmax(err)) + MISSED_SILHOUETTE_PX * int(misses.sum()) + self.config.jump_px_per_m * jump
 
 
 def _search_box(t, config, shape):

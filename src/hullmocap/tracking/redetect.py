@@ -12,7 +12,16 @@ import numpy as np
 
 from hullmocap.skeleton.joints import FEATURE_NAMES
 
-from .common import FOOT_PARTNER, HIST_RANGES, PAIRS, window_overlap
+from .common import (
+    FOOT_PARTNER,
+    HIST_RANGES,
+    MISSED_SILHOUETTE_PX,
+    PAIRS,
+    SKIN_BACKPROJECTION,
+    prediction_trust,
+    reacquire_limit,
+    window_overlap,
+)
 from .state import Track
 
 
@@ -56,7 +65,7 @@ class Redetection:
         if box is not None:            # back-projection and labelling of a 320x240 image, 8x less)
             x0, y0, x1, y1 = box
             bp = cv2.calcBackProject([np.ascontiguousarray(hsv[y0:y1, x0:x1])], [0, 1], t.hist, HIST_RANGES, 1)
-            blobs = ((bp > 32) & mask[y0:y1, x0:x1]).astype(np.uint8)
+            blobs = ((bp > SKIN_BACKPROJECTION) & mask[y0:y1, x0:x1]).astype(np.uint8)
             for x, y, w, h in taken:
                 blobs[max(0, y - y0):max(0, y + h - y0), max(0, x - x0):max(0, x + w - x0)] = 0
             n, _, stats, cents = cv2.connectedComponentsWithStats(blobs, connectivity=8)
@@ -80,10 +89,10 @@ class Redetection:
 
     def _implausible(self, i, X, head) -> np.ndarray:
         """A penalty (pixels) per candidate position ``X`` (N, 3) of feature ``i``: a foot above
-        knee height counts as a silhouette missed (25 px); a hand beyond arm's reach of its
+        knee height counts as a silhouette missed (MISSED_SILHOUETTE_PX); a hand beyond arm's reach of its
         shoulder (the head at ``head``), its distance beyond at ``jump_px_per_m``."""
         if i in PAIRS[1]:
-            return np.where(X[:, 2] > self.state.foot_top, 25.0, 0.0)
+            return np.where(X[:, 2] > self.state.foot_top, MISSED_SILHOUETTE_PX, 0.0)
         if i in PAIRS[0] and np.isfinite(head).all():
             a = PAIRS[0].index(i)
             d = np.linalg.norm(X - head - self.state.shoulders[a], axis=1) - self.state.reach[a]
@@ -93,7 +102,7 @@ class Redetection:
     def _score(self, i, X, err, miss, predicted_xyz, trust):
         """Candidates' scores (N,) (lower is better; inf where not triangulated)."""
         with np.errstate(invalid="ignore"):
-            score = (err + 25.0 * miss + self._implausible(i, X, predicted_xyz[0])
+            score = (err + MISSED_SILHOUETTE_PX * miss + self._implausible(i, X, predicted_xyz[0])
                      + trust * self.config.jump_px_per_m * np.linalg.norm(X - predicted_xyz[i], axis=1))
         return np.where(np.isfinite(score), score, np.inf)
 
@@ -113,8 +122,8 @@ class Redetection:
         cfg = self.config
         boxes, cents = self._candidates(k, i, hsv, mask)
         others = [kk for kk in range(len(self.state.cameras)) if kk != k and not self.state.tracks[kk][i].lost]
-        trust = 1.0 / (1.0 + t.lost_frames / 5.0)        # an old prediction counts less
-        limit = cfg.reacquire_px * (1 + 0.1 * min(t.lost_frames, 20))
+        trust = prediction_trust(t.lost_frames)
+        limit = reacquire_limit(cfg.reacquire_px, t.lost_frames)
         best = None
         if len(cents) and others:     # every candidate triangulated with the other views at once
             uv = np.full((len(self.state.cameras), len(cents), 2), np.nan)
@@ -152,11 +161,11 @@ class Redetection:
             uv[k0] = np.repeat(c0, len(c1), axis=0)
             uv[k1] = np.tile(c1, (len(c0), 1))
             score = self._score(i, *self._check_candidates(uv), predicted_xyz,
-                                1.0 / (1.0 + lost_frames / 5.0))
+                                prediction_trust(lost_frames))
             if i in FOOT_PARTNER and not (self.state.tracks[k0][FOOT_PARTNER[i]].lost or self.state.tracks[k1][FOOT_PARTNER[i]].lost):
                 score[-1] = np.inf           # the partner's blob in both: the partner itself
             b = int(np.argmin(score))
-            if score[b] < self.config.reacquire_px * (1 + 0.1 * min(lost_frames, 20)):
+            if score[b] < reacquire_limit(self.config.reacquire_px, lost_frames):
                 self._take(t0, b0[b // len(c1)], c0[b // len(c1)])
                 self._take(t1, b1[b % len(c1)], c1[b % len(c1)])
                 return True

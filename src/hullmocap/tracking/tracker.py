@@ -51,6 +51,11 @@ _MIN_HIP_WIDTH_M = 0.08
 #: the fitted hips' lateral axis replaces the init pose's once they differ by more than this
 #: plus the band, and gives way to it again below this minus the band (degrees)
 _TURNED_DEG, _TURNED_BAND = 45.0, 5.0
+#: in the init pose (arms spread), the shoulders lie this fraction of the way from the body's
+#: axis to each hand (shoulder width about 0.26, hand-to-hand span about 0.9 of the height)
+SHOULDER_FRACTION = 0.29
+#: a hand may be this much (m) beyond reach_margin times its init-pose arm from its shoulder
+REACH_SLACK_M = 0.05
 
 
 @dataclass
@@ -487,13 +492,13 @@ def _region_window(region: np.ndarray) -> tuple[tuple, np.ndarray]:
 def _arm_reach(xyz, margin):
     """From the init pose's features ``xyz`` (5, 3) (arms spread to the sides): the
     shoulders' offsets from the head (2, 3) (left, right) and how far each hand may be from
-    its shoulder (2,), metres: ``margin`` times the init arm, plus 5 cm. The shoulders lie on
-    the line between the hands, below the head, 29 % of the way from the body's axis to the
-    hand (shoulder width about 0.26, hand-to-hand span about 0.9 of the body height)."""
+    its shoulder (2,), metres: ``margin`` times the init arm, plus REACH_SLACK_M. The shoulders
+    lie on the line between the hands, below the head, SHOULDER_FRACTION of the way from the
+    body's axis to the hand."""
     head, hands = xyz[0], xyz[[1, 2]]
     axis = np.array([head[0], head[1], hands[:, 2].mean()])
-    shoulders = axis + 0.29 * (hands - axis)
-    reach = margin * np.linalg.norm(hands - shoulders, axis=1) + 0.05
+    shoulders = axis + SHOULDER_FRACTION * (hands - axis)
+    reach = margin * np.linalg.norm(hands - shoulders, axis=1) + REACH_SLACK_M
     return shoulders - head, reach
 
 
