@@ -3,6 +3,7 @@ ranges, and that a failed or interrupted run loses nothing (docs/run.md)."""
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -130,13 +131,16 @@ def test_eval_json_against_the_truth(results, capture):
     res = CliRunner().invoke(main, ["eval", str(out), str(capture), "--json"])
     assert res.exit_code == 0, res.output
     m = json.loads(res.output)
-    truth = np.load(capture / "truth" / "joints.npz")["positions"]
-    err = np.linalg.norm(read_joints(out / "joints.npz").positions - truth, axis=-1) * 1000
+    with np.load(capture / "truth" / "joints.npz") as z:
+        held = len(z["init_frames"])
+        truth = z["positions"][held:]            # the run fits every frame; the hold is left out
+    pos = read_joints(out / "joints.npz").positions[held:]
+    err = np.linalg.norm(pos - truth, axis=-1) * 1000
+    assert m["init_frames_left_out"] == held > 0 and m["frames"] == len(truth)
     assert m["mpjpe_mm"] == pytest.approx(err.mean())
     assert set(m["mpjpe_per_joint_mm"]) == set(m["model_floor_per_joint_mm"]) and len(m["mpjpe_per_joint_mm"]) == 15
     assert m["model_floor_mm"] < 5 and m["mode"] == "improved"
     acc = lambda e: np.linalg.norm(e[2:] - 2 * e[1:-1] + e[:-2], axis=-1)
-    pos = read_joints(out / "joints.npz").positions
     assert m["jitter_mm"] == pytest.approx(acc(pos - truth).mean() * 1000) and 0 < m["jitter_mm"] < 30
     assert m["features"]["median_3d_mm"] < 20 and m["features"]["median_2d_px"] < 3
     for cam, s in m["silhouette"].items():
@@ -146,6 +150,67 @@ def test_eval_json_against_the_truth(results, capture):
     assert m["flexion_error_deg"]["median_where_bent_30"] < 10
     text = CliRunner().invoke(main, ["eval", str(out), str(capture)]).output
     assert "MPJPE" in text and "model floor" in text
+
+
+@pytest.mark.slow
+def test_eval_scores_truth_in_the_documented_layout_alone(results, capture, tmp_path):
+    """Truth as another renderer or a marker system writes it (joints.npz with positions in
+    its own joint order, names, the init hold as a count; later features.npz) scores the same
+    as the generator's full truth; what needs the rest (the model floor, silhouettes, the
+    hull, the knees' flexion) is left out."""
+    import json
+
+    out, _ = results
+    full = json.loads(CliRunner().invoke(main, ["eval", str(out), str(capture), "--json"]).output)
+    with np.load(capture / "truth" / "joints.npz") as z:
+        positions, names, held = z["positions"], list(z["names"]), len(z["init_frames"])
+    order = np.random.default_rng(0).permutation(len(names))
+    minimal = tmp_path / "cap"
+    (minimal / "truth").mkdir(parents=True)
+    np.savez(minimal / "truth" / "joints.npz", positions=positions[:, order],
+             names=np.array(names)[order], init_frames=np.int64(held), fps=np.float64(24))
+    res = CliRunner().invoke(main, ["eval", str(out), str(minimal), "--json"])
+    assert res.exit_code == 0, res.output
+    m = json.loads(res.output)
+    assert m["mpjpe_mm"] == pytest.approx(full["mpjpe_mm"]) and m["frames"] == full["frames"]
+    assert m["mpjpe_per_joint_mm"] == pytest.approx(full["mpjpe_per_joint_mm"])
+    assert m["jitter_mm"] == pytest.approx(full["jitter_mm"]) and m["init_frames_left_out"] == held
+    assert not {"model_floor_mm", "silhouette", "hull_iou", "features"} & set(m)
+    per_limb = m["flexion_error_deg"]["per_limb_median"]
+    assert np.isnan(per_limb["l_leg"]) and np.isnan(per_limb["r_leg"])
+    for arm in ("l_arm", "r_arm"):                # the hand lies on the forearm's line here
+        assert per_limb[arm] == pytest.approx(full["flexion_error_deg"]["per_limb_median"][arm], abs=1.0)
+    text = CliRunner().invoke(main, ["eval", str(out), str(minimal)]).output
+    assert "init hold left out" in text and "elbows only" in text and "model floor" not in text
+    shutil.copy(capture / "truth" / "features.npz", minimal / "truth" / "features.npz")
+    m = json.loads(CliRunner().invoke(main, ["eval", str(out), str(minimal), "--json"]).output)
+    assert m["features"] == full["features"]
+
+
+def test_truth_that_is_not_as_documented_is_refused_naming_file_and_array(tmp_path):
+    from hullmocap.evaluation.truth import CaptureTruth
+    from hullmocap.skeleton.joints import JOINT_NAMES
+
+    path = tmp_path / "joints.npz"
+    good = np.zeros((5, 15, 3))
+    cases = [({"fps": 24.0}, "no 'positions'"),
+             ({"positions": np.zeros((5, 14, 3))}, "no 'names'"),
+             ({"positions": good, "names": np.array(JOINT_NAMES[:14] + ("nose",))}, "lacks the standard joints ['r_foot']"),
+             ({"positions": good, "init_frames": np.int64(9)}, "'init_frames' reaches frames 0..8"),
+             ({"positions": good, "init_frames": np.array([0.5])}, "expected an integer count"),
+             ({"positions": good, "fps": -1.0}, "'fps' is -1.0")]
+    for arrays, message in cases:
+        np.savez(path, **arrays)
+        with pytest.raises(ValueError, match=re.escape(message)) as exc:
+            CaptureTruth.load(tmp_path)
+        assert str(path) in str(exc.value)
+    np.savez(path, positions=good, init_frames=np.array([1, 2]))
+    t = CaptureTruth.load(tmp_path)
+    assert list(t.init_frames) == [1, 2] and t.fps is None and t.dims is None and t.synth is None
+    np.savez(path, positions=good, init_frames=np.int64(3))
+    assert list(CaptureTruth.load(tmp_path).init_frames) == [0, 1, 2]
+    with pytest.raises(FileNotFoundError, match="joints.npz"):
+        CaptureTruth.load(tmp_path / "elsewhere")
 
 
 @pytest.mark.slow

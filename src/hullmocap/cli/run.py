@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -104,7 +105,7 @@ def _write_report(out: Path, capture: Path, video: bool = True) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object (keys: docs/run.md).")
 @click.option("--sample", type=int, default=40, help="Frames scored for silhouettes and hull. [40]")
 def evaluate(out: Path, capture: Path, as_json: bool, sample: int) -> None:
-    """Score the results folder OUT against the truth of the synthetic CAPTURE."""
+    """Score the results folder OUT against the ground truth of CAPTURE (CAPTURE/truth/)."""
     import json
 
     from hullmocap.evaluation.evaluate import evaluate_results
@@ -121,12 +122,18 @@ def evaluate(out: Path, capture: Path, as_json: bool, sample: int) -> None:
 
 def print_metrics(m: dict) -> str:
     """The eval metrics as a few lines of text."""
-    lines = [f"{m['frames']} frames, fit mode {m['mode']}",
-             f"MPJPE {m['mpjpe_mm']:.1f} mm (model floor {m['model_floor_mm']:.1f} mm); per joint: "
+    held = m.get("init_frames_left_out", 0)
+    floor = f" (model floor {m['model_floor_mm']:.1f} mm)" if "model_floor_mm" in m else ""
+    flex = m["flexion_error_deg"]
+    lines = [f"{m['frames']} frames, fit mode {m['mode']}"
+             + (f" ({held} frames of the init hold left out)" if held else ""),
+             f"MPJPE {m['mpjpe_mm']:.1f} mm{floor}; per joint: "
              + ", ".join(f"{k} {v:.0f}" for k, v in m["mpjpe_per_joint_mm"].items()),
              f"jitter (acceleration error) {m['jitter_mm']:.2f} mm/frame^2",
-             f"flexion error median {m['flexion_error_deg']['median']:.1f} deg "
-             f"({m['flexion_error_deg']['median_where_bent_30']:.1f} where bent 30 deg or more)"]
+             f"flexion error median {flex['median']:.1f} deg "
+             f"({flex['median_where_bent_30']:.1f} where bent 30 deg or more)"
+             + ("; elbows only (the truth has no ankles)"
+                if math.isnan(flex["per_limb_median"].get("l_leg", 0.0)) else "")]
     if "features" in m:
         f = m["features"]
         lines.append(f"features: median 3D {f['median_3d_mm']:.1f} mm, 2D {f['median_2d_px']:.2f} px; "
@@ -134,6 +141,7 @@ def print_metrics(m: dict) -> str:
     if "silhouette" in m:
         lines.append("silhouettes precision/recall (outside the 1-px band): " + ", ".join(
             f"{c} {s['precision_outside_band']:.4f}/{s['recall_outside_band']:.4f}" for c, s in m["silhouette"].items()))
+    if "hull_iou" in m:
         lines.append(f"hull IoU with the true body: median {m['hull_iou']['median']:.3f}")
     return "\n".join(lines)
 

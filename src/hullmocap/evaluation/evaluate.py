@@ -1,5 +1,6 @@
-"""``hullmocap eval``: a results folder against a synthetic capture's ``truth/`` (the JSON
-keys are documented in docs/run.md, "hullmocap eval", and stable).
+"""``hullmocap eval``: a results folder against a capture's ``truth/``
+(:mod:`hullmocap.evaluation.truth`; the JSON keys are documented in docs/run.md, "hullmocap
+eval", and stable).
 
 Measured: MPJPE overall and per joint with the model floor beside it (:mod:`hullmocap.fit.model_floor`),
 jitter (the acceleration error), elbow and knee flexion errors, silhouette precision and recall per camera (exact, and outside
@@ -26,12 +27,16 @@ from hullmocap.hull.grid import VoxelGrid
 from hullmocap.pipeline.config import RunConfig
 from hullmocap.skeleton.joints import FEATURE_NAMES, JOINT_NAMES, LIMB_NAMES
 
+from .truth import CaptureTruth
+
 EVAL_FORMAT_VERSION = 1
 _BAND = np.ones((3, 3), np.uint8)
 #: synthetic joints (hullmocap.synth.bones.SYNTH_JOINTS) of each limb's flexion: root,
 #: middle, end (the leg's flexion is thigh against knee-to-ankle)
 _FLEX = (("l_shoulder", "l_elbow", "l_hand"), ("r_shoulder", "r_elbow", "r_hand"),
          ("l_hip", "l_knee", "l_ankle"), ("r_hip", "r_knee", "r_ankle"))
+#: the arms' flexion from standard joints
+_ARMS = _FLEX[:2]
 
 
 def boundary_band(mask: np.ndarray) -> np.ndarray:
@@ -54,11 +59,13 @@ def _ratio(a, b) -> float:
     return float(a / b) if b else float("nan")
 
 
-def flexion(positions: np.ndarray, names) -> np.ndarray:
-    """(F, 4) flexion angles (radians) of the limbs from joint positions (F, J, 3) named ``names``."""
+def flexion(positions: np.ndarray, names, limbs=None) -> np.ndarray:
+    """(F, L) flexion angles (radians) of ``limbs`` ((root, middle, end) joint names; the four
+    limbs against the generator's ankles by default) from joint positions (F, J, 3) named
+    ``names``."""
     idx = {n: i for i, n in enumerate(names)}
     out = []
-    for root, mid, end in _FLEX:
+    for root, mid, end in (_FLEX if limbs is None else limbs):
         a = positions[:, idx[mid]] - positions[:, idx[root]]
         b = positions[:, idx[end]] - positions[:, idx[mid]]
         c = np.sum(a * b, 1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
@@ -81,74 +88,110 @@ def jitter(positions: np.ndarray, truth: np.ndarray, frames: np.ndarray) -> floa
 
 def evaluate_results(out: str | os.PathLike, capture: str | os.PathLike, sample: int = 40) -> dict:
     """The metrics (a dict of plain numbers, docs/run.md "eval") of results folder ``out``
-    against ``capture``'s truth. FileNotFoundError / ValueError naming what is missing."""
-    from hullmocap.synth.bones import SYNTH_JOINTS
-    from hullmocap.synth.truth import SynthTruth
-
+    against ``capture``'s truth (:class:`~hullmocap.evaluation.truth.CaptureTruth`: any truth/
+    in the documented layout). Fitted frames are matched to the truth by capture frame; those
+    of the truth's init hold are left out (``init_frames_left_out``). A metric whose truth is
+    absent (masks, body, the generator's extras) is left out. FileNotFoundError / ValueError
+    naming what is missing."""
     out, capture = Path(out), Path(capture)
     truth_dir = capture / "truth"
     if not truth_dir.is_dir():
-        raise FileNotFoundError(f"{capture}: no truth/ folder (eval needs a synthetic capture "
-                                "made by hullmocap synth)")
-    truth = SynthTruth(truth_dir)
+        raise FileNotFoundError(f"{capture}: no truth/ folder (eval needs the capture's ground "
+                                "truth: truth/joints.npz, docs/formats.md section 7)")
+    truth = CaptureTruth.load(truth_dir)
     res = read_joints(out / "joints.npz")
-    frames = res.extra.get("frames")
-    if frames is None:
+    fitted = res.extra.get("frames")
+    if fitted is None:
         raise ValueError(f"{out / 'joints.npz'}: no 'frames' array (not written by hullmocap run?)")
-    frames = np.asarray(frames, int)
-    if frames.ndim != 1 or len(frames) != len(res.positions):
-        raise ValueError(f"{out / 'joints.npz'}: 'frames' has shape {frames.shape}, expected one capture "
+    fitted = np.asarray(fitted, int)
+    if fitted.ndim != 1 or len(fitted) != len(res.positions):
+        raise ValueError(f"{out / 'joints.npz'}: 'frames' has shape {fitted.shape}, expected one capture "
                          f"frame index per fitted frame ({len(res.positions)},)")
-    if len(frames) == 0:
+    if len(fitted) == 0:
         raise ValueError(f"{out / 'joints.npz'}: no fitted frames")
-    if frames.min() < 0 or frames.max() >= truth.n_frames:
-        raise ValueError(f"{out}: frames {frames.min()}..{frames.max()} but {truth_dir} has "
+    if fitted.min() < 0 or fitted.max() >= truth.n_frames:
+        raise ValueError(f"{out}: frames {fitted.min()}..{fitted.max()} but {truth_dir} has "
                          f"frames 0..{truth.n_frames - 1}")
-    metrics: dict = {"format_version": EVAL_FORMAT_VERSION, "frames": int(len(frames))}
+    keep = ~np.isin(fitted, truth.init_frames)
+    if not keep.any():
+        raise ValueError(f"{out}: every fitted frame ({fitted.min()}..{fitted.max()}) is in the "
+                         f"init hold of {truth_dir / 'joints.npz'} (frames "
+                         f"{truth.init_frames.min()}..{truth.init_frames.max()}): nothing to score")
+    frames = fitted[keep]
+    metrics: dict = {"format_version": EVAL_FORMAT_VERSION, "frames": int(len(frames)),
+                     "init_frames_left_out": int((~keep).sum())}
     # the fit configuration the results were made with (refused, naming the file, if it is not one)
     fit_cfg = RunConfig.load(out / "config.toml").fit if (out / "config.toml").is_file() else FitConfig()
     metrics["mode"] = fit_cfg.mode
     # joints
+    positions, phi = res.positions[keep], res.phi[keep]
     tpos = truth.positions[frames]
-    err = np.linalg.norm(res.positions - tpos, axis=-1) * 1000
-    floor = model_floor(truth.positions[frames[0]:frames[-1] + 1], truth.dims, fit_cfg) * 1000
+    err = np.linalg.norm(positions - tpos, axis=-1) * 1000
     metrics["mpjpe_mm"] = float(np.nanmean(err))
     metrics["mpjpe_per_joint_mm"] = {n: float(v) for n, v in zip(JOINT_NAMES, np.nanmean(err, 0))}
-    metrics["model_floor_mm"] = float(floor.mean())
-    metrics["model_floor_per_joint_mm"] = {n: float(v) for n, v in zip(JOINT_NAMES, floor.mean(0))}
-    metrics["jitter_mm"] = jitter(res.positions, tpos, frames)
-    # flexion
-    flex_true = flexion(truth.synth_positions[frames], SYNTH_JOINTS)
-    flex_err = np.degrees(np.abs(res.phi - flex_true))
-    bent = flex_true >= np.radians(30)
-    metrics["flexion_error_deg"] = {
-        "median": float(np.median(flex_err)),
-        "median_where_bent_30": float(np.median(flex_err[bent])) if bent.any() else float("nan"),
-        "per_limb_median": {n: float(np.median(flex_err[:, i])) for i, n in enumerate(LIMB_NAMES)}}
+    if truth.dims is not None and np.isfinite(truth.positions[fitted[0]:fitted[-1] + 1]).all():
+        # from the first fitted frame (the init pose the floor's fit starts from), scored frames only
+        floor = model_floor(truth.positions[fitted[0]:fitted[-1] + 1], truth.dims, fit_cfg) * 1000
+        floor = floor[frames - fitted[0]]
+        metrics["model_floor_mm"] = float(floor.mean())
+        metrics["model_floor_per_joint_mm"] = {n: float(v) for n, v in zip(JOINT_NAMES, floor.mean(0))}
+    metrics["jitter_mm"] = jitter(positions, tpos, frames)
+    metrics["flexion_error_deg"] = _flexion_errors(phi, truth, frames)
     # features
-    feats = _features(out, truth_dir, frames)
+    feats = _features(out, truth, fitted, keep)
     if feats:
         metrics["features"] = feats
     # silhouettes and hull
     picks = frames[np.unique(np.linspace(0, len(frames) - 1, min(sample, len(frames))).astype(int))]
     vol = out / "volumes"
-    if (vol / "grid.toml").is_file():
-        metrics["silhouette"] = _silhouettes(vol, truth_dir, picks)
-        metrics["hull_iou"] = _hull_iou(vol, truth, picks)
+    if (vol / "grid.toml").is_file() and (truth.masks is not None or truth.synth is not None):
+        if truth.masks is not None:
+            metrics["silhouette"] = _silhouettes(vol, truth.masks, picks)
+        if truth.synth is not None:
+            metrics["hull_iou"] = _hull_iou(vol, truth.synth, picks)
         metrics["scored_frames"] = [int(k) for k in picks]
     metrics["reinitialized"] = int(feats.pop("_reinit", 0)) if feats else 0
     return metrics
 
 
-def _features(out: Path, truth_dir: Path, frames: np.ndarray) -> dict:
+def _flexion_errors(phi: np.ndarray, truth: CaptureTruth, frames: np.ndarray) -> dict:
+    """Elbow and knee flexion errors (degrees) of the fitted ``phi`` (N, 4) radians: against
+    the generator's ankles where the truth has them, else the arms only (a standard foot lies
+    ahead of the ankle, so it gives no knee angle; the legs are NaN)."""
+    if truth.synth is not None:
+        from hullmocap.synth.bones import SYNTH_JOINTS
+        flex_true = flexion(truth.synth.synth_positions[frames], SYNTH_JOINTS)
+    else:
+        flex_true = np.full((len(frames), 4), np.nan)
+        flex_true[:, :2] = flexion(truth.positions[frames], JOINT_NAMES, _ARMS)
+    flex_err = np.degrees(np.abs(phi - flex_true))
+    bent = flex_true >= np.radians(30)
+
+    def median(v):
+        v = v[np.isfinite(v)]
+        return float(np.median(v)) if len(v) else float("nan")
+    return {"median": median(flex_err), "median_where_bent_30": median(flex_err[bent]),
+            "per_limb_median": {n: median(flex_err[:, i]) for i, n in enumerate(LIMB_NAMES)}}
+
+
+def _features(out: Path, truth: CaptureTruth, fitted: np.ndarray, keep: np.ndarray) -> dict:
+    """The tracked features' errors over the scored frames; the re-initializations over the run."""
     path = out / "features.npz"
-    if not path.is_file():
+    if not path.is_file() or truth.features is None:
         return {}
-    with np.load(path) as f, np.load(truth_dir / "features.npz") as t:
-        xyz, uv, reinit = f["xyz"], f["uv"], f["reinitialized"]
-        e3 = np.linalg.norm(xyz - t["xyz"][frames], axis=-1) * 1000
-        tuv = t["uv"][:, frames]
-        e2 = np.linalg.norm(uv - tuv, axis=-1)
+    with np.load(path, allow_pickle=False) as f, np.load(truth.features, allow_pickle=False) as t:
+        for key in ("xyz", "uv"):
+            if key not in t.files:
+                raise ValueError(f"{truth.features}: no {key!r} array (docs/formats.md section 7.2)")
+        xyz, uv, reinit = f["xyz"][keep], f["uv"][:, keep], f["reinitialized"]
+        txyz, tuv = t["xyz"], t["uv"]
+        if txyz.shape[1:] != (5, 3) or tuv.shape[0] != uv.shape[0] or tuv.shape[2:] != (5, 2) \
+                or len(txyz) <= fitted.max() or tuv.shape[1] <= fitted.max():
+            raise ValueError(f"{truth.features}: 'xyz' {txyz.shape} and 'uv' {tuv.shape}, expected "
+                             f"(F, 5, 3) and ({uv.shape[0]}, F, 5, 2) with F > {fitted.max()}")
+        frames = fitted[keep]
+        e3 = np.linalg.norm(xyz - txyz[frames], axis=-1) * 1000
+        e2 = np.linalg.norm(uv - tuv[:, frames], axis=-1)
     e2 = np.where(np.isfinite(e2), e2, np.nan)
     return {"median_3d_mm": float(np.nanmedian(e3)),
             "per_feature_median_3d_mm": {n: float(v) for n, v in zip(FEATURE_NAMES, np.nanmedian(e3, 0))},
@@ -156,13 +199,13 @@ def _features(out: Path, truth_dir: Path, frames: np.ndarray) -> dict:
             "_reinit": int(reinit.sum())}
 
 
-def _silhouettes(vol: Path, truth_dir: Path, picks) -> dict:
+def _silhouettes(vol: Path, masks: Path, picks) -> dict:
     out = {}
     for cam_dir in sorted(p for p in (vol / "masks").iterdir() if p.is_dir()):
         total = np.zeros(6)
         for k in picks:
             pred = rle.decode((cam_dir / f"{k:06d}.rle").read_bytes())
-            png = truth_dir / "masks" / cam_dir.name / f"{k:06d}.png"
+            png = masks / cam_dir.name / f"{k:06d}.png"
             img = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)
             if img is None:
                 raise FileNotFoundError(f"{png}: missing or unreadable true mask")
