@@ -394,7 +394,7 @@ def test_feet_the_wrong_way_round_are_relabelled_unless_one_is_raised(rendered, 
     cams = len(tracker.cameras)
     uv, err = np.arange(cams * 10.0).reshape(cams, 5, 2), np.zeros((cams, 5))
     predicted = xyz.copy()
-    _, out, _, misses = tracker._fix_feet(uv, xyz.copy(), err, np.zeros(5, int), predicted)
+    _, out, _, misses = tracker.identity.fix_feet(uv, xyz.copy(), err, np.zeros(5, int), predicted)
     assert not misses.any()
     expected = xyz[[0, 1, 2, 4, 3]] if relabelled else xyz
     np.testing.assert_array_equal(out[3:], expected[3:])
@@ -472,8 +472,8 @@ def test_skin_points_lie_on_the_head_hands_and_feet(rendered):
     hand 30-50 mm off), and no ghost among the points seen on a blob by 3 or more cameras, which
     are all the audit moves a tracker to (the two seen by 2 are 320 and 440 mm off)."""
     rec, masks, tracker, truth = _tracker_at_init(rendered)
-    blobs = [tracker._skin_blobs(c, rec.images[1][c], masks[1][c]) for c in range(len(rec.rig))]
-    points, seen, support = tracker._skin_points(blobs, masks[1])
+    blobs = [tracker.audit.skin_blobs(c, rec.images[1][c], masks[1][c]) for c in range(len(rec.rig))]
+    points, seen, support = tracker.audit.skin_points(blobs, masks[1])
     d = np.linalg.norm(truth[:, None] - points[None], axis=-1)                 # (5, P)
     print("\nskin points: nearest to each feature (mm)", np.round(d.min(axis=1) * 1000),
           "; each point's nearest feature (mm)", np.round(d.min(axis=0) * 1000), "support", support)
@@ -492,10 +492,10 @@ def test_a_restart_gives_the_skin_audit_new_trusted_positions(rendered):
     decs = [decompose(masks[1][c], left) for c, left in zip((0, 1), left_dirs(rec))]
     tracker.reset(rec.images[1], masks[1], decs)
     assert tracker.state.trusted is None
-    uv = tracker._uv()
+    uv = tracker.state.centres()
     xyz = tracker.sub.triangulate(uv)
-    tracker._relabel(uv, xyz, np.zeros((2, 5)), np.zeros(5, int), xyz.copy(), 1, 2)
-    tracker._relabel(uv, xyz, np.zeros((2, 5)), np.zeros(5, int), xyz.copy(), 1, 2)
+    tracker.identity.relabel(uv, xyz, np.zeros((2, 5)), np.zeros(5, int), xyz.copy(), 1, 2)
+    tracker.identity.relabel(uv, xyz, np.zeros((2, 5)), np.zeros(5, int), xyz.copy(), 1, 2)
     out = tracker.update(rec.images[1], masks[1])
     assert np.all(np.linalg.norm(tracker.state.trusted[1:] - truth[1:], axis=1) < 0.05)
     assert np.all(np.linalg.norm(out.xyz - truth, axis=1) < 0.06)
@@ -515,7 +515,7 @@ def test_the_audit_trusts_only_points_seen_by_three_cameras(rendered):
     near, holds = np.arange(5), np.ones(5, bool)
     for support, moved in ((np.array([4, 4, 4, 4, 2]), False), (np.array([4, 4, 4, 4, 3]), True)):
         tracker.state.trusted = before.copy()
-        tracker._update_trust(xyz, points, near, holds, tracker._supported(support))
+        tracker.audit.update_trust(xyz, points, near, holds, tracker.audit.supported(support))
         assert np.allclose(tracker.state.trusted[4], points[4]) == moved
         assert np.allclose(tracker.state.trusted[3], points[3])   # the left foot: seen by four
 
@@ -526,19 +526,19 @@ def test_skin_points_without_one_cameras_silhouette_and_no_audit_with_two_camera
     A two-camera rig has no audit (its skin points would be the trackers' own pairs)."""
     rec, masks, tracker, truth = _tracker_at_init(rendered)
     dropped = [m if c != 3 else np.zeros_like(m) for c, m in enumerate(masks[1])]
-    blobs = [tracker._skin_blobs(c, rec.images[1][c], dropped[c]) for c in range(len(rec.rig))]
-    points, _, support = tracker._skin_points(blobs, dropped)
+    blobs = [tracker.audit.skin_blobs(c, rec.images[1][c], dropped[c]) for c in range(len(rec.rig))]
+    points, _, support = tracker.audit.skin_points(blobs, dropped)
     d = np.linalg.norm(truth[:, None] - points[None], axis=-1)
     assert np.all(d.min(axis=1) < 0.035), np.round(d.min(axis=1) * 1000)
     assert support.max() <= 3
 
     pair = rec.rig.subset([0, 1])
     two = start_tracking(pair, ("cam0", "cam1"), centre_of(rec), rec.images[0][:2], masks[0][:2])
-    uv = two._uv()
-    xyz, err, _ = two._triangulate_and_check(uv, silhouettes=False)
+    uv = two.state.centres()
+    xyz, err, _ = two.triangulate_and_check(uv, silhouettes=False)
     reinit = np.zeros(5, bool)
-    out = two._audit(rec.images[1][:2], masks[1][:2], uv, xyz, err, reinit)
-    assert out[0] is uv and not reinit.any() and getattr(two, "_trusted", None) is None
+    out = two.audit.run(rec.images[1][:2], masks[1][:2], uv, xyz, err, reinit)
+    assert out[0] is uv and not reinit.any() and two.state.trusted is None
 
 
 def test_a_hidden_hand_re_detected_on_the_heads_blob_is_dropped_again(rendered):
@@ -559,11 +559,11 @@ def test_a_hidden_hand_re_detected_on_the_heads_blob_is_dropped_again(rendered):
         t.window, t.centre, t.lost = tracker.tracks[1][0].window, tracker.tracks[1][0].centre.copy(), False
         tracker.tracks[0][1].lost = True                         # and lost in cam0
         tracker.state.audited_at = -100                               # an audit is due
-        uv = tracker._uv()
-        xyz, err, _ = tracker._triangulate_and_check(uv, silhouettes=False)
+        uv = tracker.state.centres()
+        xyz, err, _ = tracker.triangulate_and_check(uv, silhouettes=False)
         reinit = np.zeros(5, bool)
         reinit[1] = True
         head = tracker.tracks[1][0].centre.copy()
-        uv, _, _ = tracker._audit(images, masks[1], uv, xyz, err, reinit)
+        uv, _, _ = tracker.audit.run(images, masks[1], uv, xyz, err, reinit)
         assert t.lost != near_head
         assert (not t.lost and np.linalg.norm(t.centre - head) < 2.0) == near_head

@@ -10,10 +10,14 @@ Modules, in the order a frame meets them:
   of a chosen backend), :class:`InitPoseRecovery` (restart where the pose recurs),
   :func:`track_sequence`, :func:`stack`.
 - :mod:`~hullmocap.tracking.tracker`: :class:`FeatureTracker`, the per-frame tracking, and
-  :class:`FrameFeatures`, one frame's result; its parts, mixins of the tracker:
+  :class:`FrameFeatures`, one frame's result; its components, each made with the tracker's
+  state, its configuration and the tracker's services and held by the tracker:
   :mod:`~hullmocap.tracking.identity` (identity checks), :mod:`~hullmocap.tracking.redetect`
   (re-detection of lost features), :mod:`~hullmocap.tracking.audit` (the skin audit).
-- :mod:`~hullmocap.tracking.state`: :class:`Track`, one camera's tracker of one feature.
+- :mod:`~hullmocap.tracking.state`: :class:`Track`, one camera's tracker of one feature, and
+  :class:`~hullmocap.tracking.state.TrackerState`, all the tracker carries from frame to frame.
+- :mod:`~hullmocap.tracking.services`: what the components ask of the tracker
+  (:class:`~hullmocap.tracking.services.TrackerServices`).
 - :mod:`~hullmocap.tracking.camshift`, :mod:`~hullmocap.tracking.geometry`: the numba
   kernels (HSV, back-projection, CamShift; projection, triangulation, silhouette test).
 - :mod:`~hullmocap.tracking.common`: constants and helpers the tracker's modules share.

@@ -1,6 +1,7 @@
-"""The skin audit of the feature trackers (:class:`hullmocap.tracking.tracker.FeatureTracker`): a
-check, in 3D and over every camera of the rig, that each hand and foot tracker sits on a skin
-blob of its own, and the fix where one does not.
+"""The skin audit of the feature trackers (:class:`SkinAudit`, a component of
+:class:`hullmocap.tracking.tracker.FeatureTracker` and of the reference tracker): a check, in
+3D and over every camera of the rig, that each hand and foot tracker sits on a skin blob of its
+own, and the fix where one does not.
 
 Head, hands and bare feet are one colour, so which blob is whose is geometry alone. Per
 audited frame: every camera's skin blobs (any feature's colours, inside the silhouette) are
@@ -15,10 +16,10 @@ trusted, has that view dropped again. With fewer than three cameras there is no 
 runs where a cheap sign calls for it (:meth:`SkinAudit._audit_due`), otherwise every
 ``audit_every`` frames.
 
-Positions are world metres, pixels in the tracked cameras' images (docs/conventions.md). A
-mixin: the methods work on the tracker's state; shared with the reference tracker. The steps
-in full and why each setting: docs/tracking.md, "Long captures: the skin audit" and "Why
-these settings".
+Positions are world metres, pixels in the tracked cameras' images (docs/conventions.md). What
+the audit carries from frame to frame (the trusted positions, its frame count) is in the
+tracker's :class:`~hullmocap.tracking.state.TrackerState`. The steps in full and why each
+setting: docs/tracking.md, "Long captures: the skin audit" and "Why these settings".
 """
 
 from __future__ import annotations
@@ -29,9 +30,18 @@ import math
 import cv2
 import numpy as np
 
+from hullmocap.camera.model import Rig
+
 from .camshift import backproject, backprojection_table
 from .common import HIST_RANGES, PAIRS, SKIN_BACKPROJECTION, mask_box
+from .config import TrackingConfig
 from .geometry import RigGeometry
+from .identity import beyond_reach
+from .redetect import take_blob
+from .services import TrackerServices
+from .state import TrackerState
+
+__all__ = ["SkinAudit"]
 
 #: the cost of a pair member that sits on no skin point (metres of distance)
 _MISSING_M = 0.30
@@ -40,12 +50,21 @@ _AHEAD_FRAMES = 8
 
 
 class SkinAudit:
-    """The skin audit of :class:`~hullmocap.tracking.tracker.FeatureTracker` (module docstring)."""
+    """The skin audit (module docstring) of the trackers of ``state``, the tracker's carried
+    state, with ``config``, over every camera of ``rig`` (the tracker's whole rig; the tracked
+    cameras are ``state.cameras``); ``services`` the tracker's geometry and per-frame calls.
+    Holds caches only: the whole rig's geometry and per camera the skin colours' lookup table."""
 
-    def _audit(self, images, masks, uv, xyz, err, reinit):
-        """Audit the hands and feet (module docstring) after the frame's tracking: ``uv``
-        (C_tracked, 5, 2), ``xyz`` (5, 3), ``err`` (C_tracked, 5) as tracked. Re-seeds the
-        trackers moved (flagged in ``reinit`` in place); returns uv, xyz, err, updated."""
+    def __init__(self, state: TrackerState, config: TrackingConfig, rig: Rig, services: TrackerServices):
+        self.state, self.config, self.rig, self.services = state, config, rig, services
+        self._geometry_all: RigGeometry | None = None     # every camera's, built when first needed
+        self._skin_tables: dict = {}                      # camera -> (histograms' ids, table)
+
+    def run(self, images, masks, uv, xyz, err, reinit):
+        """Audit the hands and feet (module docstring) after the frame's tracking: ``images``,
+        ``masks`` the frame, every camera of the rig; ``uv`` (C_tracked, 5, 2), ``xyz`` (5, 3),
+        ``err`` (C_tracked, 5) as tracked. Re-seeds the trackers moved (flagged in ``reinit``
+        in place); returns uv, xyz, err, updated."""
         cfg = self.config
         if len(self.rig) < 3:             # two views: the skin points are the trackers' own pairs
             return uv, xyz, err
@@ -58,8 +77,8 @@ class SkinAudit:
         if not self._audit_due(xyz, err, reinit):
             return uv, xyz, err
         self.state.audited_at = self.state.audit_frame
-        blobs = [self._skin_blobs(c, images[c], masks[c]) for c in range(len(self.rig))]
-        points, seen, support = self._skin_points(blobs, masks)
+        blobs = [self.skin_blobs(c, images[c], masks[c]) for c in range(len(self.rig))]
+        points, seen, support = self.skin_points(blobs, masks)
         if not len(points):
             return uv, xyz, err
         with np.errstate(invalid="ignore"):
@@ -69,8 +88,8 @@ class SkinAudit:
         holds = (dist[np.arange(len(xyz)), near] < cfg.audit_on_m) & np.array(
             [self._plausible(i, xyz[i]) for i in range(len(xyz))])
         dropped = self._drop_borrowed_views(uv, points, seen, near, holds, reinit)
-        supported = self._supported(support)                                     # (P,)
-        self._update_trust(xyz, points, near, holds, supported)
+        supported = self.supported(support)                                     # (P,)
+        self.update_trust(xyz, points, near, holds, supported)
         head = xyz[0] if np.isfinite(xyz[0]).all() else self.state.xyz[0]
         clean = (~(dist < cfg.audit_on_m).any(axis=0) & supported
                  & (np.linalg.norm(points - head, axis=1) > cfg.audit_head_m))         # (P,)
@@ -78,8 +97,8 @@ class SkinAudit:
         for pair in PAIRS:
             moved |= self._fix_pair(pair, points, seen, near, holds, clean, reinit)
         if moved or dropped:
-            uv = self._uv()
-            xyz, err, _ = self._triangulate_and_check(uv, silhouettes=False)
+            uv = self.state.centres()
+            xyz, err, _ = self.services.triangulate_and_check(uv, silhouettes=False)
         return uv, xyz, err
 
     def _drop_borrowed_views(self, uv, points, seen, near, holds, reinit) -> bool:
@@ -106,12 +125,12 @@ class SkinAudit:
                     break
         return dropped
 
-    def _supported(self, support) -> np.ndarray:
+    def supported(self, support) -> np.ndarray:
         """Which skin points (``support`` (P,): cameras that see each on a blob) are seen by
         ``audit_support`` cameras (all of them on a smaller rig): (P,) bool."""
         return np.asarray(support) >= min(self.config.audit_support, len(self.rig))
 
-    def _update_trust(self, xyz, points, near, holds, supported) -> None:
+    def update_trust(self, xyz, points, near, holds, supported) -> None:
         """A hand or foot sitting alone on a skin point (nobody else on it), plausibly, and
         apart from its partner (hands ``audit_apart_m``, feet ``feet_apart_m``: closer, which
         is which is a guess) is trusted there, if the point is seen on a blob by
@@ -196,7 +215,7 @@ class SkinAudit:
         if i in PAIRS[1]:
             return bool(X[2] <= self.state.foot_top)
         if i in PAIRS[0]:
-            return self._beyond_reach(i, X, self.state.xyz[0]) <= self.config.reach_swap_m
+            return beyond_reach(self.state, i, X, self.state.xyz[0]) <= self.config.reach_swap_m
         return True
 
     def _cost(self, f, X) -> float:
@@ -207,7 +226,7 @@ class SkinAudit:
             return math.inf
         ahead = min(self.state.audit_frame - self.state.trusted_at[f], _AHEAD_FRAMES)
         ref = self.state.trusted[f] + ahead * self.state.trusted_v[f]
-        cost = float(np.linalg.norm(X - ref)) + self._beyond_reach(f, X, self.state.xyz[0])
+        cost = float(np.linalg.norm(X - ref)) + beyond_reach(self.state, f, X, self.state.xyz[0])
         if f in PAIRS[0]:                 # nearer its own shoulder than the other's
             own, other = (self.state.xyz[0] + self.state.shoulders[a] for a in (PAIRS[0].index(f), 1 - PAIRS[0].index(f)))
             cost += self.config.audit_side_w * float(np.linalg.norm(X - own) - np.linalg.norm(X - other))
@@ -240,7 +259,7 @@ class SkinAudit:
             if seen[c] is None:
                 t.lost = True
             else:
-                self._take(t, *seen[c])
+                take_blob(t, *seen[c])
 
     def _skin_table(self, c) -> np.ndarray:
         """(256, 256) uint8 0/1: which (hue, saturation) byte pairs any feature's histogram
@@ -256,7 +275,7 @@ class SkinAudit:
             cache[c] = (key, table.astype(np.uint8))
         return cache[c][1]
 
-    def _skin_blobs(self, c, image, mask):
+    def skin_blobs(self, c, image, mask):
         """Camera ``c``'s skin blobs: (labels, x0, y0), the label image of the silhouette's box
         (int32, 0: none, blob n is n + 1) and its corner, or None where the silhouette is
         empty; boxes (N, 4), centres (N, 2)."""
@@ -272,14 +291,14 @@ class SkinAudit:
         boxes = [(int(stats[b, 0]) + x0, int(stats[b, 1]) + y0, int(stats[b, 2]), int(stats[b, 3])) for b in big]
         return (keep[lab], x0, y0), boxes, cents[big] + (x0, y0)
 
-    def _skin_points(self, blobs, masks):
+    def skin_points(self, blobs, masks):
         """3D skin points from every camera pair's blobs (module docstring): points (P, 3);
         per point, per rig camera, (box, centre) of the blob it was seen on or None; and per
         point how many cameras saw it on a blob (P,)."""
         cfg = self.config
-        if self._geo_all is None:
-            self._geo_all = RigGeometry(self.rig, list(range(len(self.rig))))
-        geo = self._geo_all
+        if self._geometry_all is None:
+            self._geometry_all = RigGeometry(self.rig, list(range(len(self.rig))))
+        geo = self._geometry_all
         n = len(self.rig)
         rays = [self.rig[c].rays(blobs[c][2]) if len(blobs[c][2]) else None for c in range(n)]
         parts = []

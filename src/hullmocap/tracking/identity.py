@@ -1,11 +1,15 @@
-"""Identity checks of the feature trackers (:class:`hullmocap.tracking.tracker.FeatureTracker`):
-the failures colour trackers are known for that one camera's step cannot see, and what is
-done about them (docs/tracking.md, the failure table): a pair exchanged in one camera
-(``_fix_swaps``), hands exchanged in every camera beyond arm's reach (``_fix_reach``) or
-after they were close (``_fix_hands_window``), the feet's checks (``_fix_feet``), a hand's
-tracker on the face (``_fix_head``), a hand's window grown over both hands held close
-(``_one_blob``), the hands' steps split by a bisector (``_split_masks``, off by default). A mixin: the methods work on the
-tracker's state; shared with the reference tracker (:mod:`hullmocap.tracking.reference`).
+"""The identity checks of the feature trackers (:class:`IdentityChecks`, a component of
+:class:`hullmocap.tracking.tracker.FeatureTracker` and of the reference tracker): the failures
+colour trackers are known for that one camera's step cannot see, and what is done about them
+(docs/tracking.md, the failure table): a pair exchanged in one camera (:meth:`~IdentityChecks.fix_swaps`),
+hands exchanged in every camera beyond arm's reach (:meth:`~IdentityChecks.fix_reach`) or after
+they were close (:meth:`~IdentityChecks.fix_hands_window`), the feet's checks
+(:meth:`~IdentityChecks.fix_feet`, :meth:`~IdentityChecks.order_feet`), a hand's tracker on the
+face (:meth:`~IdentityChecks.fix_head`), a hand's window grown over both hands held close
+(:meth:`~IdentityChecks.one_blob`), the hands' steps split by a bisector
+(:meth:`~IdentityChecks.split_masks`, off by default). The checks read and update the tracker's
+:class:`~hullmocap.tracking.state.TrackerState`; :func:`beyond_reach` is the arm's-reach test
+the skin audit shares.
 """
 
 from __future__ import annotations
@@ -18,18 +22,39 @@ import numpy as np
 from hullmocap.skeleton.joints import FEATURE_NAMES, FOOT_FEATURES
 
 from .common import HIST_RANGES, MISSED_SILHOUETTE_PX, PAIRS, SKIN_BACKPROJECTION
+from .config import TrackingConfig
+from .services import TrackerServices
+from .state import TrackerState
+
+__all__ = ["IdentityChecks", "beyond_reach"]
+
+
+def beyond_reach(state: TrackerState, f: int, point: np.ndarray, head: np.ndarray) -> float:
+    """How far (m) hand ``f`` at ``point`` (3,) m lies beyond arm's reach of its shoulder (the
+    head at ``head`` (3,) m; the shoulders' offsets and reach of ``state``); 0 for the other
+    features."""
+    if f not in PAIRS[0]:
+        return 0.0
+    a = PAIRS[0].index(f)
+    return max(0.0, float(np.linalg.norm(point - head - state.shoulders[a])) - state.reach[a])
 
 
 class IdentityChecks:
-    """The identity checks of :class:`~hullmocap.tracking.tracker.FeatureTracker` (module docstring)."""
+    """The identity checks (module docstring) on ``state``, the tracker's carried state, with
+    ``config``; ``services`` the tracker's geometry and per-frame calls. Holds nothing of its
+    own: every check reads and updates ``state``. The checks take and return a frame's
+    observations as the tracker has them: ``uv`` (C_tracked, 5, 2) pixels, ``xyz`` (5, 3) m,
+    ``err`` (C_tracked, 5) pixels, ``misses`` (5,) int, ``predicted_xyz`` (5, 3) m."""
 
-    def _fix_reach(self, uv, xyz, err, misses, predicted_xyz):
+    def __init__(self, state: TrackerState, config: TrackingConfig, services: TrackerServices):
+        self.state, self.config, self.services = state, config, services
+
+    def fix_reach(self, uv, xyz, err, misses, predicted_xyz):
         """Relabel the hands (in every camera) when, as labelled, one lies clearly beyond arm's
         reach of its own shoulder and, exchanged, both are within reach: the swap that leaves
         every camera consistent (after hands crossed), which the geometry cannot see.
         Shoulders follow the head at their init-pose offsets. Returns uv, xyz, err, misses
-        (exchanged where relabelled); ``predicted_xyz`` (5, 3) is exchanged in place.
-        Shared with the reference tracker."""
+        (exchanged where relabelled); ``predicted_xyz`` (5, 3) is exchanged in place."""
         i, j = PAIRS[0]
         head, hand_i, hand_j = xyz[[0, i, j]].tolist()            # scalar: three points
         if not all(map(math.isfinite, head + hand_i + hand_j)):
@@ -42,11 +67,11 @@ class IdentityChecks:
         if max(math.dist(hand_j, [h + o for h, o in zip(head, si)]) - ri,
                math.dist(hand_i, [h + o for h, o in zip(head, sj)]) - rj) > 0:
             return uv, xyz, err, misses
-        return self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
+        return self.relabel(uv, xyz, err, misses, predicted_xyz, i, j)
 
-    def _fix_feet(self, uv, xyz, err, misses, predicted_xyz):
+    def fix_feet(self, uv, xyz, err, misses, predicted_xyz):
         """The feet's checks the geometry of one frame cannot make. A foot triangulated above
-        knee height, or a hand far beyond arm's reach (after ``_fix_reach``), is on a wrong blob
+        knee height, or a hand far beyond arm's reach (after ``fix_reach``), is on a wrong blob
         (counted as a silhouette miss, so that the camera that strays from the prediction is
         re-detected). Feet labelled the wrong way round along the
         body's lateral axis (the init pose's hand-to-hand direction; the person keeps roughly
@@ -54,25 +79,25 @@ class IdentityChecks:
         unless one is raised more than ``feet_order_raised_m`` above the init pose's feet: a
         raised foot crosses the midline (a kick, a crossing step; docs/tracking.md, "Why these
         settings").
-        Returns uv, xyz, err, misses; shared with the reference tracker."""
+        Returns uv, xyz, err, misses."""
         i, j = PAIRS[1]
         for f in (i, j):
             if xyz[f, 2] > self.state.foot_top:               # (NaN compares False)
                 misses[f] += 1
         for f in PAIRS[0]:                               # a hand far beyond arm's reach
             if (np.isfinite(xyz[f]).all() and np.isfinite(xyz[0]).all()
-                    and self._beyond_reach(f, xyz[f], xyz[0]) > self.config.reach_swap_m):
+                    and beyond_reach(self.state, f, xyz[f], xyz[0]) > self.config.reach_swap_m):
                 misses[f] += 1
         if (np.isfinite(xyz[[i, j]]).all()
                 and math.dist(xyz[i].tolist(), xyz[j].tolist()) < self.config.feet_apart_m):
             near = [math.dist(xyz[f].tolist(), predicted_xyz[f].tolist()) for f in (i, j)]
             misses[(i, j)[int(near[1] > near[0])]] += 1     # one foot's trackers on the other
-        return self._order_feet(uv, xyz, err, misses, predicted_xyz)
+        return self.order_feet(uv, xyz, err, misses, predicted_xyz)
 
-    def _order_feet(self, uv, xyz, err, misses, predicted_xyz):
+    def order_feet(self, uv, xyz, err, misses, predicted_xyz):
         """Relabel the feet (every camera) when they lie the wrong way round along the lateral
         axis by more than ``feet_order_m``, neither misses a silhouette and neither is raised
-        more than ``feet_order_raised_m`` (:meth:`_fix_feet`). Also applied once more after a
+        more than ``feet_order_raised_m`` (:meth:`fix_feet`). Also applied once more after a
         foot's re-detection, whose pairing of blobs across the cameras can exchange them.
         Returns uv, xyz, err, misses."""
         i, j = PAIRS[1]
@@ -85,16 +110,15 @@ class IdentityChecks:
         raised = max(xyz[i, 2], xyz[j, 2]) - self.state.feet_z0
         if raised > self.config.feet_order_raised_m:    # a raised foot may cross: its order tells nothing
             return uv, xyz, err, misses
-        return self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
+        return self.relabel(uv, xyz, err, misses, predicted_xyz, i, j)
 
-    def _fix_hands_window(self, uv, xyz, err, predicted_xyz):
+    def fix_hands_window(self, uv, xyz, err, predicted_xyz):
         """Decide the hands' labelling over the frames they were close: when they came closer
         than ``hands_close_m``, their positions and velocities were kept; once they have been
         ``hands_apart_m`` apart for 3 triangulated frames, the two ways of joining those states
         to the present ones (as labelled, or exchanged) are compared by the integrated squared
         acceleration of the cubic joining each hand's two states; the exchange is made (every
-        camera) when it is ``hands_window_gain`` times smoother. Shared with the reference
-        tracker."""
+        camera) when it is ``hands_window_gain`` times smoother. Returns uv, xyz, err."""
         cfg = self.config
         i, j = PAIRS[0]
         hands = xyz[[i, j]]
@@ -131,10 +155,10 @@ class IdentityChecks:
         if crossed * cfg.hands_window_gain < same:
             hist.clear()
             misses = np.zeros(len(FEATURE_NAMES), int)
-            uv, xyz, err, _ = self._relabel(uv, xyz, err, misses, predicted_xyz, i, j)
+            uv, xyz, err, _ = self.relabel(uv, xyz, err, misses, predicted_xyz, i, j)
         return uv, xyz, err
 
-    def _relabel(self, uv, xyz, err, misses, predicted_xyz, i, j):
+    def relabel(self, uv, xyz, err, misses, predicted_xyz, i, j):
         """Exchange features ``i`` and ``j`` in every camera (their colours stay), and in the
         predictions and the skin audit's trusted positions (in place); returns uv, xyz, err,
         misses exchanged."""
@@ -147,18 +171,17 @@ class IdentityChecks:
                  if self.state.trusted is not None else ())
         for a in (self.state.xyz, self.state.xyz_velocity, predicted_xyz) + audit:
             a[[i, j]] = a[[j, i]]                                 # the predictions follow
-        self._pred_uv = {}
+        self.services.forget_predicted_uv()
         return uv[:, order], xyz[order], err[:, order], misses[order]
 
-
-    def _fix_head(self, predicted_xyz) -> bool:
+    def fix_head(self, predicted_xyz) -> bool:
         """A hand's tracker on the face, the head's elsewhere (drawn onto a hand, or lost),
         in one camera: the two are exchanged there (colours kept). Where the face is: the head
         stands over the feet as in the init pose (its horizontal offset from the feet's midpoint
         and its height then), projected into each camera; a hand's tracker within
         ``head_fix_near`` of the head's initial size from there while the head's tracker is
         farther than ``head_fix_far`` of it (or lost) is on the face. Returns whether anything
-        was exchanged. Shared with the reference tracker."""
+        was exchanged."""
         cfg = self.config
         if not cfg.head_fix:
             return False
@@ -169,7 +192,7 @@ class IdentityChecks:
         changed = False
         for k, c in enumerate(self.state.cameras):
             tr = self.state.tracks[k]
-            a = self._geo.project(c, anchor[None])[0]
+            a = self.services.geometry.project(c, anchor[None])[0]
             size = float(max(tr[0].size0))
             if not np.isfinite(a).all() or size <= 0:
                 continue
@@ -189,12 +212,11 @@ class IdentityChecks:
             changed = True
         return changed
 
-    def _split_masks(self, k: int, mask8) -> dict:
+    def split_masks(self, k: int, mask8) -> dict:
         """The hands' silhouettes for this frame's steps in tracked camera ``k`` while their
         search windows overlap (hands passing each other, held close): each hand's ``mask8``
         (H, W) uint8 cut to its side of the bisector of the two hands' predicted centres, so
-        that neither CAMShift window grows over both hands. {feature: mask}; empty otherwise.
-        Shared with the reference tracker."""
+        that neither CAMShift window grows over both hands. {feature: mask}; empty otherwise."""
         if not self.config.split_hands:
             return {}
         i, j = PAIRS[0]
@@ -222,15 +244,14 @@ class IdentityChecks:
             out[f] = m
         return out
 
-    def _one_blob(self, k: int, image, mask8, predicted_xyz) -> None:
+    def one_blob(self, k: int, image, mask8, predicted_xyz) -> None:
         """A hand's window that CAMShift grew over two separate skin blobs (the hands held
         close: the window takes both and the other hand's tracker finds no blob of its own) is
         shrunk to one: the blob nearer this hand's predicted position than the other hand's.
         Looked at only while both hands move less than ``split_speed_m`` per frame (hands
-        crossing at speed are the window decision's, :meth:`_fix_hands_window`), where the
+        crossing at speed are the window decision's, :meth:`fix_hands_window`), where the
         window is ``split_growth`` times its initial area and the other hand's prediction
-        projects within a window's size of it (else the blobs are parts of one hand). Shared
-        with the reference tracker."""
+        projects within a window's size of it (else the blobs are parts of one hand)."""
         cfg = self.config
         tracks = self.state.tracks[k]
         speed = np.linalg.norm(self.state.xyz_velocity[list(PAIRS[0])], axis=1)
@@ -241,7 +262,7 @@ class IdentityChecks:
             x, y, w, h = t.window
             if t.lost or w * h < cfg.split_growth * t.size0[0] * t.size0[1]:
                 continue
-            proj = self._predicted_uv(k, predicted_xyz)
+            proj = self.services.predicted_uv(k, predicted_xyz)
             own, other = proj[i], proj[PAIRS[0][1 - a]]
             if not (np.isfinite(own).all() and np.isfinite(other).all()
                     and abs(other[0] - x - w / 2) <= w and abs(other[1] - y - h / 2) <= h):
@@ -268,8 +289,7 @@ class IdentityChecks:
             t.window = (x + bx, y + by, bw, bh)
             t.centre = cents[b]
 
-
-    def _fix_swaps(self, uv, xyz, err, misses, predicted_xyz) -> bool:
+    def fix_swaps(self, uv, xyz, err, misses, predicted_xyz) -> bool:
         """Exchange a left/right pair's trackers in one camera when that makes the pair
         consistent again: as found, the pair reprojects badly, leaves a silhouette or jumps
         away from its 3D prediction, and exchanged it fits much better. (Reprojection alone
@@ -327,16 +347,16 @@ class IdentityChecks:
         beyond arm's reach (hands; both in pixels at jump_px_per_m); seen once, the distance of
         its prediction from the ray; unseen, 1000."""
         cfg = self.config
-        pts, err, misses = self._geo.check(np.ascontiguousarray(uv[:, [i, j]]), self._masks)
+        pts, err, misses = self.services.triangulate_and_check(np.ascontiguousarray(uv[:, [i, j]]))
         total = 0.0
         for a, f in enumerate((i, j)):
             seen = np.flatnonzero(np.isfinite(uv[:, f, 0]))
             if np.isfinite(pts[a]).all():
                 total += (float(np.nanmax(err[:, a])) + MISSED_SILHOUETTE_PX * int(misses[a])
                           + cfg.jump_px_per_m * (float(np.linalg.norm(pts[a] - predicted_xyz[f]))
-                                                 + self._beyond_reach(f, pts[a], predicted_xyz[0])))
+                                                 + beyond_reach(self.state, f, pts[a], predicted_xyz[0])))
             elif len(seen) == 1:
-                cam = self.sub[int(seen[0])]
+                cam = self.services.sub[int(seen[0])]
                 ray = cam.rays(uv[seen[0], f][None])[0]
                 off = predicted_xyz[f] - cam.center
                 total += cfg.jump_px_per_m * float(np.linalg.norm(off - (off @ ray) * ray))
@@ -344,19 +364,11 @@ class IdentityChecks:
                 total += 1000.0
         return total
 
-    def _beyond_reach(self, f, point, head) -> float:
-        """How far (m) hand ``f`` at ``point`` lies beyond arm's reach of its shoulder (the
-        head at ``head``); 0 for the other features."""
-        if f not in PAIRS[0]:
-            return 0.0
-        a = PAIRS[0].index(f)
-        return max(0.0, float(np.linalg.norm(point - head - self.state.shoulders[a])) - self.state.reach[a])
-
     def _pair_score(self, uv, i, j, predicted_xyz) -> float:
         """How badly a left/right pair fits: worst reprojection error (pixels), 25 pixels per
         camera whose silhouette misses a point, and its worst 3D distance from the prediction,
         in pixels at ``jump_px_per_m``."""
-        pts, err, misses = self._geo.check(np.ascontiguousarray(uv[:, [i, j]]), self._masks)
+        pts, err, misses = self.services.triangulate_and_check(np.ascontiguousarray(uv[:, [i, j]]))
         if not np.all(np.isfinite(pts)):
             return np.inf
         jump = float(np.max(np.linalg.norm(pts - predicted_xyz[[i, j]], axis=1)))

@@ -1,8 +1,9 @@
-"""Re-detection of lost feature trackers (:class:`hullmocap.tracking.tracker.FeatureTracker`): the
+"""Re-detection of lost feature trackers (:class:`Redetection`, a component of
+:class:`hullmocap.tracking.tracker.FeatureTracker` and of the reference tracker): the
 silhouette's skin blobs as candidates, scored by triangulating each with the other cameras'
 observations (reprojection, silhouettes, plausibility, distance from the prediction); a foot
-lost in both front views re-detected in both at once. A mixin: the methods work on the
-tracker's state; not a hot path, shared with the reference tracker.
+lost in both front views re-detected in both at once. Not a hot path. :func:`take_blob` puts a
+track on a blob (the skin audit re-seeds trackers with it too).
 """
 
 from __future__ import annotations
@@ -22,15 +23,35 @@ from .common import (
     reacquire_limit,
     window_overlap,
 )
-from .state import Track
+from .config import TrackingConfig
+from .services import TrackerServices
+from .state import Track, TrackerState
+
+__all__ = ["Redetection", "take_blob"]
+
+
+def take_blob(t: Track, box, centre) -> None:
+    """Track ``t`` onto a blob: its window ``box`` (x, y, w, h) pixels, its centre ``centre``
+    (2,) pixels, at rest, not lost."""
+    t.window = tuple(int(v) for v in box)
+    t.centre = np.array(centre, float)
+    t.velocity = np.zeros(2)
+    t.lost = False
+    t.lost_frames = 0
 
 
 class Redetection:
-    """The re-detection of :class:`~hullmocap.tracking.tracker.FeatureTracker` (module docstring)."""
+    """The re-detection (module docstring) of the lost trackers of ``state``, the tracker's
+    carried state, with ``config``; ``services`` the tracker's geometry and per-frame calls
+    (a candidate's check is the backend's :meth:`~hullmocap.tracking.services.TrackerServices.check_candidates`).
+    Holds nothing of its own."""
 
-    # -- re-detection (not a hot path; shared with the reference tracker) -------------------
-    def _redetect(self, hsv_of, masks, predicted_xyz, reinit) -> bool:
-        """Re-detect every lost tracker (``hsv_of(k)``: tracked camera k's image in HSV): where
+    def __init__(self, state: TrackerState, config: TrackingConfig, services: TrackerServices):
+        self.state, self.config, self.services = state, config, services
+
+    def redetect(self, hsv_of, masks, predicted_xyz, reinit) -> bool:
+        """Re-detect every lost tracker (``hsv_of(k)``: tracked camera k's image in HSV;
+        ``masks``: the frame's silhouettes, every camera's; ``predicted_xyz`` (5, 3) m): where
         some camera still tracks the feature, in each lost camera against those observations
         (:meth:`_reacquire`); where none does, in two cameras at once (:meth:`_reacquire_joint`),
         so that no camera's guess from the prediction alone decides. Flags ``reinit`` (5,) in
@@ -61,8 +82,8 @@ class Redetection:
         t = self.state.tracks[k][i]
         taken = [o.window for o in self.state.tracks[k] if o is not t and not o.lost]
         boxes, centres = [], []
-        box = self._silhouette_box(mask)   # blobs lie in the silhouette: its box only (the
-        if box is not None:            # back-projection and labelling of a 320x240 image, 8x less)
+        box = self.services.silhouette_box(mask)   # blobs lie in the silhouette: its box only
+        if box is not None:       # (the back-projection and labelling of a 320x240 image, 8x less)
             x0, y0, x1, y1 = box
             bp = cv2.calcBackProject([np.ascontiguousarray(hsv[y0:y1, x0:x1])], [0, 1], t.hist, HIST_RANGES, 1)
             blobs = ((bp > SKIN_BACKPROJECTION) & mask[y0:y1, x0:x1]).astype(np.uint8)
@@ -80,12 +101,6 @@ class Redetection:
             boxes.append(tuple(self.state.tracks[k][partner].window))
             centres.append(self.state.tracks[k][partner].centre)
         return boxes, np.array(centres, float).reshape(-1, 2)
-
-    def _check_candidates(self, uv):
-        """Candidate observations ``uv`` (C_tracked, N, 2): triangulated (N, 3), the worst
-        reprojection error over the views (N,), silhouette misses (N,)."""
-        X, err, miss = self._geo.check(uv, self._masks)
-        return X, np.where(np.isnan(err), -np.inf, err).max(axis=0), miss
 
     def _implausible(self, i, X, head) -> np.ndarray:
         """A penalty (pixels) per candidate position ``X`` (N, 3) of feature ``i``: a foot above
@@ -106,13 +121,6 @@ class Redetection:
                      + trust * self.config.jump_px_per_m * np.linalg.norm(X - predicted_xyz[i], axis=1))
         return np.where(np.isfinite(score), score, np.inf)
 
-    def _take(self, t: Track, box, centre) -> None:
-        t.window = tuple(int(v) for v in box)
-        t.centre = np.array(centre, float)
-        t.velocity = np.zeros(2)
-        t.lost = False
-        t.lost_frames = 0
-
     def _reacquire(self, k, i, hsv, mask, predicted_xyz) -> bool:
         """Re-detect feature ``i`` in tracked camera ``k``: the candidate blob that, with the
         other cameras' observations of the feature, triangulates inside every silhouette, where
@@ -130,12 +138,12 @@ class Redetection:
             uv[k] = cents
             for kk in others:
                 uv[kk] = self.state.tracks[kk][i].centre
-            score = self._score(i, *self._check_candidates(uv), predicted_xyz, trust)
+            score = self._score(i, *self.services.check_candidates(uv), predicted_xyz, trust)
             b = int(np.argmin(score))
             if score[b] < limit:
                 best = b
         elif len(cents):
-            target = self.sub[k].project(predicted_xyz[i][None])[0]
+            target = self.services.sub[k].project(predicted_xyz[i][None])[0]
             if np.all(np.isfinite(target)):
                 d = np.linalg.norm(cents - target, axis=1)
                 b = int(np.argmin(d))
@@ -144,7 +152,7 @@ class Redetection:
         if best is None:
             t.lost_frames += 1
             return False
-        self._take(t, boxes[best], cents[best])
+        take_blob(t, boxes[best], cents[best])
         return True
 
     def _reacquire_joint(self, ks, i, hsv_of, masks, predicted_xyz) -> bool:
@@ -160,14 +168,14 @@ class Redetection:
             uv = np.full((len(self.state.cameras), len(c0) * len(c1), 2), np.nan)
             uv[k0] = np.repeat(c0, len(c1), axis=0)
             uv[k1] = np.tile(c1, (len(c0), 1))
-            score = self._score(i, *self._check_candidates(uv), predicted_xyz,
+            score = self._score(i, *self.services.check_candidates(uv), predicted_xyz,
                                 prediction_trust(lost_frames))
             if i in FOOT_PARTNER and not (self.state.tracks[k0][FOOT_PARTNER[i]].lost or self.state.tracks[k1][FOOT_PARTNER[i]].lost):
                 score[-1] = np.inf           # the partner's blob in both: the partner itself
             b = int(np.argmin(score))
             if score[b] < reacquire_limit(self.config.reacquire_px, lost_frames):
-                self._take(t0, b0[b // len(c1)], c0[b // len(c1)])
-                self._take(t1, b1[b % len(c1)], c1[b % len(c1)])
+                take_blob(t0, b0[b // len(c1)], c0[b // len(c1)])
+                take_blob(t1, b1[b % len(c1)], c1[b % len(c1)])
                 return True
         t0.lost_frames += 1
         t1.lost_frames += 1

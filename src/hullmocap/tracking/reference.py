@@ -1,15 +1,18 @@
-"""The tracker's per-frame code as it was before it was optimized: the oracle the tests hold the
-fast :class:`hullmocap.tracking.tracker.FeatureTracker` to, and the benchmark's baseline.
+"""The tracker's straightforward per-frame code (:class:`ReferenceTracker`, the ``"reference"``
+backend): the oracle the tests hold the fast :class:`hullmocap.tracking.tracker.FeatureTracker`
+to, and the benchmark's baseline.
 
 Plain and obvious: the whole image converted to HSV per camera, the silhouettes dilated whole,
 every consistency check through :class:`hullmocap.camera.model.Rig`'s ``project`` and
 ``triangulate``. Initialization is shared with the fast tracker (``ReferenceTracker.start``);
 the hot per-frame methods are overridden here (the trackers' steps, merges, the silhouette
-test, triangulation, dropping and re-detecting trackers), so none of the fast path runs there.
-The decisions that are not hot are shared, one piece of semantics in one place: the swap checks
-(``FeatureTracker._fix_swaps``, ``_fix_reach``) and the bookkeeping after the last
-triangulation (``_finish``). Same results as the fast tracker up to floating-point rounding
-(``tests/test_tracking.py``).
+test, triangulation, dropping trackers, and the check of re-detection candidates, which the
+re-detection component calls back through the tracker as its
+:class:`~hullmocap.tracking.services.TrackerServices`), so none of the fast path runs there.
+The decisions that are not hot are shared, one piece of semantics in one place: the
+components (``tracker.identity``, the swap and reach checks; ``tracker.redetection``;
+``tracker.audit``) and the bookkeeping after the last triangulation (``_finish``). Same
+results as the fast tracker up to floating-point rounding (``tests/test_tracking.py``).
 """
 
 from __future__ import annotations
@@ -36,45 +39,45 @@ class ReferenceTracker(FeatureTracker):
         reinit = np.zeros(len(FEATURE_NAMES), bool)
         predicted_xyz = self.state.xyz + self.state.xyz_velocity
         self._inside = [cv2.dilate(m.view(np.uint8), _DILATE) for m in masks]
-        self._masks, self._pred_uv = masks, {}     # for the shared swap checks
+        self._masks, self._pred_uv = masks, {}     # for the shared components' calls
         hsvs = []
         for k, c in enumerate(self.state.cameras):
             hsv = cv2.cvtColor(images[c], cv2.COLOR_BGR2HSV)
             hsvs.append(hsv)
             mask8 = masks[c].view(np.uint8)
-            split = self._split_masks(k, mask8)                      # shared
+            split = self.identity.split_masks(k, mask8)                      # shared
             for i, t in enumerate(self.state.tracks[k]):
                 if not t.lost:
                     self._step(t, hsv, split.get(i, mask8))
-            self._one_blob(k, images[c], mask8, predicted_xyz)      # shared
+            self.identity.one_blob(k, images[c], mask8, predicted_xyz)      # shared
             self._resolve_merges(k, predicted_xyz)
-        uv = self._uv()
+        uv = self.state.centres()
         xyz = self.sub.triangulate(uv, refine=False)
         misses = self._misses_where_finite(xyz)
         err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
-        if self._fix_swaps(uv, xyz, err, misses, predicted_xyz):
-            uv = self._uv()
+        if self.identity.fix_swaps(uv, xyz, err, misses, predicted_xyz):              # shared
+            uv = self.state.centres()
             xyz = self.sub.triangulate(uv, refine=False)
             misses = self._misses_where_finite(xyz)
             err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
-        uv, xyz, err, misses = self._fix_reach(uv, xyz, err, misses, predicted_xyz)   # shared
-        uv, xyz, err, misses = self._fix_feet(uv, xyz, err, misses, predicted_xyz)    # shared
-        if self._fix_head(predicted_xyz):                                              # shared
-            uv = self._uv()
+        uv, xyz, err, misses = self.identity.fix_reach(uv, xyz, err, misses, predicted_xyz)   # shared
+        uv, xyz, err, misses = self.identity.fix_feet(uv, xyz, err, misses, predicted_xyz)    # shared
+        if self.identity.fix_head(predicted_xyz):                                              # shared
+            uv = self.state.centres()
             xyz = self.sub.triangulate(uv, refine=False)
             misses = self._misses_where_finite(xyz)
             err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
         dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
-        lost_any = self._redetect(lambda k: hsvs[k], masks, predicted_xyz, reinit)   # shared
+        lost_any = self.redetection.redetect(lambda k: hsvs[k], masks, predicted_xyz, reinit)   # shared
         if lost_any or dropped:
-            uv = self._uv()
+            uv = self.state.centres()
             xyz = self.sub.triangulate(uv, refine=False)
             err = self.sub.reprojection_error(np.nan_to_num(xyz), uv)
             if reinit[list(PAIRS[1])].any():                                       # shared
-                uv, xyz, err, _ = self._order_feet(uv, xyz, err, np.zeros(len(FEATURE_NAMES), int),
-                                                   predicted_xyz)
+                uv, xyz, err, _ = self.identity.order_feet(uv, xyz, err, np.zeros(len(FEATURE_NAMES), int),
+                                                           predicted_xyz)
         if self.config.audit:
-            uv, xyz, err = self._audit(images, masks, uv, xyz, err, reinit)             # shared
+            uv, xyz, err = self.audit.run(images, masks, uv, xyz, err, reinit)             # shared
         return self._finish(uv, xyz, err, reinit, predicted_xyz)   # shared with the fast one
 
     def _misses(self, points: np.ndarray) -> np.ndarray:
@@ -151,7 +154,7 @@ class ReferenceTracker(FeatureTracker):
                 db = np.linalg.norm(proj[j] - b.centre)
                 (a if da > db else b).lost = True
 
-    def _check_candidates(self, uv):
+    def check_candidates(self, uv):
         """Candidate observations ``uv`` (C_tracked, N, 2) one by one through the rig:
         triangulated (N, 3), worst reprojection error (N,), silhouette misses (N,)."""
         n = uv.shape[1]

@@ -1,14 +1,17 @@
 """The feature tracker's state: one camera's tracker of one feature (:class:`Track`) and all
 the tracker carries from frame to frame (:class:`TrackerState`), shared by the feature
-tracker (:mod:`hullmocap.tracking.tracker`), its parts (:mod:`~hullmocap.tracking.identity`,
-:mod:`~hullmocap.tracking.redetect`, :mod:`~hullmocap.tracking.audit`) and the reference
-tracker (:mod:`~hullmocap.tracking.reference`). It imports none of them."""
+tracker (:mod:`hullmocap.tracking.tracker`), its components (:mod:`~hullmocap.tracking.identity`,
+:mod:`~hullmocap.tracking.redetect`, :mod:`~hullmocap.tracking.audit`, each holding the one
+state object) and the reference tracker (:mod:`~hullmocap.tracking.reference`). It imports
+none of them."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from hullmocap.skeleton.joints import FEATURE_NAMES
 
 __all__ = ["Track", "TrackerState"]
 
@@ -85,3 +88,12 @@ class TrackerState:
     trusted_at: np.ndarray | None = None
     audit_frame: int = 0
     audited_at: int = 0
+
+    def centres(self) -> np.ndarray:
+        """The tracked centres (C_tracked, 5, 2) pixels, NaN where lost."""
+        uv = np.full((len(self.tracks), len(FEATURE_NAMES), 2), np.nan)
+        for k, tracks in enumerate(self.tracks):
+            for i, t in enumerate(tracks):
+                if not t.lost:
+                    uv[k, i] = t.centre
+        return uv

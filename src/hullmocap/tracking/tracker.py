@@ -9,12 +9,16 @@ reprojection error (pixels) is the feature's confidence. Paper mode tracks in th
 only; ``mode="all"`` tracks in every camera.
 
 Failures (lost, merged, swapped in one camera or in all, a hand's tracker on the face, states
-wrong but consistent in the front pair) are handled by three mixins of
-:class:`FeatureTracker`: :mod:`hullmocap.tracking.identity` (the identity checks),
-:mod:`hullmocap.tracking.redetect` (re-detection) and :mod:`hullmocap.tracking.audit` (the
-skin audit); constants shared by all in :mod:`hullmocap.tracking.common`. Everything the
-tracker carries from frame to frame is one :class:`~hullmocap.tracking.state.TrackerState`
-(``tracker.state``), which the parts read and update; a run's checkpoint writes it
+wrong but consistent in the front pair) are handled by three components the tracker holds and
+calls from :meth:`FeatureTracker.update`: ``identity``
+(:class:`~hullmocap.tracking.identity.IdentityChecks`), ``redetection``
+(:class:`~hullmocap.tracking.redetect.Redetection`) and ``audit``
+(:class:`~hullmocap.tracking.audit.SkinAudit`, the skin audit); constants shared by all in
+:mod:`hullmocap.tracking.common`. Everything the tracker carries from frame to frame is one
+:class:`~hullmocap.tracking.state.TrackerState` (``tracker.state``), which each component is
+given and reads and updates; the tracker is the components'
+:class:`~hullmocap.tracking.services.TrackerServices` (the tracked cameras' geometry and the
+per-frame calls a backend implements its own way). A run's checkpoint writes the state
 (:meth:`FeatureTracker.checkpoint_state`). In the pipeline the
 skeleton fit guides the trackers (:meth:`FeatureTracker.follow_body`). The hot parts are numba
 kernels (:mod:`hullmocap.tracking.camshift`, :mod:`hullmocap.tracking.geometry`), each tested
@@ -91,29 +95,50 @@ def skin_histogram(hsv: np.ndarray, region: np.ndarray, config: TrackingConfig):
     return hist, inside
 
 
-class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
+class FeatureTracker:
     """Tracks the five features through a capture; build with :meth:`start`, then call
-    :meth:`update` once per frame with that frame's images and silhouettes (all cameras)."""
+    :meth:`update` once per frame with that frame's images and silhouettes (all cameras).
 
-    def __init__(self, rig: Rig, cameras: list[int], tracks: list[list[Track]], xyz: np.ndarray,
-                 config: TrackingConfig, front: list[int] | None = None):
-        self.rig, self.config = rig, config
-        shoulders, reach = _arm_reach(xyz, config.reach_margin)
-        lateral, foot_top = _body_axes(xyz, config.foot_max_height)
-        self.state = TrackerState(
-            cameras, list(front) if front is not None else list(cameras[:2]), tracks, xyz.copy(),
-            np.zeros_like(xyz), shoulders, reach, lateral, lateral.copy(), foot_top,
-            float(xyz[3:5, 2].mean()), xyz[0, :2] - xyz[3:5, :2].mean(axis=0), float(xyz[0, 2]))
-        self.sub = rig.subset(cameras)
-        self._geo = RigGeometry(rig, cameras)
-        # rebuilt on demand: all cameras' geometry, skin tables per camera (SkinAudit)
-        self._geo_all: RigGeometry | None = None
-        self._skin_tables: dict = {}
+    Made from ``rig`` (every camera), ``state`` (the tracker's whole carried state, held for
+    its life: its components hold the same object) and ``config``. Attributes: ``sub`` the
+    tracked cameras' :class:`~hullmocap.camera.model.Rig`, ``geometry`` their
+    :class:`~hullmocap.tracking.geometry.RigGeometry`; the components ``identity``,
+    ``redetection``, ``audit`` (module docstring), each made with the state, the configuration
+    and this tracker as its :class:`~hullmocap.tracking.services.TrackerServices`."""
+
+    def __init__(self, rig: Rig, state: TrackerState, config: TrackingConfig):
+        self.rig, self.config, self._state = rig, config, state
+        self.sub = rig.subset(state.cameras)
+        self.geometry = RigGeometry(rig, state.cameras)
+        self.identity = IdentityChecks(state, config, self)
+        self.redetection = Redetection(state, config, self)
+        self.audit = SkinAudit(state, config, rig, self)
         # per frame (set at the start of update): silhouettes, projected predictions, boxes
         self._masks = None
         self._pred_uv: dict = {}
         self._boxes: dict = {}
         self._boxes_of = None
+
+    @classmethod
+    def from_tracks(cls, rig: Rig, cameras: list[int], tracks: list[list[Track]], xyz: np.ndarray,
+                    config: TrackingConfig, front: list[int] | None = None) -> "FeatureTracker":
+        """The tracker of tracked cameras ``cameras`` (rig indices) with their ``tracks`` (per
+        tracked camera, the five features' :class:`Track`) and the features at ``xyz`` (5, 3) m
+        in the init pose, at rest; ``front`` the front pair (default: the first two cameras).
+        The body's measures (arm's reach, lateral axis, foot height) from that pose."""
+        shoulders, reach = _arm_reach(xyz, config.reach_margin)
+        lateral, foot_top = _body_axes(xyz, config.foot_max_height)
+        state = TrackerState(
+            cameras, list(front) if front is not None else list(cameras[:2]), tracks, xyz.copy(),
+            np.zeros_like(xyz), shoulders, reach, lateral, lateral.copy(), foot_top,
+            float(xyz[3:5, 2].mean()), xyz[0, :2] - xyz[3:5, :2].mean(axis=0), float(xyz[0, 2]))
+        return cls(rig, state, config)
+
+    @property
+    def state(self) -> TrackerState:
+        """Everything the tracker carries from frame to frame (one object for the tracker's
+        life, shared with its components)."""
+        return self._state
 
     @property
     def cameras(self) -> list[int]:
@@ -130,10 +155,10 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         """(5, 3) m: the features' last positions."""
         return self.state.xyz
 
-    #: attributes rebuilt on resume (besides ``state``): the rig and configuration, caches,
-    #: per-frame scratch
-    REBUILT = ("rig", "config", "sub", "_geo", "_geo_all", "_skin_tables", "_masks", "_pred_uv",
-               "_boxes", "_boxes_of", "_inside")
+    #: attributes rebuilt on resume (besides the state): the rig and configuration, the tracked
+    #: cameras' geometry, the components (which hold caches only), per-frame scratch
+    REBUILT = ("rig", "config", "sub", "geometry", "identity", "redetection", "audit", "_masks",
+               "_pred_uv", "_boxes", "_boxes_of", "_inside")
     #: a track's fields carried (its back-projection table is rebuilt from its histogram)
     TRACK_FIELDS = ("hist", "window", "centre", "velocity", "mass0", "lost", "size0", "lost_frames")
 
@@ -141,7 +166,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         """:attr:`state` as plain data: every field of :class:`TrackerState`, ``tracks`` as per
         tracked camera a list of five dicts of :attr:`TRACK_FIELDS`.
         :meth:`from_checkpoint_state` builds the tracker again from it."""
-        check_state_fields(self, ("state",), self.REBUILT)
+        check_state_fields(self, ("_state",), self.REBUILT)
         state = {f.name: getattr(self.state, f.name) for f in fields(TrackerState)}
         state["tracks"] = [[{f: getattr(t, f) for f in self.TRACK_FIELDS} for t in cam] for cam in self.tracks]
         return state
@@ -151,9 +176,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         """The tracker of :meth:`checkpoint_state`'s ``state``, on ``rig`` with ``config``
         (those it was made with)."""
         state = {**state, "tracks": [[Track(**t) for t in cam] for cam in state["tracks"]]}
-        tracker = cls(rig, state["cameras"], state["tracks"], state["xyz"], config, front=state["front"])
-        tracker.state = TrackerState(**state)
-        return tracker
+        return cls(rig, TrackerState(**state), config)
 
     # -- initialization -----------------------------------------------------------------------
     @classmethod
@@ -180,7 +203,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
                 per_cam[c] = cls._tracks_from_projection(rig[c], hsv, masks[c], xyz, per_cam[front[0]],
                                                          rig[front[0]], config)
             cameras = list(range(len(rig)))
-        return cls(rig, cameras, [per_cam[c] for c in cameras], xyz, config, front=list(front))
+        return cls.from_tracks(rig, cameras, [per_cam[c] for c in cameras], xyz, config, front=list(front))
 
     @staticmethod
     def _track_from_region(hsv, region, config) -> Track:
@@ -231,22 +254,22 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         self._pred_uv = {}                  # the prediction projected, per tracked camera, on demand
         for k, c in enumerate(self.state.cameras):
             image, mask8 = images[c], masks[c].view(np.uint8)
-            split = self._split_masks(k, mask8)
+            split = self.identity.split_masks(k, mask8)
             for i, t in enumerate(self.state.tracks[k]):
                 if not t.lost:
                     self._step(t, image, split.get(i, mask8))
-            self._one_blob(k, image, mask8, predicted_xyz)
+            self.identity.one_blob(k, image, mask8, predicted_xyz)
             self._resolve_merges(k, predicted_xyz)
-        uv = self._uv()
-        xyz, err, misses = self._triangulate_and_check(uv)
-        if self._fix_swaps(uv, xyz, err, misses, predicted_xyz):
-            uv = self._uv()
-            xyz, err, misses = self._triangulate_and_check(uv)
-        uv, xyz, err, misses = self._fix_reach(uv, xyz, err, misses, predicted_xyz)
-        uv, xyz, err, misses = self._fix_feet(uv, xyz, err, misses, predicted_xyz)
-        if self._fix_head(predicted_xyz):
-            uv = self._uv()
-            xyz, err, misses = self._triangulate_and_check(uv)
+        uv = self.state.centres()
+        xyz, err, misses = self.triangulate_and_check(uv)
+        if self.identity.fix_swaps(uv, xyz, err, misses, predicted_xyz):
+            uv = self.state.centres()
+            xyz, err, misses = self.triangulate_and_check(uv)
+        uv, xyz, err, misses = self.identity.fix_reach(uv, xyz, err, misses, predicted_xyz)
+        uv, xyz, err, misses = self.identity.fix_feet(uv, xyz, err, misses, predicted_xyz)
+        if self.identity.fix_head(predicted_xyz):
+            uv = self.state.centres()
+            xyz, err, misses = self.triangulate_and_check(uv)
         dropped = self._drop_inconsistent(uv, misses, predicted_xyz)
         hsvs = {}
 
@@ -254,21 +277,21 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
             if k not in hsvs:                # (what re-detection looks at; zeros elsewhere)
                 image = images[self.state.cameras[k]]
                 hsvs[k] = np.zeros_like(image)
-                box = self._silhouette_box(masks[self.state.cameras[k]])
+                box = self.silhouette_box(masks[self.state.cameras[k]])
                 if box is not None:
                     x0, y0, x1, y1 = box
                     hsvs[k][y0:y1, x0:x1] = cv2.cvtColor(np.ascontiguousarray(image[y0:y1, x0:x1]),
                                                          cv2.COLOR_BGR2HSV)
             return hsvs[k]
-        lost_any = self._redetect(hsv_of, masks, predicted_xyz, reinit)
+        lost_any = self.redetection.redetect(hsv_of, masks, predicted_xyz, reinit)
         if lost_any or dropped:
-            uv = self._uv()
-            xyz, err, _ = self._triangulate_and_check(uv, silhouettes=False)
+            uv = self.state.centres()
+            xyz, err, _ = self.triangulate_and_check(uv, silhouettes=False)
             if reinit[list(PAIRS[1])].any():            # a re-detected foot: its order again
-                uv, xyz, err, _ = self._order_feet(uv, xyz, err, np.zeros(len(FEATURE_NAMES), int),
-                                                   predicted_xyz)
+                uv, xyz, err, _ = self.identity.order_feet(uv, xyz, err, np.zeros(len(FEATURE_NAMES), int),
+                                                           predicted_xyz)
         if self.config.audit:
-            uv, xyz, err = self._audit(images, masks, uv, xyz, err, reinit)
+            uv, xyz, err = self.audit.run(images, masks, uv, xyz, err, reinit)
         return self._finish(uv, xyz, err, reinit, predicted_xyz)
 
     def reset(self, images, masks, decompositions) -> FrameFeatures:
@@ -305,22 +328,12 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         self.state.hand_hist, self.state.hands_entry, self.state.hands_apart = [], None, 0
         self.state.trusted = None                  # the skin audit trusts the new positions
         self._pred_uv = {}
-        tracked = self._uv()
+        tracked = self.state.centres()
         err = self.sub.reprojection_error(xyz, tracked)               # (C_tracked, 5) pixels
         full_uv = np.full((len(self.rig), len(FEATURE_NAMES), 2), np.nan)
         full_uv[self.state.cameras] = tracked
         return FrameFeatures(xyz.copy(), full_uv, np.sqrt(np.nanmean(err ** 2, axis=0)), moved,
                              np.zeros(len(FEATURE_NAMES), bool))
-
-    def _silhouette_box(self, mask: np.ndarray):
-        """:func:`mask_box` of one of this frame's silhouettes, computed once per frame (the
-        re-detection asks for it per lost feature)."""
-        if self._boxes_of is not self._masks:
-            self._boxes, self._boxes_of = {}, self._masks
-        key = id(mask)
-        if key not in self._boxes:
-            self._boxes[key] = mask_box(mask)
-        return self._boxes[key]
 
     def relocate(self, i: int, point: np.ndarray) -> None:
         """Feature ``i`` is at ``point`` (3,) metres by another measurement (the skeleton fit's
@@ -333,7 +346,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         self.state.xyz[i], self.state.xyz_velocity[i] = point, 0.0
         for k, c in enumerate(self.state.cameras):
             t = self.state.tracks[k][i]
-            uv = self._geo.project(c, point[None])[0]
+            uv = self.geometry.project(c, point[None])[0]
             if not t.lost and not (np.linalg.norm(t.centre - uv) <= self.config.reacquire_px / 2):
                 t.lost = True
 
@@ -371,7 +384,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         triangulation ``xyz`` (5, 3) and reprojection errors ``err`` (C_tracked, 5): positions
         of the features not triangulated, confidence, and the prediction's state. Shared with
         the reference tracker (not a hot path)."""
-        uv, xyz, err = self._fix_hands_window(uv, xyz, err, predicted_xyz)
+        uv, xyz, err = self.identity.fix_hands_window(uv, xyz, err, predicted_xyz)
         seen = np.isfinite(uv[..., 0])
         n_seen = seen.sum(axis=0)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -396,32 +409,45 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         full_uv[self.state.cameras] = uv
         return FrameFeatures(xyz.copy(), full_uv, confidence, reinit, predicted)
 
-    def _triangulate_and_check(self, uv, silhouettes: bool = True):
-        """Triangulate the tracked centres ``uv`` (C_tracked, 5, 2): positions (5, 3) (NaN with
-        fewer than two views), reprojection errors (C_tracked, 5) (NaN where not triangulated
-        or not seen) and, with ``silhouettes``, how many cameras' silhouettes miss each
-        position (5,) (else None)."""
-        return self._geo.check(uv, self._masks if silhouettes else None)
+    # -- the components' services (hullmocap.tracking.services.TrackerServices) ----------------
+    def triangulate_and_check(self, uv, silhouettes: bool = True):
+        """Triangulate observations ``uv`` (C_tracked, N, 2) (the tracked centres, or some of
+        them): positions (N, 3) (NaN with fewer than two views), reprojection errors
+        (C_tracked, N) (NaN where not triangulated or not seen) and, with ``silhouettes``, how
+        many cameras' silhouettes miss each position (N,) (else None)."""
+        return self.geometry.check(uv, self._masks if silhouettes else None)
 
+    def check_candidates(self, uv):
+        """Candidate observations ``uv`` (C_tracked, N, 2): triangulated (N, 3), the worst
+        reprojection error over the views (N,), silhouette misses (N,)."""
+        X, err, miss = self.geometry.check(uv, self._masks)
+        return X, np.where(np.isnan(err), -np.inf, err).max(axis=0), miss
+
+    def predicted_uv(self, k: int, predicted_xyz) -> np.ndarray:
+        """The 3D prediction (5, 3) projected into tracked camera ``k``: (5, 2), once a frame."""
+        if k not in self._pred_uv:
+            self._pred_uv[k] = self.geometry.project(self.state.cameras[k], predicted_xyz)
+        return self._pred_uv[k]
+
+    def forget_predicted_uv(self) -> None:
+        """The prediction changed (features relabelled): :meth:`predicted_uv` projects it anew."""
+        self._pred_uv = {}
+
+    def silhouette_box(self, mask: np.ndarray):
+        """:func:`mask_box` of one of this frame's silhouettes ``mask`` (H, W) bool, computed
+        once per frame (the re-detection asks for it per lost feature)."""
+        if self._boxes_of is not self._masks:
+            self._boxes, self._boxes_of = {}, self._masks
+        key = id(mask)
+        if key not in self._boxes:
+            self._boxes[key] = mask_box(mask)
+        return self._boxes[key]
+
+    # -- per frame, the backend's own -------------------------------------------------------------
     def _misses(self, points: np.ndarray) -> np.ndarray:
         """For each point (N, 3): how many of the rig's cameras see it outside their
         (slightly dilated) silhouette; a point of the body lies inside every one."""
-        return self._geo.misses_of_points(points, self._masks)
-
-    def _predicted_uv(self, k: int, predicted_xyz) -> np.ndarray:
-        """The 3D prediction (5, 3) projected into tracked camera ``k``: (5, 2), once a frame."""
-        if k not in self._pred_uv:
-            self._pred_uv[k] = self._geo.project(self.state.cameras[k], predicted_xyz)
-        return self._pred_uv[k]
-
-    def _uv(self) -> np.ndarray:
-        """Tracked centres (C_tracked, 5, 2), NaN where lost."""
-        uv = np.full((len(self.state.tracks), len(FEATURE_NAMES), 2), np.nan)
-        for k, tracks in enumerate(self.state.tracks):
-            for i, t in enumerate(tracks):
-                if not t.lost:
-                    uv[k, i] = t.centre
-        return uv
+        return self.geometry.misses_of_points(points, self._masks)
 
     def _drop_inconsistent(self, uv, misses, predicted_xyz) -> bool:
         """A feature triangulated outside a silhouette has a tracker on the wrong blob: drop
@@ -429,7 +455,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         Returns whether any tracker was dropped."""
         bad = np.flatnonzero(misses > 0)
         for i in bad:
-            dev = [np.linalg.norm(uv[k, i] - self._predicted_uv(k, predicted_xyz)[i])
+            dev = [np.linalg.norm(uv[k, i] - self.predicted_uv(k, predicted_xyz)[i])
                    if np.isfinite(uv[k, i]).all() else -1 for k in range(len(self.state.cameras))]
             self.state.tracks[int(np.argmax(dev))][i].lost = True
         return len(bad) > 0
@@ -449,7 +475,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
         if x1 - x0 < 2 or y1 - y0 < 2:
             t.lost = True
             return
-        if t.table_of is not t.hist:                   # (histograms move in _fix_swaps)
+        if t.table_of is not t.hist:                   # (histograms move in the identity checks)
             t.table, t.table_of = backprojection_table(t.hist, HIST_RANGES), t.hist
         ix, iy = int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0))
         # HSV and back-projection inside the silhouette (mask is 0/1), CamShift, at most
@@ -476,7 +502,7 @@ class FeatureTracker(IdentityChecks, Redetection, SkinAudit):
                 a, b = tracks[i], tracks[j]
                 if a.lost or b.lost or window_overlap(a.window, b.window) < limit:
                     continue
-                proj = self._predicted_uv(k, predicted_xyz)
+                proj = self.predicted_uv(k, predicted_xyz)
                 da = np.linalg.norm(proj[i] - a.centre)
                 db = np.linalg.norm(proj[j] - b.centre)
                 (a if da > db else b).lost = True
