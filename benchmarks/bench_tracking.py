@@ -4,7 +4,7 @@
                                         [--no-head-fix] [--no-audit]
 
 Times the tracker (:class:`hullmocap.tracking.tracker.FeatureTracker`) against the baseline, the
-straightforward per-frame code it replaced (:class:`hullmocap.tracking.reference.ReferenceTracker`:
+straightforward per-frame code (the ``"reference"`` backend, :class:`hullmocap.tracking.reference.ReferenceTracker`:
 whole-image HSV, OpenCV's CamShift chain per feature, dilated masks, the rig's checked
 projection and triangulation), in one run: both trackers step through the same frames side by
 side (the order alternating), ``--repeats`` passes; printed are the median wall and CPU ms per
@@ -25,9 +25,8 @@ import numpy as np
 from hullmocap.silhouette.model import fit_rig, segment_frame
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.inmemory import RenderedCapture
-from hullmocap.tracking.reference import ReferenceTracker
 from hullmocap.tracking.start import start_tracking
-from hullmocap.tracking.tracker import FeatureTracker, TrackingConfig
+from hullmocap.tracking.tracker import TrackingConfig
 
 
 def main() -> None:
@@ -46,22 +45,18 @@ def main() -> None:
     masks = [segment_frame(models, im) for im in rec.images]
     centre = (np.array(rec.config.volume_min) + np.array(rec.config.volume_max)) / 2
 
-    def start():
+    def start(backend="camshift"):
         return start_tracking(rec.rig, ("cam0", "cam1"), centre, rec.images[0], masks[0],
                               TrackingConfig(mode=args.mode, head_fix=not args.no_head_fix,
-                                             audit=not args.no_audit))
+                                             audit=not args.no_audit), backend=backend)
 
     names = ("optimized", "baseline")
-    classes = (FeatureTracker, ReferenceTracker)
+    backends = ("camshift", "reference")
 
     def run():
         """One pass over the capture with both trackers, frame by frame (the order alternating),
         so that both see the same machine load: wall and CPU ms per frame (2, F), features."""
-        trackers = []
-        for cls in classes:
-            tr = start()
-            tr.__class__ = cls                  # the same start, then that class's per-frame code
-            trackers.append(tr)
+        trackers = [start(b) for b in backends]          # the same start, each its per-frame code
         wall, cpu, xyz = np.zeros((2, len(masks) - 1)), np.zeros((2, len(masks) - 1)), [[], []]
         for f, (im, m) in enumerate(zip(rec.images[1:], masks[1:])):
             for k in ((0, 1) if f % 2 == 0 else (1, 0)):
