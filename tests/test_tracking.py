@@ -482,6 +482,31 @@ def test_skin_points_lie_on_the_head_hands_and_feet(rendered):
     assert len(seen) == len(points) and np.all(support >= 2) and np.sum(support >= 3) >= 5
 
 
+@pytest.mark.parametrize("backend", ["camshift", "reference"])
+def test_the_components_hold_the_trackers_state_and_call_back_its_backend(rendered, monkeypatch, backend):
+    """The identity checks, re-detection and skin audit hold the tracker's one TrackerState
+    (a tracker built from its checkpoint state too) and call back the tracker itself as their
+    services: a lost tracker's re-detection checks its candidates with the backend's own
+    ``check_candidates`` (the reference tracker's, for the reference backend)."""
+    rec, masks, _, _ = _tracker_at_init(rendered)
+    tracker = start_tracking(rec.rig, ("cam0", "cam1"), centre_of(rec), rec.images[0], masks[0],
+                             backend=backend)
+    resumed = type(tracker).from_checkpoint_state(tracker.checkpoint_state(), rec.rig, tracker.config)
+    for tr in (tracker, resumed):
+        for part in (tr.identity, tr.redetection, tr.audit):
+            assert part.state is tr.state and part.config is tr.config and part.services is tr
+    calls = []
+    own = type(tracker).check_candidates
+
+    def counted(self, uv):
+        calls.append(uv.shape)
+        return own(self, uv)
+    monkeypatch.setattr(type(tracker), "check_candidates", counted)
+    tracker.tracks[1][1].lost = True                     # cam1's left hand: re-detected
+    out = tracker.update(rec.images[1], masks[1])
+    assert calls and out.reinitialized[1] and not tracker.tracks[1][1].lost
+
+
 def test_a_restart_gives_the_skin_audit_new_trusted_positions(rendered):
     """After FeatureTracker.reset (the init pose again) the audit trusts the restarted
     positions, not those from before; the hands' relabelling, which exchanges the trusted
