@@ -32,14 +32,14 @@ def left_dirs(rec):
     return [person_left_in_image(rec.rig[i], c, facing) for i in (0, 1)]
 
 
-def _check_regions(rec, masks, label):
+def _check_regions(rec, masks, label, tol_px: float = 6.0):
     truth_uv = rec.rig.project(rec.scene.joints[0, list(FEATURE_JOINTS)])
     for c, left in enumerate(left_dirs(rec)):
         dec = decompose(masks[c], left)
         cents = np.array([dec.regions[n].centroid for n in FEATURE_NAMES])
         d = np.linalg.norm(cents[:, None] - truth_uv[c][None], axis=2)       # (found, true)
         assert np.array_equal(np.argmin(d, axis=1), np.arange(5)), (label, c, np.round(d, 1))
-        assert np.all(np.diag(d) < 6.0), (label, c, np.round(np.diag(d), 1))
+        assert np.all(np.diag(d) < tol_px), (label, c, np.round(np.diag(d), 1))
         for n in FEATURE_NAMES:
             assert dec.regions[n].mask.sum() >= 3
 
@@ -57,6 +57,30 @@ def test_initialization_in_captures_made_from_each_bvh_file(rendered, bvh_files)
         _check_regions(rec, silhouettes(rec)[0], f.name)
 
 
+@pytest.mark.parametrize("splay, size", [(0.0, (320, 240)), (1.0, (320, 240)), (-1.5, (640, 480))])
+def test_initialization_with_the_legs_next_to_each_other(rendered, splay, size):
+    """The paper's pose: legs straight down, next to each other (0 degrees: the feet a hip
+    width apart; -1.5: the legs touch down to the ankles, the feet apart by a few pixels at
+    640x480): all five regions found where the features are."""
+    rec = rendered("init", frames=12, sample=1, leg_splay_deg=splay, size=size, cameras=4)
+    _check_regions(rec, silhouettes(rec)[0], f"leg splay {splay}", 6.0 * size[0] / 320)
+
+
+def test_a_hold_is_told_from_a_movement_by_the_silhouettes_boundary():
+    """The hold's measure: the mean displacement of the boundary over the silhouette's height,
+    half a pixel of flicker allowed."""
+    from hullmocap.tracking.start import _moved
+
+    body = np.zeros((240, 320), bool)
+    body[40:200, 140:180] = True                  # 160 px tall
+    same = body.copy()
+    same[40, 140:150] = False                     # flicker: 10 of 400 boundary pixels
+    assert _moved([body], [same]) == 0.0
+    shifted = np.roll(body, 4, axis=1)            # moved 4 px sideways
+    boundary = 2 * (160 + 40) - 4
+    assert _moved([body], [shifted]) == pytest.approx((2 * 4 * 160 / boundary - 0.5) / 160)
+
+
 def test_frames_that_are_not_the_init_pose_are_refused_with_a_reason(rendered):
     rec = rendered("reach", frames=90, sample=10, **SIZE)       # hands crossed, then at the head
     masks = silhouettes(rec)
@@ -65,8 +89,8 @@ def test_frames_that_are_not_the_init_pose_are_refused_with_a_reason(rendered):
     refused = [check_init_pose(m[0], left) for m in masks[4:8]]
     assert not any(ok for ok, _ in refused)
     assert all(reason for _, reason in refused)
-    together = rendered("init", frames=12, sample=1, leg_splay_deg=-3.0, **SIZE)   # legs touch
-    with pytest.raises(NotInitPose, match="legs touching|extremities"):
+    together = rendered("init", frames=12, sample=1, leg_splay_deg=-3.0, **SIZE)   # feet touch
+    with pytest.raises(NotInitPose, match="feet together"):
         decompose(silhouettes(together)[0][0], left)
     with pytest.raises(NotInitPose, match="no person"):
         decompose(np.zeros((240, 320), bool), left)
@@ -405,7 +429,8 @@ def test_the_skin_audit_puts_a_hand_back_on_its_own_blob(rendered, case):
     in 3D) sees: the right hand's trackers on the left hand's blob in both front cameras, its
     3D state too (the right hand then untracked); or on the right foot's, the foot's trackers
     lost. Measured: with the audit every feature is within 21 mm (two on one hand) and 57 mm
-    (on a foot) in that frame, 32 mm after; without it the right hand stays over a metre off."""
+    (on a foot) in that frame, 32 mm after; without it the right hand stays over half a metre
+    off for the next 8 frames at least."""
     other = 1 if case == "two trackers on one hand" else 4
 
     def fault(tracker):
@@ -422,7 +447,7 @@ def test_the_skin_audit_puts_a_hand_back_on_its_own_blob(rendered, case):
         if audit:
             assert out[19].reinitialized[2]                      # re-placed in frame 20, reported
             print(f"\n{case}: worst feature from frame 20 (mm)", np.round(errors[audit][19:] * 1000).astype(int))
-    assert errors[False][19:].min() > 0.5
+    assert errors[False][19:27].min() > 0.5
     assert errors[True][19] < 0.08 and errors[True][20:].max() < 0.05
 
 

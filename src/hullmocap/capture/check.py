@@ -27,10 +27,12 @@ class Finding:
 
 
 def check_capture(path: str | os.PathLike, init_search: int | None = None,
-                  background_frames: int | None = None) -> list[Finding]:
+                  background_frames: int | None = None, silhouette=None,
+                  init_pose=None) -> list[Finding]:
     """Every check of a capture folder, in order; an "error" means ``hullmocap run`` would
-    fail or give nothing useful. ``init_search`` and ``background_frames`` are a run's (``[run]``
-    settings; None: their defaults), so that the initialization frame found is the run's."""
+    fail or give nothing useful. ``init_search``, ``background_frames``, ``silhouette`` (a
+    SilhouetteConfig) and ``init_pose`` (an InitPoseConfig) are a run's (None: their
+    defaults), so that the initialization frame found is the run's."""
     from hullmocap.silhouette.model import BACKGROUND_FRAMES, fit_rig
     from hullmocap.tracking.start import INIT_SEARCH
 
@@ -60,9 +62,10 @@ def check_capture(path: str | os.PathLike, init_search: int | None = None,
             except ValueError as exc:
                 out.append(Finding("error", str(exc)))
         try:
-            models = fit_rig(rig, [capture.background_frames(c, background_frames) for c in capture.camera_names])
+            models = fit_rig(rig, [capture.background_frames(c, background_frames) for c in capture.camera_names],
+                             silhouette)
             first, stop = capture.frame_range
-            k = find_init_frame(capture, models, first, stop, init_search)
+            k = find_init_frame(capture, models, first, stop, init_search, init_pose)
             out.append(Finding("ok", f"initialization pose found at frame {k}"))
         except ValueError as exc:
             out.append(Finding("error", str(exc)))

@@ -235,7 +235,8 @@ def check(capture: Path, config_path: Path | None) -> None:
     except ValueError as exc:
         raise click.ClickException(str(exc)) from None
     findings = check_capture(capture, init_search=config.init_search,
-                             background_frames=config.background_frames)
+                             background_frames=config.background_frames,
+                             silhouette=config.silhouette, init_pose=config.tracking.init)
     click.echo(format_findings(findings, capture))
     if any(f.level == "error" for f in findings):
         raise SystemExit(1)

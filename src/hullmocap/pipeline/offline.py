@@ -29,7 +29,7 @@ from hullmocap.hull.grid import VoxelGrid
 from hullmocap.silhouette.model import fit_rig
 from hullmocap.skeleton.body import BodyDims
 from hullmocap.skeleton.joints import FEATURE_NAMES
-from hullmocap.tracking.start import find_init_frame
+from hullmocap.tracking.start import find_init_frame, init_pose_doubts
 
 from .checkpoint import (
     CHECKPOINT,
@@ -176,18 +176,19 @@ def _start(capture: Capture, config: RunConfig):
         first, stop = a, b
     grid = capture_grid(capture, config.voxels)
     backgrounds = [capture.background_frames(c, config.background_frames) for c in capture.camera_names]
-    models = None
+    models = fit_rig(capture.rig, backgrounds, config.silhouette)
+    doubts: list[str] = []
     if config.init_frame is None:
-        models = fit_rig(capture.rig, backgrounds, config.silhouette)
-        init = find_init_frame(capture, models, first, stop, config.init_search)
+        init = find_init_frame(capture, models, first, stop, config.init_search, config.tracking.init)
     else:
         init = config.init_frame
         if not first <= init < stop:
             raise ValueError(f"init frame {init}: outside the frames [{first}, {stop})")
+        doubts = init_pose_doubts(capture, models, init, config.tracking.init)
     dims = BodyDims.load(capture.body_path) if capture.body_path else None
     effective = replace(config, frames=(first, stop), init_frame=init,
                         voxels=config.voxels or capture.config.voxels)
-    warnings_: list[str] = []
+    warnings_: list[str] = [f"{d} (forced with --init-frame)" for d in doubts]
     if init > first:
         warnings_.append(f"frames {first}..{init - 1} come before the initialization pose "
                          f"(frame {init}) and are not fitted")

@@ -1,11 +1,40 @@
-"""Settings of the feature trackers (:class:`TrackingConfig`, ``[tracking]`` of config.toml;
+"""Settings of the feature trackers (:class:`TrackingConfig`, ``[tracking]`` of config.toml,
+and what counts as the initialization pose, :class:`InitPoseConfig`, ``[tracking.init]``;
 docs/config.md lists them with units, docs/tracking.md says what each check does). Kept apart
 from :mod:`hullmocap.tracking.tracker` so that the tracker's module holds the tracking alone; it is
 re-exported there (``hullmocap.tracking.tracker.TrackingConfig``)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
+
+
+@dataclass(frozen=True)
+class InitPoseConfig:
+    """What counts as the initialization pose (``[tracking.init]`` of config.toml; docs/tracking.md,
+    "Initialization"): standing, facing the front pair, arms out to the sides, legs apart or
+    next to each other, held still. Lengths are shares of the silhouette's height."""
+
+    head_top: float = 0.12          # the head's tip at most this far below the silhouette's top
+    feet_bottom: float = 0.12       # each foot's tip at most this far above its bottom
+    arms_out: float = 0.25          # each hand at least this far sideways of the body's centre
+    hands_above: float = 0.5        # the hands above this far down from the top (not lowered)
+    min_width: float = 0.6          # the silhouette at least this wide (arms spread)
+    min_protrusion: float = 0.04    # a medial-axis branch shorter than this is a spur
+    legs_apart: float = 0.25        # legs that separate this far above the feet: the feet cut
+    #                                 off their own branches; closer (legs next to each other) ...
+    foot_band: float = 0.06         # ... the feet are the two blobs of the silhouette's lowest rows
+    hold_frames: int = 3            # the pose in this many frames in a row ...
+    hold_move: float = 0.003        # ... the silhouettes' boundary moving less than this over them
+
+    def __post_init__(self):
+        for name in ("head_top", "feet_bottom", "arms_out", "hands_above", "min_width",
+                     "min_protrusion", "legs_apart", "foot_band", "hold_move"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1:
+                raise ValueError(f"init {name}: expected a share of the height in (0, 1], got {value!r}")
+        if isinstance(self.hold_frames, bool) or not isinstance(self.hold_frames, int) or self.hold_frames < 1:
+            raise ValueError(f"init hold_frames: expected an integer >= 1, got {self.hold_frames!r}")
 
 
 @dataclass(frozen=True)
@@ -64,7 +93,17 @@ class TrackingConfig:
     reset_aspect: float = 0.85       # ... when both front silhouettes are this wide at the init
     #                                  hand height, for their height, as in the init frame ...
     reset_m: float = 0.10            # ... and a feature's tracker is this far off its region
+    init: InitPoseConfig = field(default_factory=InitPoseConfig)   # the pose: [tracking.init]
 
     def __post_init__(self):
+        if isinstance(self.init, dict):                 # the [tracking.init] table of config.toml
+            allowed = {f.name for f in fields(InitPoseConfig)}
+            bad = sorted(set(self.init) - allowed)
+            if bad:
+                raise ValueError(f"[tracking.init] has unknown keys {bad}; expected some of {sorted(allowed)}")
+            object.__setattr__(self, "init", InitPoseConfig(**self.init))
+        if not isinstance(self.init, InitPoseConfig):
+            raise ValueError(f"tracking init: expected an InitPoseConfig or a table, got {self.init!r}")
         if self.mode not in ("paper", "all"):
             raise ValueError(f"tracking mode: expected 'paper' or 'all', got {self.mode!r}")
+

@@ -11,30 +11,33 @@ terminal region off. Labels: the head is the topmost terminal, the feet the two 
 hands the other two; left and right follow the person's left as the camera sees it
 (:func:`person_left_in_image`).
 
+With the legs next to each other (the paper's pose) the legs' branches fork just above the
+feet, or not at all (one branch for both legs): the feet are then the two blobs of the
+silhouette's lowest rows (``foot_band``), which stand apart while the feet do.
+
 Frames that are not in the initialization pose are refused with the reason
-(:class:`NotInitPose`): a wrong number of terminals, legs touching, arms not spread.
+(:class:`NotInitPose`): a wrong number of terminals, feet together, arms not spread. The
+thresholds are :class:`hullmocap.tracking.config.InitPoseConfig` (``[init]``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
+from scipy.ndimage import binary_fill_holes
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import medial_axis
 
 from hullmocap.skeleton.joints import FEATURE_NAMES
 
+from .config import InitPoseConfig
+
 #: where the constriction of each feature is searched, as (from, to) arclength along its
 #: branch from the tip, in units of the silhouette's height
 CUT_WINDOWS = {"head": (0.06, 0.20), "hand": (0.03, 0.10), "foot": (0.03, 0.07)}
-
-
-#: a terminal branch reaching less than this (times the silhouette's height) beyond its
-#: junction's inscribed disk is a spur of the boundary, not an extremity
-MIN_PROTRUSION = 0.04
 
 
 #: a silhouette shorter than this (pixels) gets a hint about resolution in NotInitPose
@@ -94,16 +97,20 @@ def front_facing(rig, front_cameras, centre) -> np.ndarray:
     return f / np.linalg.norm(f)
 
 
-def decompose(mask: np.ndarray, left_dir, name: str = "silhouette") -> Decomposition:
+def decompose(mask: np.ndarray, left_dir, name: str = "silhouette",
+              config: InitPoseConfig | None = None) -> Decomposition:
     """Head, hands and feet regions of an init-pose silhouette ``mask`` (H, W) bool.
 
-    ``left_dir``: unit image direction (2,) of the person's left. Raises :class:`NotInitPose`.
+    ``left_dir``: unit image direction (2,) of the person's left; ``config``: what counts as
+    the pose (defaults: :class:`InitPoseConfig`). Raises :class:`NotInitPose`.
     """
+    cfg = config or InitPoseConfig()
     mask = np.asarray(mask)
     if mask.ndim != 2 or mask.dtype != bool:
         raise ValueError(f"{name}: expected an (H, W) bool mask, got {mask.dtype} {mask.shape}")
     left_dir = np.asarray(left_dir, float)
-    body = _largest_component(mask)
+    # a gap of a pixel or two (a collar row taken for background) must not cut the head off
+    body = _largest_component(cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, _BRIDGE) > 0)
     rows = np.flatnonzero(body.any(axis=1))
     if len(rows) < 20:
         raise NotInitPose(f"no person in {name} (silhouette {len(rows)} px tall)")
@@ -111,16 +118,26 @@ def decompose(mask: np.ndarray, left_dir, name: str = "silhouette") -> Decomposi
     H = bottom - top + 1
     try:
         skel, dist = medial_axis(_smooth(body), return_distance=True, rng=0)   # ties broken reproducibly
-        branches = _terminal_branches(skel, dist, max(3.0, MIN_PROTRUSION * H))
-        if len(branches) != 5:
-            raise NotInitPose(f"{len(branches)} extremities in {name}, expected 5 (head, hands, feet)")
+        branches = _terminal_branches(skel, dist, max(3.0, cfg.min_protrusion * H))
+        if len(branches) not in (4, 5):
+            raise NotInitPose(f"{len(branches)} extremities in {name}, expected 5 (head, hands, feet; "
+                              "4 with the legs next to each other)")
         tips = np.array([b[0][::-1] for b in branches], float)      # (u, v)
+        low = bottom - tips[:, 1] <= cfg.feet_bottom * H             # tips at the bottom
+        if low.sum() != len(branches) - 3:      # 5: two feet; 4: one branch for both legs
+            raise NotInitPose(f"no head at the top of {name}" if low.sum() == 2 else
+                              f"no two feet at the bottom of {name}")
         order = np.argsort(tips[:, 1])
-        head, feet, hands = order[0], order[3:], order[1:3]
+        upper = order[~low[order]]
+        head, hands, legs = upper[0], upper[1:3], np.flatnonzero(low)
+        # legs next to each other: one branch for both, or two that fork just above the feet
+        together = len(legs) == 1 or min(len(branches[f]) for f in legs) < cfg.legs_apart * H
+        feet = _feet_from_bottom(body, bottom, H, cfg, name) if together else None
+        foot_tips = np.array([r.tip for r in feet]) if together else tips[legs]
         cols = np.flatnonzero(body.any(axis=0))
         width = cols[-1] - cols[0] + 1
-        centre_u = np.mean(tips[[head, *feet], 0])
-        _plausible(tips, head, hands, feet, top, bottom, H, width, centre_u, branches, name)
+        centre_u = np.mean(np.r_[tips[[head], 0], foot_tips[:, 0]])
+        _plausible(tips, head, hands, top, H, width, centre_u, cfg, name)
     except NotInitPose as e:
         if H < SMALL_PERSON_PX:
             raise NotInitPose(f"{e.reason} (the person is only {H} px tall there: arms a few pixels "
@@ -128,21 +145,24 @@ def decompose(mask: np.ndarray, left_dir, name: str = "silhouette") -> Decomposi
                               "or capture at a higher resolution; docs/howto-own-cameras.md)") from None
         raise
     labelled = {"head": head}
-    for pair, kind in ((hands, "hand"), (feet, "foot")):
-        proj = tips[pair] @ left_dir
-        l_idx, r_idx = (pair[0], pair[1]) if proj[0] > proj[1] else (pair[1], pair[0])
-        labelled[f"l_{kind}"], labelled[f"r_{kind}"] = l_idx, r_idx
+    for pair, kind in ((hands, "hand"), (range(2) if together else legs, "foot")):
+        pts = foot_tips if kind == "foot" else tips[pair]
+        a, b = (0, 1) if pts[0] @ left_dir > pts[1] @ left_dir else (1, 0)
+        labelled[f"l_{kind}"], labelled[f"r_{kind}"] = pair[a], pair[b]
     regions = {}
     for feature in FEATURE_NAMES:
         kind = "head" if feature == "head" else feature[2:]
-        regions[feature] = _cut_region(body, branches[labelled[feature]], dist, H, kind, feature, name)
+        if kind == "foot" and together:
+            regions[feature] = replace(feet[labelled[feature]], name=feature)
+        else:
+            regions[feature] = _cut_region(body, branches[labelled[feature]], dist, H, kind, feature, name)
     return Decomposition(regions, skel, dist, H)
 
 
-def check_init_pose(mask: np.ndarray, left_dir) -> tuple[bool, str]:
+def check_init_pose(mask: np.ndarray, left_dir, config: InitPoseConfig | None = None) -> tuple[bool, str]:
     """Whether ``mask`` shows the initialization pose, and why not (for the live mode)."""
     try:
-        decompose(mask, left_dir)
+        decompose(mask, left_dir, config=config)
     except NotInitPose as exc:
         return False, exc.reason
     return True, "initialization pose"
@@ -151,6 +171,7 @@ def check_init_pose(mask: np.ndarray, left_dir) -> tuple[bool, str]:
 # -- helpers -----------------------------------------------------------------------------------
 
 _NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+_BRIDGE = np.ones((3, 3), np.uint8)
 
 
 def _largest_component(mask: np.ndarray) -> np.ndarray:
@@ -161,9 +182,11 @@ def _largest_component(mask: np.ndarray) -> np.ndarray:
 
 
 def _smooth(mask: np.ndarray, sigma: float = 1.2) -> np.ndarray:
-    """The silhouette with its pixel-level ragged edge smoothed (fewer medial-axis spurs)."""
+    """The silhouette with its pixel-level ragged edge smoothed and its holes filled (fewer
+    medial-axis spurs; a hole, a pixel of skin taken for background, would make a loop of the
+    axis and leave its branch without a tip)."""
     soft = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), sigma)
-    return _largest_component(soft >= 0.5)
+    return binary_fill_holes(_largest_component(soft >= 0.5))
 
 
 def _terminal_branches(skel: np.ndarray, dist: np.ndarray, min_protrusion: float):
@@ -216,22 +239,47 @@ def _terminal_branches(skel: np.ndarray, dist: np.ndarray, min_protrusion: float
     return branches
 
 
-def _plausible(tips, head, hands, feet, top, bottom, H, width, centre_u, branches, name):
-    if tips[head, 1] - top > 0.12 * H:
+def _plausible(tips, head, hands, top, H, width, centre_u, cfg: InitPoseConfig, name):
+    if tips[head, 1] - top > cfg.head_top * H:
         raise NotInitPose(f"no head at the top of {name}")
-    if np.any(bottom - tips[feet, 1] > 0.12 * H):
-        raise NotInitPose(f"no two feet at the bottom of {name}")
     lateral = tips[hands, 0] - centre_u
-    if lateral[0] * lateral[1] >= 0 or np.any(np.abs(lateral) < 0.25 * H):
+    if lateral[0] * lateral[1] >= 0 or np.any(np.abs(lateral) < cfg.arms_out * H):
         raise NotInitPose(f"arms not spread to the sides in {name}")
-    if np.any(tips[hands, 1] > top + 0.5 * H):
+    if np.any(tips[hands, 1] > top + cfg.hands_above * H):
         raise NotInitPose(f"hands below the waist in {name} (arms not raised to the side)")
-    crotch = min(len(branches[f]) for f in feet)
-    if crotch < 0.25 * H:
-        raise NotInitPose(f"legs touching in {name} (they separate only {crotch} px above the "
-                          f"feet; the silhouette is {H} px tall)")
-    if width < 0.6 * H:
+    if width < cfg.min_width * H:
         raise NotInitPose(f"{name} is {width} px wide for {H} px tall: arms not spread")
+
+
+def _feet_from_bottom(body, bottom, H, cfg: InitPoseConfig, name) -> list[FeatureRegion]:
+    """The feet of legs next to each other: the two blobs the silhouette's lowest rows fall
+    into (the most rows, up to ``feet_bottom``, in which they are two of comparable size; the
+    legs may touch above), each foot its blob's lowest ``foot_band`` rows. Two regions named
+    ``foot``, tips at their lowest rows."""
+    h_max = max(2, int(round(cfg.feet_bottom * H)))
+    for h in range(h_max, 1, -1):
+        lo = max(0, bottom + 1 - h)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(body[lo:bottom + 1].astype(np.uint8),
+                                                               connectivity=8)
+        big = sorted(range(1, n), key=lambda i: -stats[i, cv2.CC_STAT_AREA])[:2]
+        if len(big) == 2 and stats[big[1], cv2.CC_STAT_AREA] >= 0.25 * stats[big[0], cv2.CC_STAT_AREA]:
+            break
+    else:
+        raise NotInitPose(f"feet together in {name}: the lowest {h_max} px of the silhouette are "
+                          "one blob (stand with the feet a little apart)")
+    band = max(2, int(round(cfg.foot_band * H)))
+    feet = []
+    for b in big:
+        ys, xs = np.nonzero(labels == b)
+        keep = ys > ys.max() - band
+        ys, xs = ys[keep] + lo, xs[keep]
+        region = np.zeros(body.shape, bool)
+        region[ys, xs] = True
+        low = ys == ys.max()
+        x, y = xs.min(), ys.min()
+        feet.append(FeatureRegion("foot", region, (int(x), int(y), int(xs.max() - x + 1), int(ys.max() - y + 1)),
+                                  np.array([xs.mean(), ys.mean()]), np.array([xs[low].mean(), float(ys.max())])))
+    return feet
 
 
 def _cut_region(body, path, dist, H, kind, feature, name) -> FeatureRegion:

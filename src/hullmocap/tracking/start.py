@@ -4,6 +4,7 @@ share; per-frame work stays in :mod:`hullmocap.tracking.gvd` and :mod:`hullmocap
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from hullmocap.camera.model import Rig
@@ -11,7 +12,8 @@ from hullmocap.fileio import check_state_fields
 from hullmocap.skeleton.joints import FEATURE_NAMES
 
 from .backends import tracker_backend
-from .gvd import NotInitPose, check_init_pose, decompose, front_facing, person_left_in_image
+from .config import InitPoseConfig
+from .gvd import NotInitPose, decompose, front_facing, person_left_in_image
 from .tracker import FeatureTracker, FrameFeatures, TrackingConfig
 
 
@@ -26,7 +28,8 @@ def start_tracking(rig: Rig, front: tuple[str, str], volume_centre, images, mask
     Raises :class:`hullmocap.tracking.gvd.NotInitPose` naming the camera when the frame is not the pose.
     """
     front_idx = [rig.index(n) for n in front]
-    decs = [decompose(masks[c], left, name=f"the silhouette of {rig[c].name}")
+    pose = (config or TrackingConfig()).init
+    decs = [decompose(masks[c], left, name=f"the silhouette of {rig[c].name}", config=pose)
             for c, left in zip(front_idx, front_left_dirs(rig, front, volume_centre))]
     return tracker_backend(backend).start(rig, front_idx, images, masks, decs, config)
 
@@ -110,7 +113,7 @@ class InitPoseRecovery:
             return ff                                     # laid out as in the init pose: fine
         try:
             # in order: the second camera is decomposed only if the first is the pose
-            decs = [decompose(masks[c], left) for c, left in zip(self.front, self.left)]
+            decs = [decompose(masks[c], left, config=cfg.init) for c, left in zip(self.front, self.left)]
         except NotInitPose:
             self.wait = self.RETRY                        # arriving in the pose: look again soon
             return ff
@@ -175,32 +178,97 @@ def stack(results: list[FrameFeatures]) -> dict[str, np.ndarray]:
 INIT_SEARCH = 300
 
 
-def find_init_frame(capture, models, start: int, stop: int, limit: int) -> int:
-    """The first capture frame in [start, min(stop, start + limit)) whose front-pair
-    silhouettes both show the initialization pose; ValueError with the reasons otherwise.
+def find_init_frame(capture, models, start: int, stop: int, limit: int,
+                    config: InitPoseConfig | None = None) -> int:
+    """The first frame of the first hold of the initialization pose in
+    [start, min(stop, start + limit)): ``hold_frames`` frames in a row whose front-pair
+    silhouettes both show the pose and move less than ``hold_move`` of their height from the
+    first (:func:`_moved`; a frame passing through the pose is not a hold; fewer frames in the
+    range than a hold: all of them). ValueError with the reasons otherwise.
 
     ``capture``: a :class:`~hullmocap.capture.folder.Capture` (its rig, front cameras, volume
     and frames); ``models``: one background model per camera
-    (:func:`hullmocap.silhouette.model.fit_rig`)."""
+    (:func:`hullmocap.silhouette.model.fit_rig`); ``config``: what counts as the pose."""
+    cfg = config or InitPoseConfig()
+    end = min(stop, start + limit)
+    need = min(cfg.hold_frames, end - start)
+    reasons: dict[str, int] = {}
+    hold: list[tuple[int, list]] = []          # (frame, its front silhouettes)
+    for k, images in capture.frames(start, end):
+        pose = _front_pose(capture, models, k, images, cfg)
+        if isinstance(pose, str):
+            reasons[pose] = reasons.get(pose, 0) + 1
+            hold = []
+            continue
+        hold.append((k, pose))
+        while len(hold) > 1 and _moved(hold[0][1], hold[-1][1]) > cfg.hold_move:
+            reasons["moving (not held)"] = reasons.get("moving (not held)", 0) + 1
+            hold.pop(0)
+        if len(hold) >= need:
+            return hold[0][0]
+    top = ", ".join(f"{r} ({n} frames)" for r, n in sorted(reasons.items(), key=lambda x: -x[1])[:4])
+    raise ValueError(f"{capture.path}: no frame in [{start}, {end}) starts a hold of the "
+                     f"initialization pose ({need} frames standing still, facing "
+                     f"{' and '.join(capture.front_cameras)}, arms spread horizontally, legs apart or "
+                     f"next to each other) in both front cameras; the reasons: {top or 'none'}. "
+                     "Pass --init-frame N if you know it; [init] in config.toml sets the limits "
+                     "(docs/config.md).")
+
+
+def init_pose_doubts(capture, models, frame: int, config: InitPoseConfig | None = None) -> list[str]:
+    """What speaks against ``frame`` (forced with ``--init-frame``) as the start of a hold of
+    the initialization pose: the front cameras' reasons, or the features moving over the
+    ``hold_frames`` frames from it. Empty when nothing does."""
+    cfg = config or InitPoseConfig()
+    stop = min(capture.frame_range[1], frame + cfg.hold_frames)
+    poses = [(k, _front_pose(capture, models, k, images, cfg)) for k, images in capture.frames(frame, stop)]
+    k0, first = poses[0]
+    if isinstance(first, str):
+        return [f"init frame {frame}: {first}"]
+    for k, pose in poses[1:]:
+        if isinstance(pose, str):
+            return [f"init frame {frame}: the pose is not held: frame {k}: {pose}"]
+        moved = _moved(first, pose)
+        if moved > cfg.hold_move:
+            return [f"init frame {frame}: the pose is not held: the silhouettes move "
+                    f"{moved:.2%} of their height by frame {k} (a hold, at most {cfg.hold_move:.2%})"]
+    return []
+
+
+def _front_pose(capture, models, k: int, images, cfg: InitPoseConfig):
+    """The front pair's silhouettes of frame ``k`` (two (H, W) bool) if both show the pose,
+    else the reason (text naming the camera) they do not."""
     rig = capture.rig
     lo, hi = capture.config.volume_min, capture.config.volume_max
     centre = (np.asarray(lo) + np.asarray(hi)) / 2
-    facing = front_facing(rig, capture.front_cameras, centre)
-    front = [rig.index(n) for n in capture.front_cameras]
-    lefts = [person_left_in_image(rig[c], centre, facing) for c in front]
-    reasons: dict[str, int] = {}
-    for k, images in capture.frames(start, min(stop, start + limit)):
-        ok = True
-        for c, left in zip(front, lefts):
-            good, why = check_init_pose(models[c].segment(images[c], name=f"camera {rig[c].name} frame {k}"), left)
-            if not good:
-                reasons[f"{rig[c].name}: {why}"] = reasons.get(f"{rig[c].name}: {why}", 0) + 1
-                ok = False
-                break
-        if ok:
-            return k
-    top = ", ".join(f"{r} ({n} frames)" for r, n in sorted(reasons.items(), key=lambda x: -x[1])[:3])
-    raise ValueError(f"{capture.path}: no frame in [{start}, {min(stop, start + limit)}) shows the "
-                     f"initialization pose (standing, facing {' and '.join(capture.front_cameras)}, "
-                     f"arms spread horizontally, legs apart) in both front cameras; most common "
-                     f"reasons: {top or 'none'}. Pass --init-frame N if you know it.")
+    masks = []
+    for name, left in zip(capture.front_cameras, front_left_dirs(rig, capture.front_cameras, centre)):
+        c = rig.index(name)
+        mask = models[c].segment(images[c], name=f"camera {name} frame {k}")
+        try:
+            decompose(mask, left, config=cfg)
+        except NotInitPose as exc:
+            return f"{name}: {exc.reason}"
+        masks.append(mask)
+    return masks
+
+
+def _moved(a: list[np.ndarray], b: list[np.ndarray]) -> float:
+    """How far the silhouettes ``b`` moved from ``a`` (one (H, W) bool per front camera): the
+    mean displacement of the boundary, the changed pixels over the boundary's length, as a
+    share of the silhouette's height; the larger of the cameras'. A still person's silhouette
+    flickers by a fraction of a pixel; a moving arm sweeps pixels. (At least half a pixel of
+    displacement is allowed however small the person.)"""
+    out = 0.0
+    for m0, m1 in zip(a, b):
+        rows = np.flatnonzero(m0.any(axis=1))
+        height = rows[-1] - rows[0] + 1
+        contours, _ = cv2.findContours(m0.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        boundary = max(1, sum(len(c) for c in contours))
+        shift = max(0.0, float((m0 ^ m1).sum()) / boundary - _FLICKER_PX)
+        out = max(out, shift / height)
+    return out
+
+
+#: boundary displacement (pixels) taken as flicker, not movement, at any resolution
+_FLICKER_PX = 0.5
