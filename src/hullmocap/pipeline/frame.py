@@ -147,8 +147,9 @@ class FramePipeline:
     def from_checkpoint_state(cls, state: dict[str, dict], rig: Rig, grid: VoxelGrid,
                               front: tuple[str, str], fit: FitConfig = FitConfig(),
                               tracking: TrackingConfig | None = None,
-                              silhouette: SilhouetteConfig | None = None, body_frames: int = 5,
-                              hull_groups="all", fps: float = 30.0) -> "FramePipeline":
+                              silhouette: SilhouetteConfig | None = None,
+                              body_frames: int = BODY_FRAMES, hull_groups=HULL_GROUPS,
+                              fps: float = 30.0) -> "FramePipeline":
         """The pipeline of :meth:`checkpoint_state`'s ``state``, with the configuration and rig
         it was made with; the per-frame results (``fits``, ``features``, ``hull_voxels``) are
         the caller's to put back."""

@@ -10,8 +10,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-PAIRS = ((1, 2), (3, 4))           # (l_hand, r_hand), (l_foot, r_foot) in FEATURE_NAMES order
-FOOT_PARTNER = {3: 4, 4: 3}        # a foot may hide the other foot in a front view
+from hullmocap.skeleton.joints import FOOT_FEATURES, HAND_FEATURES
+
+PAIRS = (HAND_FEATURES, FOOT_FEATURES)   # (l_hand, r_hand), (l_foot, r_foot) in FEATURE_NAMES order
+FOOT_PARTNER = {FOOT_FEATURES[0]: FOOT_FEATURES[1],     # a foot may hide the other foot
+                FOOT_FEATURES[1]: FOOT_FEATURES[0]}     # in a front view
 CAMSHIFT_TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)   # CamShift's criteria
 HIST_RANGES = [0, 180, 0, 256]     # hue, saturation ranges of the histograms
 SKIN_BACKPROJECTION = 32           # a pixel whose back-projection (0-255) exceeds this is the

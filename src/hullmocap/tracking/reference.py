@@ -22,16 +22,22 @@ import numpy as np
 
 from hullmocap.skeleton.joints import FEATURE_NAMES
 
-from .common import PAIRS
+from .common import CAMSHIFT_TERM, PAIRS
 from .state import Track
 from .tracker import FeatureTracker, FrameFeatures
 
 _DILATE = np.ones((5, 5), np.uint8)
-_TERM = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.5)
 
 
 class ReferenceTracker(FeatureTracker):
     """:class:`~hullmocap.tracking.tracker.FeatureTracker` with the straightforward per-frame code."""
+
+    #: besides the feature tracker's: the dilated silhouettes of the frame (per-frame scratch)
+    REBUILT = (*FeatureTracker.REBUILT, "_inside")
+
+    def __init__(self, rig, state, config):
+        super().__init__(rig, state, config)
+        self._inside: list[np.ndarray] = []
 
     # -- per frame (reference) ----------------------------------------------------------------
     def update(self, images, masks) -> FrameFeatures:
@@ -128,7 +134,7 @@ class ReferenceTracker(FeatureTracker):
         inner = (int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0)), max(int(ww), 1), max(int(hh), 1))
         inner = (min(inner[0], x1 - x0 - 1), min(inner[1], y1 - y0 - 1),
                  min(inner[2], x1 - x0 - inner[0]), min(inner[3], y1 - y0 - inner[1]))
-        _, win = cv2.CamShift(bp, inner, _TERM)
+        _, win = cv2.CamShift(bp, inner, CAMSHIFT_TERM)
         wx, wy, wwid, whei = _clamp_window(win, t.size0, cfg.max_growth, bp.shape)
         sub = bp[wy:wy + whei, wx:wx + wwid]
         m = cv2.moments(sub)

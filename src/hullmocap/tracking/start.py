@@ -9,7 +9,7 @@ import numpy as np
 
 from hullmocap.camera.model import Rig
 from hullmocap.fileio import check_state_fields
-from hullmocap.skeleton.joints import FEATURE_NAMES
+from hullmocap.skeleton.joints import FEATURE_NAMES, HAND_FEATURES
 
 from .backends import tracker_backend
 from .config import InitPoseConfig
@@ -73,7 +73,7 @@ class InitPoseRecovery:
         self.pair = rig.subset(list(front))
         self.left = front_left_dirs(rig, front, volume_centre)
         hands = [tracker.tracks[k] for k, c in enumerate(tracker.cameras) if c in self.front]
-        self.arms0 = [_arm_line(masks[c], [t.centre for t in tracks[1:3]]) for c, tracks in zip(self.front, hands)]
+        self.arms0 = [_arm_line(masks[c], [tracks[i].centre for i in HAND_FEATURES]) for c, tracks in zip(self.front, hands)]
         self.layout0 = tracker.xyz - tracker.xyz[0]
         self.wait = 0
 

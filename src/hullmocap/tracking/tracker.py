@@ -37,7 +37,7 @@ import numpy as np
 
 from hullmocap.camera.model import Rig
 from hullmocap.fileio import check_state_fields
-from hullmocap.skeleton.joints import FEATURE_NAMES, JOINT_INDEX, JOINT_NAMES
+from hullmocap.skeleton.joints import FEATURE_NAMES, FOOT_FEATURES, JOINT_INDEX, JOINT_NAMES
 
 from .audit import SkinAudit
 from .camshift import backprojection_table, track_step
@@ -50,6 +50,8 @@ from .state import Track, TrackerState
 
 __all__ = ["PAIRS", "TrackingConfig", "FrameFeatures", "FeatureTracker", "skin_histogram"]
 
+#: the feet's rows of the features (5, ...)
+FEET = list(FOOT_FEATURES)
 #: fitted hips closer than this horizontally (m; about half a hip width) give no lateral axis
 _MIN_HIP_WIDTH_M = 0.08
 #: the fitted hips' lateral axis replaces the init pose's once they differ by more than this
@@ -131,7 +133,7 @@ class FeatureTracker:
         state = TrackerState(
             cameras, list(front) if front is not None else list(cameras[:2]), tracks, xyz.copy(),
             np.zeros_like(xyz), shoulders, reach, lateral, lateral.copy(), foot_top,
-            float(xyz[3:5, 2].mean()), xyz[0, :2] - xyz[3:5, :2].mean(axis=0), float(xyz[0, 2]))
+            float(xyz[FEET, 2].mean()), xyz[0, :2] - xyz[FEET, :2].mean(axis=0), float(xyz[0, 2]))
         return cls(rig, state, config)
 
     @property
@@ -158,7 +160,7 @@ class FeatureTracker:
     #: attributes rebuilt on resume (besides the state): the rig and configuration, the tracked
     #: cameras' geometry, the components (which hold caches only), per-frame scratch
     REBUILT = ("rig", "config", "sub", "geometry", "identity", "redetection", "audit", "_masks",
-               "_pred_uv", "_boxes", "_boxes_of", "_inside")
+               "_pred_uv", "_boxes", "_boxes_of")
     #: a track's fields carried (its back-projection table is rebuilt from its histogram)
     TRACK_FIELDS = ("hist", "window", "centre", "velocity", "mass0", "lost", "size0", "lost_frames")
 
@@ -479,7 +481,7 @@ class FeatureTracker:
             t.table, t.table_of = backprojection_table(t.hist, HIST_RANGES), t.hist
         ix, iy = int(max(0, cx - ww / 2 - x0)), int(max(0, cy - hh / 2 - y0))
         # HSV and back-projection inside the silhouette (mask is 0/1), CamShift, at most
-        # max_growth times the initial size, the moments there: one call (tracking_camshift)
+        # max_growth times the initial size, the moments there: one call (tracking.camshift)
         wx, wy, wwid, whei, m00, m10, m01 = track_step(
             image[y0:y1, x0:x1], mask8[y0:y1, x0:x1], t.table,
             min(ix, x1 - x0 - 1), min(iy, y1 - y0 - 1),
