@@ -109,8 +109,7 @@ def decompose(mask: np.ndarray, left_dir, name: str = "silhouette",
     if mask.ndim != 2 or mask.dtype != bool:
         raise ValueError(f"{name}: expected an (H, W) bool mask, got {mask.dtype} {mask.shape}")
     left_dir = np.asarray(left_dir, float)
-    # a gap of a pixel or two (a collar row taken for background) must not cut the head off
-    body = _largest_component(cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, _BRIDGE) > 0)
+    body = _bridged_body(mask)
     rows = np.flatnonzero(body.any(axis=1))
     if len(rows) < 20:
         raise NotInitPose(f"no person in {name} (silhouette {len(rows)} px tall)")
@@ -156,6 +155,7 @@ def decompose(mask: np.ndarray, left_dir, name: str = "silhouette",
             regions[feature] = replace(feet[labelled[feature]], name=feature)
         else:
             regions[feature] = _cut_region(body, branches[labelled[feature]], dist, H, kind, feature, name)
+        regions[feature] = _within(regions[feature], mask)
     return Decomposition(regions, skel, dist, H)
 
 
@@ -179,6 +179,20 @@ def _largest_component(mask: np.ndarray) -> np.ndarray:
     if n <= 1:
         return np.zeros_like(mask)
     return labels == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+
+
+def _bridged_body(mask: np.ndarray) -> np.ndarray:
+    """The person in ``mask``: its largest component, joined to the parts a gap of a pixel or
+    two cuts off (a collar row taken for background separates the head) by a 3x3 closing; the
+    component as it is where the closing joins nothing."""
+    body = _largest_component(mask)
+    closed = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, _BRIDGE)
+    _, labels = cv2.connectedComponents(closed, connectivity=8)
+    ys, xs = np.nonzero(body)
+    if len(ys) == 0:
+        return body
+    joined = labels == labels[ys[0], xs[0]]
+    return body if (joined & mask).sum() == body.sum() else joined
 
 
 def _smooth(mask: np.ndarray, sigma: float = 1.2) -> np.ndarray:
@@ -280,6 +294,18 @@ def _feet_from_bottom(body, bottom, H, cfg: InitPoseConfig, name) -> list[Featur
         feet.append(FeatureRegion("foot", region, (int(x), int(y), int(xs.max() - x + 1), int(ys.max() - y + 1)),
                                   np.array([xs.mean(), ys.mean()]), np.array([xs[low].mean(), float(ys.max())])))
     return feet
+
+
+def _within(region: FeatureRegion, mask: np.ndarray) -> FeatureRegion:
+    """``region`` without the pixels the gap bridging added (those not in the silhouette
+    ``mask``): the colour histograms learn from the person's pixels only."""
+    inside = region.mask & mask
+    if not inside.any() or inside.sum() == region.mask.sum():
+        return region
+    ys, xs = np.nonzero(inside)
+    x, y = xs.min(), ys.min()
+    return replace(region, mask=inside, bbox=(int(x), int(y), int(xs.max() - x + 1), int(ys.max() - y + 1)),
+                   centroid=np.array([xs.mean(), ys.mean()]))
 
 
 def _cut_region(body, path, dist, H, kind, feature, name) -> FeatureRegion:
