@@ -20,6 +20,13 @@ def test_every_setting_is_in_config_md():
         for f in dataclasses.fields(cls):
             if f.name not in STAGE_TABLES:
                 assert f"| `{f.name}` |" in text, f"[{table}] {f.name} is not in docs/config.md"
+            nested = getattr(cls(), f.name) if table != "run" else None
+            if dataclasses.is_dataclass(nested):            # a nested table: [fit.feet], [tracking.init]
+                section = text.split(f"### [{table}.{f.name}]", 1)
+                assert len(section) == 2, f"[{table}.{f.name}] has no section in docs/config.md"
+                body = section[1].split("\n### ", 1)[0]
+                for g in dataclasses.fields(nested):
+                    assert f"| `{g.name}` |" in body, f"[{table}.{f.name}] {g.name} is not in docs/config.md"
 
 
 def test_every_command_and_option_is_in_cli_md():

@@ -28,6 +28,31 @@ def test_their_truth_is_read_in_the_documented_layout(name):
     assert 1.4 < truth.positions[0, 0, 2] < 1.9                 # the head's height, metres
 
 
+@pytest.mark.parametrize("name", CAPTURES)
+def test_the_init_pose_is_found_in_the_hold(name):
+    """The paper's pose (legs next to each other), held for frames 0..11: found there."""
+    from hullmocap.capture.folder import Capture
+    from hullmocap.silhouette.model import fit_rig
+    from hullmocap.tracking.start import find_init_frame
+
+    capture = Capture.open(shared_path("foreign_renders", name))
+    models = fit_rig(capture.rig, [capture.background_frames(c, 30) for c in capture.camera_names])
+    assert find_init_frame(capture, models, 0, capture.n_frames, 40) <= 2
+
+
+def test_a_forced_init_frame_outside_the_hold_is_doubted():
+    from hullmocap.capture.folder import Capture
+    from hullmocap.silhouette.model import fit_rig
+    from hullmocap.tracking.start import init_pose_doubts
+
+    capture = Capture.open(shared_path("foreign_renders", "mocapbank"))
+    models = fit_rig(capture.rig, [capture.background_frames(c, 30) for c in capture.camera_names])
+    assert init_pose_doubts(capture, models, 5) == []
+    moving = init_pose_doubts(capture, models, 16)          # the arms coming down
+    assert len(moving) == 1 and "init frame 16" in moving[0]
+    assert "not held" in moving[0] or "arms" in moving[0] or "extremities" in moving[0]
+
+
 @pytest.mark.slow
 def test_walk01_end_to_end_within_the_target(tmp_path):
     """walk01 (5 cameras): the init pose found in the hold and improved mode within 45 mm."""

@@ -47,6 +47,22 @@ def test_bad_fit_feet_settings_are_refused_naming_the_key(table, message):
     assert "my.toml" in str(err.value) and message in str(err.value)
 
 
+def test_tracking_init_table_round_trips_and_is_validated():
+    from hullmocap.tracking.config import InitPoseConfig, TrackingConfig
+
+    config = RunConfig(tracking=TrackingConfig(init={"hold_frames": 5, "legs_apart": 0.3}))
+    text = toml_text(config.to_toml_dict())
+    assert "[tracking.init]" in text and "hold_frames = 5" in text
+    again = RunConfig.from_toml_dict(tomllib.loads(text))
+    assert again.tracking.init == InitPoseConfig(hold_frames=5, legs_apart=0.3)
+    for table, message in [({"hold_frame": 2}, "[tracking.init] has unknown keys ['hold_frame']"),
+                           ({"hold_frames": 0}, "init hold_frames: expected an integer >= 1"),
+                           ({"legs_apart": 1.5}, "init legs_apart: expected a share of the height")]:
+        with pytest.raises(ValueError) as err:
+            RunConfig.from_toml_dict({"tracking": {"init": table}}, source="my.toml")
+        assert "my.toml" in str(err.value) and message in str(err.value), str(err.value)
+
+
 def test_one_default_per_setting():
     """The per-frame pipeline, process_frames, hullmocap check and RunConfig agree on every
     default they share."""

@@ -30,7 +30,8 @@ def _frames(text: str | None):
               help="A config.toml (e.g. another run's OUT/config.toml); flags override it.")
 @click.option("--frames", default=None, help="Capture frames START:STOP to process. [all]")
 @click.option("--init-frame", type=int, default=None,
-              help="The frame in the initialization pose. [the first one found]")
+              help="The frame in the initialization pose; the run warns of what speaks against it. "
+                   "[the first frame of the first hold found]")
 @click.option("--voxels", type=int, default=None, help="Voxels along the volume's longest side. [capture.toml's]")
 @click.option("--mode", "fit_mode", type=click.Choice(["paper", "improved"]), default=None,
               help="Skeleton fit: the paper's method or the improved one. [improved]")
