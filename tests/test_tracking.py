@@ -617,3 +617,22 @@ def test_a_hidden_hand_re_detected_on_the_heads_blob_is_dropped_again(rendered):
         uv, _, _ = tracker.audit.run(images, masks[1], uv, xyz, err, reinit)
         assert t.lost != near_head
         assert (not t.lost and np.linalg.norm(t.centre - head) < 2.0) == near_head
+
+
+def test_tracking_warnings_say_which_feature_where_and_how_many_frames_it_costs():
+    from hullmocap.tracking.summary import tracking_warnings
+
+    frames = np.arange(100, 200)
+    reinit = np.zeros((100, 5), bool)
+    predicted = np.zeros((100, 5), bool)
+    reinit[[10, 50, 52, 55], 4] = True                   # the right foot: three near frame 150
+    predicted[20:26, 1] = True                           # the left hand: frames 120-125
+    predicted[80, 1] = True
+    lines = tracking_warnings(reinit, predicted, frames)
+    assert lines[0] == ("tracking: the left hand only predicted (seen by fewer than two cameras) "
+                        "in 7 frames (the longest stretch frames 120-125)")
+    assert lines[1] == "tracking: the right foot re-found 4 times (most in frames 150-155)"
+    assert lines[2].startswith("tracking: 11 of 100 frames have a feature re-found or only predicted")
+    assert tracking_warnings(np.zeros((3, 5), bool), np.zeros((3, 5), bool), np.arange(3)) == []
+    with pytest.raises(ValueError, match="expected"):
+        tracking_warnings(reinit[:, :4], predicted, frames)

@@ -30,6 +30,7 @@ from hullmocap.silhouette.model import fit_rig
 from hullmocap.skeleton.body import BodyDims
 from hullmocap.skeleton.joints import FEATURE_NAMES
 from hullmocap.tracking.start import find_init_frame, init_pose_doubts
+from hullmocap.tracking.summary import tracking_warnings
 
 from .checkpoint import (
     CHECKPOINT,
@@ -150,8 +151,8 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
             empty = int(sum(1 for v in result.hull_voxels if v == 0))
             if empty:
                 warnings_.append(f"{empty} frames have an empty visual hull")
-            if reinit:
-                warnings_.append(f"trackers were re-initialized {reinit} times")
+            warnings_ += tracking_warnings(np.array([f.reinitialized for f in result.features]),
+                                           np.array([f.predicted for f in result.features]), frame_ids)
             summary = RunSummary(out, init, init + len(result.fits), init, dict(result.seconds),
                                  time.perf_counter() - t_wall, reinit, empty, warnings_,
                                  str(Path(capture_path).resolve()))
