@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 
 import pytest
 
@@ -79,3 +80,51 @@ def test_a_file_without_ankle_reproduces_the_defaults(tmp_path):
     d = BodyDims().to_toml_dict()
     del d["ankle"]
     assert BodyDims.from_toml_dict(d).ankle.knee_ankle == pytest.approx(0.42, abs=1e-12)
+
+
+def test_plausible_bodies_pass_and_implausible_ones_are_named():
+    from dataclasses import replace
+
+    from hullmocap.skeleton.anthropometry import SEGMENT_RANGES, body_findings
+    from hullmocap.skeleton.body import BodyDims, Segments
+
+    assert set(SEGMENT_RANGES) == {f.name for f in fields(Segments)}
+    for factor in (0.85, 1.0, 1.15):                      # 1.48, 1.75, 2.01 m
+        assert body_findings(BodyDims().scaled(factor), "b.toml") == ([], [])
+    d = BodyDims()
+    long_arm = replace(d, segments=replace(d.segments, forearm=5.0))
+    errors, _ = body_findings(long_arm, "b.toml")
+    assert len(errors) == 1 and errors[0].startswith("b.toml: forearm 5.000 m") and "a body's is" in errors[0]
+    errors, _ = body_findings(d.scaled(100), "b.toml")    # centimetres
+    assert errors and "are the lengths in metres" in errors[0]
+    short_spine = replace(d, segments=replace(d.segments, neck_pelvis=0.30))
+    errors, warnings = body_findings(short_spine, "the estimate")
+    assert errors == [] and len(warnings) == 1
+    assert warnings[0].startswith("the estimate: neck_pelvis 0.300 m is outside the usual")
+    assert body_findings(d.scaled(0.7), "b.toml")[1][0].startswith("b.toml: height 1.22 m")
+
+
+def test_a_body_toml_beyond_the_physical_bounds_is_refused_by_run_and_check(tmp_path):
+    import shutil
+    from dataclasses import replace
+
+    from hullmocap.capture.check import check_capture
+    from hullmocap.pipeline.config import RunConfig
+    from hullmocap.pipeline.offline import run_capture
+    from hullmocap.skeleton.body import BodyDims
+    from hullmocap.synth.config import SynthConfig
+    from hullmocap.synth.generate import generate_capture
+
+    cap = tmp_path / "cap"
+    generate_capture(cap, SynthConfig(motion="init", frames=4, init_frames=4, size=(160, 120),
+                                      background_frames=3))
+    d = BodyDims()
+    replace(d, segments=replace(d.segments, thigh=4.3)).dump(cap / "body.toml")
+    with pytest.raises(ValueError, match=r"body.toml: thigh 4.300 m"):
+        run_capture(cap, tmp_path / "out", RunConfig(volumes=False, report=False))
+    assert not (tmp_path / "out").exists()
+    findings = check_capture(cap)
+    assert any(f.level == "error" and "thigh 4.300 m" in f.message for f in findings)
+    shutil.copy(cap / "truth" / "body.toml", cap / "body.toml")
+    findings = check_capture(cap)
+    assert any(f.level == "ok" and "the body used: height" in f.message for f in findings)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hullmocap.skeleton.anthropometry import SEGMENT_RANGES, body_findings
 from hullmocap.skeleton.body import BodyDims
 
 from .folder import Capture
@@ -57,10 +58,18 @@ def check_capture(path: str | os.PathLike, init_search: int | None = None,
                                           "record at least 20 of the empty scene per camera"))
         if capture.body_path:
             try:
-                BodyDims.load(capture.body_path)
-                out.append(Finding("ok", f"{capture.body_path.name}: valid"))
+                dims = BodyDims.load(capture.body_path)
+                errors, notes = body_findings(dims, capture.body_path.name)
+                out += [Finding("error", e) for e in errors] + [Finding("warning", n) for n in notes]
+                if not errors:
+                    s = dims.segments
+                    out.append(Finding("ok", f"{capture.body_path.name}: the body used: height {dims.height:.2f} m, "
+                                             + ", ".join(f"{k} {getattr(s, k):.3f}" for k in SEGMENT_RANGES)))
             except ValueError as exc:
                 out.append(Finding("error", str(exc)))
+        else:
+            out.append(Finding("ok", "no body.toml: the run measures the body in the init hold and writes "
+                                     "it to OUT/body.toml, warning where a segment is outside the usual range"))
         try:
             models = fit_rig(rig, [capture.background_frames(c, background_frames) for c in capture.camera_names],
                              silhouette)

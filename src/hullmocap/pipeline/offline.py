@@ -27,6 +27,7 @@ from hullmocap.fileio import atomic_write_bytes, atomic_write_text, replace_fold
 from hullmocap.hull import rle
 from hullmocap.hull.grid import VoxelGrid
 from hullmocap.silhouette.model import fit_rig
+from hullmocap.skeleton.anthropometry import body_findings
 from hullmocap.skeleton.body import BodyDims
 from hullmocap.skeleton.joints import FEATURE_NAMES
 from hullmocap.tracking.start import find_init_frame, init_pose_doubts
@@ -151,6 +152,10 @@ def run_capture(capture_path: str | os.PathLike, out: str | os.PathLike,
             empty = int(sum(1 for v in result.hull_voxels if v == 0))
             if empty:
                 warnings_.append(f"{empty} frames have an empty visual hull")
+            if not capture.body_path and result.dims is not None:     # estimated: say if doubtful
+                errors, notes = body_findings(result.dims, "the body estimated from the init hold")
+                warnings_ += [f"{e}: the fit is doubtful; measure the person and give body.toml "
+                              "(docs/formats.md section 6)" for e in errors] + notes
             warnings_ += tracking_warnings(np.array([f.reinitialized for f in result.features]),
                                            np.array([f.predicted for f in result.features]), frame_ids)
             summary = RunSummary(out, init, init + len(result.fits), init, dict(result.seconds),
@@ -175,6 +180,12 @@ def _start(capture: Capture, config: RunConfig):
         if not first <= a < b <= stop:
             raise ValueError(f"frames {a}:{b}: outside the capture's frames [{first}, {stop})")
         first, stop = a, b
+    dims = BodyDims.load(capture.body_path) if capture.body_path else None
+    body_notes: list[str] = []
+    if dims is not None:
+        errors, body_notes = body_findings(dims, str(capture.body_path))
+        if errors:
+            raise ValueError("; ".join(errors))
     grid = capture_grid(capture, config.voxels)
     backgrounds = [capture.background_frames(c, config.background_frames) for c in capture.camera_names]
     models = fit_rig(capture.rig, backgrounds, config.silhouette)
@@ -186,10 +197,9 @@ def _start(capture: Capture, config: RunConfig):
         if not first <= init < stop:
             raise ValueError(f"init frame {init}: outside the frames [{first}, {stop})")
         doubts = init_pose_doubts(capture, models, init, config.tracking.init)
-    dims = BodyDims.load(capture.body_path) if capture.body_path else None
     effective = replace(config, frames=(first, stop), init_frame=init,
                         voxels=config.voxels or capture.config.voxels)
-    warnings_: list[str] = [f"{d} (forced with --init-frame)" for d in doubts]
+    warnings_: list[str] = [f"{d} (forced with --init-frame)" for d in doubts] + body_notes
     if init > first:
         warnings_.append(f"frames {first}..{init - 1} come before the initialization pose "
                          f"(frame {init}) and are not fitted")

@@ -211,8 +211,8 @@ def find_init_frame(capture, models, start: int, stop: int, limit: int,
                      f"initialization pose ({need} frames standing still, facing "
                      f"{' and '.join(capture.front_cameras)}, arms spread horizontally, legs apart or "
                      f"next to each other) in both front cameras; the reasons: {top or 'none'}. "
-                     "Pass --init-frame N if you know it; [init] in config.toml sets the limits "
-                     "(docs/config.md).")
+                     "Pass --init-frame N if you know it; [tracking.init] in config.toml sets the "
+                     "limits (docs/config.md).")
 
 
 def init_pose_doubts(capture, models, frame: int, config: InitPoseConfig | None = None) -> list[str]:
