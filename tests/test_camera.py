@@ -459,7 +459,7 @@ def test_fisheye_must_be_a_boolean(tmp_path, value):
 
 
 def test_positive_names_the_argument():
-    from hullmocap.checks import positive
+    from hullmocap.validate import positive
 
     assert positive("2.5", "x") == 2.5 and positive(np.float32(1), "x") == 1.0
     for bad in ("wide", None, [1.0, 2.0], object(), 0, -1, float("nan"), float("inf")):

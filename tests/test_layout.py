@@ -17,7 +17,7 @@ PACKAGE = SRC / "hullmocap"
 #: the layers, lowest first: a subpackage imports from its own layer's subpackage and from the
 #: layers below it only
 LAYERS = [
-    {"checks", "fileio"},
+    {"validate", "fileio"},
     {"camera"},
     {"hull", "silhouette"},
     {"skeleton"},

@@ -34,7 +34,7 @@ from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 from scipy.spatial.transform import Rotation
 
 from hullmocap.camera.model import Camera, Rig
-from hullmocap.checks import as_array
+from hullmocap.validate import as_array
 
 from .bundle import BundleProblem, adjust
 

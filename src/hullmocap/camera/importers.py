@@ -28,7 +28,7 @@ from typing import Any, Sequence
 import cv2
 import numpy as np
 
-from hullmocap.checks import image_size
+from hullmocap.validate import image_size
 
 from .model import Camera, Rig
 

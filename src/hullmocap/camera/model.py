@@ -25,8 +25,14 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hullmocap.checks import as_array, camera_matrix, distortion_coefficients, image_size, positive
 from hullmocap.fileio import read_toml, write_toml
+from hullmocap.validate import (
+    as_array,
+    camera_matrix,
+    distortion_coefficients,
+    image_size,
+    positive,
+)
 
 from . import toml_io
 

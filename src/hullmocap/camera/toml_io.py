@@ -13,7 +13,13 @@ from typing import Any, Iterable, NamedTuple
 
 import numpy as np
 
-from hullmocap.checks import as_array, camera_matrix, distortion_coefficients, image_size, positive
+from hullmocap.validate import (
+    as_array,
+    camera_matrix,
+    distortion_coefficients,
+    image_size,
+    positive,
+)
 
 __all__ = ["FORMAT_VERSION", "HEADER", "CameraTable", "camera_tables", "toml_tables"]
 

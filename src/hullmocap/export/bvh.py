@@ -16,7 +16,6 @@ import os
 
 import numpy as np
 
-from hullmocap.checks import as_array, positive
 from hullmocap.fileio import atomic_write_text
 from hullmocap.skeleton.body import BodyDims
 from hullmocap.skeleton.standard import (
@@ -28,6 +27,7 @@ from hullmocap.skeleton.standard import (
     local_rotations,
     rest_offsets,
 )
+from hullmocap.validate import as_array, positive
 
 __all__ = ["write_bvh", "BVH_FROM_WORLD", "euler_zxy", "matrix_zxy"]
 

@@ -32,7 +32,6 @@ from pathlib import Path
 
 import numpy as np
 
-from hullmocap.checks import as_array, positive
 from hullmocap.fileio import atomic_write_bytes
 from hullmocap.fit.flags import (  # noqa: F401
     ALL_FLAGS,
@@ -48,6 +47,7 @@ from hullmocap.fit.flags import (  # noqa: F401
 )
 from hullmocap.skeleton.joints import JOINT_NAMES, LIMB_NAMES
 from hullmocap.skeleton.standard import BVH_JOINTS
+from hullmocap.validate import as_array, positive
 
 __all__ = ["JOINTS_FORMAT_VERSION", "FLAG_REINITIALIZED", "FLAG_RHO_CARRIED", "FLAG_EMPTY_HULL",
            "FLAG_FEATURE_MISSING", "FLAG_LOW_SCORE", "FLAG_FEET_FROM_HULL", "FLAG_HAND_OUT_OF_REACH",

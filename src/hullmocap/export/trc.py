@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hullmocap.checks import as_array, positive
 from hullmocap.fileio import atomic_write_text
 from hullmocap.skeleton.joints import JOINT_NAMES
+from hullmocap.validate import as_array, positive
 
 from .bvh import BVH_FROM_WORLD
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hullmocap.checks import as_array
+from hullmocap.validate import as_array
 
 
 @dataclass(frozen=True)

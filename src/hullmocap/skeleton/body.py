@@ -15,8 +15,8 @@ import math
 import os
 from dataclasses import asdict, dataclass, fields, replace
 
-from hullmocap.checks import positive
 from hullmocap.fileio import check_format_version, read_toml, write_toml
+from hullmocap.validate import positive
 
 BODY_FORMAT_VERSION = 1
 #: largest allowed disagreement between ``segments.shank`` and the ``[ankle]`` table, metres

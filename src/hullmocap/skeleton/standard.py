@@ -27,7 +27,7 @@ import warnings
 
 import numpy as np
 
-from hullmocap.checks import as_array
+from hullmocap.validate import as_array
 
 from .body import BodyDims
 from .joints import JOINT_INDEX, JOINT_NAMES, LIMB_NAMES

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hullmocap.checks import as_array, positive
+from hullmocap.validate import as_array, positive
 
 __all__ = ["BvhJoint", "BvhMotion", "read_bvh", "parse_bvh"]
 

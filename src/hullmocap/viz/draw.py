@@ -15,8 +15,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from hullmocap.checks import as_array
 from hullmocap.skeleton.joints import FEATURE_NAMES, JOINT_INDEX, JOINT_NAMES
+from hullmocap.validate import as_array
 
 #: the skeleton's bones as pairs of standard joints (JOINT_NAMES)
 BONES: tuple[tuple[str, str], ...] = (

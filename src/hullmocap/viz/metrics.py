@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hullmocap.checks import as_array
 from hullmocap.skeleton.joints import JOINT_NAMES
+from hullmocap.validate import as_array
 
 J = len(JOINT_NAMES)
 

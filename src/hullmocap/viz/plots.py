@@ -18,9 +18,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from hullmocap.checks import as_array
 from hullmocap.fit.flags import FLAG_NAMES
 from hullmocap.skeleton.joints import JOINT_NAMES, LIMB_NAMES
+from hullmocap.validate import as_array
 
 #: line colours of the person's left and right limbs (matplotlib names)
 LEFT, RIGHT = "tab:cyan", "tab:orange"

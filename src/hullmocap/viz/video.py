@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hullmocap.checks import positive
+from hullmocap.validate import positive
 
 
 def _av():

@@ -13,8 +13,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from hullmocap.checks import as_array
 from hullmocap.skeleton.joints import JOINT_NAMES
+from hullmocap.validate import as_array
 
 from .draw import BONE_INDEX, BONES
 

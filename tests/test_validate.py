@@ -1,4 +1,4 @@
-"""The public boundary's array checks (hullmocap.checks): the messages name the argument, what
+"""The public boundary's array checks (hullmocap.validate): the messages name the argument, what
 was expected and, for non-finite values, where the first one is (the frame, for per-frame
 arrays)."""
 
@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hullmocap.checks import as_array, positive
+from hullmocap.validate import as_array, positive
 
 
 def test_as_array_names_the_argument_the_shape_and_the_first_bad_frame():
