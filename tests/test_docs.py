@@ -103,3 +103,25 @@ def test_every_module_and_path_named_in_docs_and_docstrings_exists():
             if not (root / ("src/" + ref if ref.startswith("hullmocap/") else ref)).exists():
                 bad.append(f"{file.relative_to(root)}: {ref}")
     assert not bad, "\n".join(bad)
+
+
+def test_every_module_is_in_readmes_layout():
+    """README's "Layout" names every module: a top-level one as ``name.py``, a subpackage's in
+    the row of the table that names the subpackage (``sub/``)."""
+    text = (DOCS.parent / "README.md").read_text(encoding="utf-8")
+    section = text.split("\n## Layout", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines() if line.startswith("| `")]
+    package = DOCS.parent / "src" / "hullmocap"
+    missing = []
+    for path in sorted(package.rglob("*.py")):
+        parts = path.relative_to(package).parts
+        if path.name == "__init__.py" or "__pycache__" in parts:
+            continue
+        if len(parts) == 1:
+            if f"`{path.name}`" not in section:
+                missing.append(path.name)
+            continue
+        row = [r for r in rows if f"`{parts[0]}/`" in r.split("|")[1]]
+        if not row or f"`{path.stem}`" not in row[0].split("|", 2)[2]:
+            missing.append("/".join(parts))
+    assert not missing, "not in README.md's Layout: " + ", ".join(missing)

@@ -77,6 +77,25 @@ def test_every_subpackage_has_a_layer():
     assert names == set(LEVEL), f"not in LAYERS: {names - set(LEVEL)}; gone: {set(LEVEL) - names}"
 
 
+def test_every_subpackage_init_names_its_modules_and_has_all():
+    """A subpackage's ``__init__`` lists its modules in its docstring (as ``name``) and says
+    what it exports (``__all__``); the top-level package has an ``__all__`` too."""
+    bad = []
+    for init in sorted(PACKAGE.glob("*/__init__.py")):
+        tree = ast.parse(init.read_text(encoding="utf-8"))
+        doc = ast.get_docstring(tree) or ""
+        for module in sorted(init.parent.glob("*.py")):
+            if module.name != "__init__.py" and f"``{module.stem}``" not in doc \
+                    and f"{init.parent.name}.{module.stem}`" not in doc:
+                bad.append(f"{init.parent.name}/__init__.py names no module {module.stem}")
+    for init in [PACKAGE / "__init__.py", *sorted(PACKAGE.glob("*/__init__.py"))]:
+        tree = ast.parse(init.read_text(encoding="utf-8"))
+        if not any(isinstance(n, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in n.targets)
+                   for n in tree.body):
+            bad.append(f"{init.relative_to(PACKAGE)} has no __all__")
+    assert not bad, "\n".join(bad)
+
+
 def test_no_subpackage_imports_a_layer_above_or_beside_it():
     bad = []
     for module, targets in _imports(_modules()).items():
