@@ -152,7 +152,7 @@ def test_rho_search_finds_a_bent_limb_between_its_sampled_angles(mode, off_deg, 
     grid, occ = _limb_hull(pose, fitter.radii[0].max() + 0.005)
     assert (cfg.angles, cfg.search_deg) == (16, 30.0)       # the sampled angles above
     prev = truth + math.radians(off_deg)
-    found, score, carried = fitter._layer2(0, root, target, upper, lower, ref, fb, prev, Occupancy(grid, occ), None)
+    found, score, carried = fitter.layer2(0, root, target, upper, lower, ref, fb, prev, Occupancy(grid, occ), None)
     assert not carried and score >= 0.95
     assert abs(math.degrees(found.rho - truth)) < within_deg, math.degrees(found.rho - truth)
 
@@ -169,7 +169,7 @@ def test_a_nearly_straight_limb_passes_its_rho_on():
     target = root + 0.99 * (upper + lower) * np.array([1.0, 0.0, 0.0])
     pose = place_limb(root, target, 1.2, upper, lower, ref, fb)
     grid, occ = _limb_hull(pose, 0.05)
-    found, _, carried = fitter._layer2(0, root, target, upper, lower, ref, fb, -0.4, Occupancy(grid, occ), None)
+    found, _, carried = fitter.layer2(0, root, target, upper, lower, ref, fb, -0.4, Occupancy(grid, occ), None)
     assert carried and found.rho == pytest.approx(-0.4)
 
 

@@ -2,7 +2,8 @@
 importing a layer above it, and no import cycles between modules (docs/conventions.md, "Layout").
 
 Every import counts, those inside functions too: a lazy import that closes a cycle still ties
-the two modules together."""
+the two modules together. A name another module uses is public, imported (``from x import
+_name``) or reached as an attribute (``obj._name``) alike."""
 
 from __future__ import annotations
 
@@ -129,6 +130,71 @@ def test_no_module_imports_another_modules_private_names():
                 if a.name.startswith("_") and not a.name.startswith("__"):
                     bad.append(f"{name} imports {a.name} from {target}")
     assert not bad, "\n".join(sorted(bad))
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def _private_attribute_uses(source: str) -> list[tuple[int, str]]:
+    """(line, expression) of each ``<expr>._name`` in ``source`` that reaches into another
+    module's private member: ``<expr>`` is not ``self``, ``cls`` or ``super()``, and ``_name``
+    is defined nowhere in the module (not a function, class or variable of it, nor assigned as
+    ``self._name`` or ``cls._name`` in it)."""
+    tree = ast.parse(source)
+    defined = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            defined.add(node.name)
+        elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+            defined.add(node.id)
+        elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store) \
+                and isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"):
+            defined.add(node.attr)
+    out = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Attribute) or not _private(node.attr) or node.attr in defined:
+            continue
+        v = node.value
+        if isinstance(v, ast.Name) and v.id in ("self", "cls"):
+            continue
+        if isinstance(v, ast.Call) and isinstance(v.func, ast.Name) and v.func.id == "super":
+            continue
+        out.append((node.lineno, ast.unparse(node)))
+    return sorted(out)
+
+
+#: private members used across modules until their owners make them public: (module, expression)
+#: -> why
+PRIVATE_ATTRIBUTE_ALLOWED = {
+    ("hullmocap.evaluation.bench", expr): "the benchmark hands the warmed-up pipeline's hull "
+    "carvers to the timed one; FramePipeline (pipeline/frame.py) is to expose them"
+    for expr in ("pipe._carver", "pipe._partials", "warm._carver", "warm._partials")
+}
+
+
+def test_no_module_uses_another_modules_private_attributes():
+    """``obj._name`` only where ``_name`` is the module's own (tests may reach further)."""
+    found = set()
+    for name, path in _modules().items():
+        for line, expr in _private_attribute_uses(path.read_text(encoding="utf-8")):
+            found.add((name, expr, line))
+    bad = [f"{name}:{line}: {expr}" for name, expr, line in sorted(found)
+           if (name, expr) not in PRIVATE_ATTRIBUTE_ALLOWED]
+    assert not bad, "\n".join(bad)
+    stale = set(PRIVATE_ATTRIBUTE_ALLOWED) - {(name, expr) for name, expr, _ in found}
+    assert not stale, f"allowed but no longer used (remove from PRIVATE_ATTRIBUTE_ALLOWED): {stale}"
+
+
+@pytest.mark.parametrize("source, expected", [
+    ("def f(x):\n    return x._hidden\n", [(2, "x._hidden")]),
+    ("import m\nm._helper()\nm.obj._state = 1\n", [(2, "m._helper"), (3, "m.obj._state")]),
+    ("class A:\n    def __init__(self):\n        self._n = 0\n\n"
+     "    def same(self, other):\n        return other._n + self._n + super()._m\n", []),
+    ("def _f():\n    pass\n\nclass B:\n    _k = 1\n\ng = B()._k, _f, B._k, x.__dict__\n", []),
+])
+def test_the_private_attribute_finder(source, expected):
+    assert _private_attribute_uses(source) == expected
 
 
 def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:

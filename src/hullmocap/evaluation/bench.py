@@ -54,17 +54,17 @@ def fit_table(d, mode: str) -> tuple[dict[str, float], float]:
         occ = Occupancy(d.grid, d.hulls[f])
         # the fitter's own two steps of 7.1: the cylinder's voxels, then their principal frame
         t1 = time.perf_counter()
-        pts = fitter._torso_voxels(occ)
+        pts = fitter.torso_voxels(occ)
         t2 = time.perf_counter()
         if len(pts) >= cfg.min_torso_voxels:
-            fitter._torso_frame(pts)
+            fitter.torso_frame(pts)
         t3 = time.perf_counter()
         # one layer-2 segment: the left arm's search at this frame's geometry
         x = fits[k]
         r, m, e = LIMB_JOINT_INDEX[0]
         ref, fb = limb_reference(0, x.torso, x.pelvis)
         ta = time.perf_counter()
-        fitter._layer2(0, x.positions[r], d.features[f, 1], *fitter.lengths[0], ref, fb,
+        fitter.layer2(0, x.positions[r], d.features[f, 1], *fitter.lengths[0], ref, fb,
                        states[k].rho[0], occ, None)
         tb = time.perf_counter()
         rows["torso segmentation"] += (t2 - t1) * 1000

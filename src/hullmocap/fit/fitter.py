@@ -506,7 +506,7 @@ class SkeletonFitter:
             if given.middles is not None:
                 rho_given = rho_of_middle(p[r], reach_to, np.asarray(given.middles[limb], float), ref, fb)
             exclude = torso_volume if limb in ARMS else None
-            pose, sc, carried = self._layer2(limb, p[r], reach_to, upper, circle_lower, ref, fb,
+            pose, sc, carried = self.layer2(limb, p[r], reach_to, upper, circle_lower, ref, fb,
                                              self.state.rho[limb], occ, rho_given, exclude)
             if carried:
                 flags |= FLAG_RHO_CARRIED
@@ -553,14 +553,14 @@ class SkeletonFitter:
 
     def _torso_pca(self, occ: Occupancy):
         """(frame, axis point, voxel count) of the torso voxels, or (None, None, n)."""
-        pts = self._torso_voxels(occ)
+        pts = self.torso_voxels(occ)
         n = len(pts)
         if n < self.config.min_torso_voxels:
             return None, None, n
-        frame, centre = self._torso_frame(pts)
+        frame, centre = self.torso_frame(pts)
         return frame, centre, n
 
-    def _torso_voxels(self, occ: Occupancy) -> np.ndarray:
+    def torso_voxels(self, occ: Occupancy) -> np.ndarray:
         """Torso segmentation (7.1): the occupied voxels' centres (N, 3) inside the cylinder
         about the spine as the previous frame placed it (radius ``radii.torso`` times
         ``torso_margin``)."""
@@ -579,7 +579,7 @@ class SkeletonFitter:
             pts = pts[keep]
         return pts
 
-    def _torso_frame(self, pts: np.ndarray):
+    def torso_frame(self, pts: np.ndarray):
         """(frame (3, 3), centroid (3,)) of torso voxels ``pts`` (N, 3): their principal
         components, up and right matched in order and sign to the previous frame's (7.1)."""
         st, cfg = self.state, self.config
@@ -611,8 +611,16 @@ class SkeletonFitter:
         share = (elongation - cfg.elongation_low) / (cfg.elongation_high - cfg.elongation_low)
         return _turn_toward(prev, new, up, float(np.clip(share, 0.0, 1.0)))
 
-    def _layer2(self, limb, root, target, upper, lower, ref, fb, rho_prev, occ, given, exclude=None):
-        """(LimbPose, score, carried) of one limb.
+    def layer2(self, limb, root, target, upper, lower, ref, fb, rho_prev, occ, given, exclude=None):
+        """(LimbPose, score, carried) of one limb: the layer-2 search for its rho (7.2).
+
+        ``limb`` indexes LIMB_NAMES; ``root`` (3,) the shoulder or hip, ``target`` (3,) the hand
+        or ankle it reaches for; ``upper``, ``lower`` the segments' lengths; ``ref``, ``fb`` the
+        limb's reference frame (:func:`limb_reference`); ``rho_prev`` the previous frame's rho,
+        the search's centre; ``occ`` the hull (:class:`Occupancy`); ``given`` a rho to place the
+        limb at without a search, or None; ``exclude`` voxels the samples do not count (the
+        torso's, for the arms). ``score`` is the share of the cylinder samples in occupied
+        voxels; ``carried`` is True where the limb is almost straight and keeps ``rho_prev``.
 
         The layer-2 limb turns rigidly about its layer-1 axis as rho changes, so its cylinder
         samples are placed once (at rho = 0) and turned to every sampled angle (the tests'

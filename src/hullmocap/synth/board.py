@@ -340,7 +340,7 @@ def render_board_capture(config: BoardSynthConfig = BoardSynthConfig(),
         X = obj @ T[:3, :3].T + T[:3, 3]
         for c, (cam, bg) in enumerate(zip(rig, renderer.backgrounds)):
             img = render_board(cam, bg, T, config, room.light_dir)
-            images[c].append(renderer._sensor(img, 1.0, f, c, True))
+            images[c].append(renderer.sensor(img, 1.0, f, c, True))
             p = cam.project(X)
             uv[c, f] = p
             w, h = cam.size

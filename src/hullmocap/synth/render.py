@@ -171,13 +171,13 @@ class Renderer:
                 n = free.sum()
                 seen = (label == feat + 1) | ((label == limb + 1) & free)
                 frac[i] = (seen & free).sum() / n if n else 0.0
-            out.append(CameraFrame(self._sensor(img, gain, frame, c, noise), mask,
+            out.append(CameraFrame(self.sensor(img, gain, frame, c, noise), mask,
                                    darkening >= SHADOW_TRUTH_DARKENING, label, frac))
         return out
 
     def render_background(self, index: int, gain: float = 1.0, noise: bool = True) -> list[np.ndarray]:
         """The empty room, one (H, W, 3) uint8 image per camera; ``index`` seeds the noise."""
-        return [self._sensor(bg.image.copy(), gain, -1 - index, c, noise)
+        return [self.sensor(bg.image.copy(), gain, -1 - index, c, noise)
                 for c, bg in enumerate(self.backgrounds)]
 
     def _shade(self, img, cam, rays, depth, label, prims) -> None:
@@ -190,7 +190,7 @@ class Renderer:
             lambert = np.clip(prim.normals(pts) @ L, 0.0, None)
             img[sel] = ALBEDO[material] * (AMBIENT + DIFFUSE * lambert)[:, None]
 
-    def _sensor(self, img: np.ndarray, gain: float, frame: int, cam_index: int, noise: bool) -> np.ndarray:
+    def sensor(self, img: np.ndarray, gain: float, frame: int, cam_index: int, noise: bool) -> np.ndarray:
         """Optics and sensor: lens blur, illumination gain, noise, 8-bit quantization."""
         if self.blur_sigma > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma)
