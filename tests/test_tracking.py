@@ -210,7 +210,7 @@ def test_reach_keeps_identities_and_recovers_after_occlusions(rendered):
     assert recovery and max(recovery) <= 10
 
 
-# -- the optimized tracker against the straightforward one (tracking_reference) ------------------
+# -- the optimized tracker against the straightforward one (tracking/reference.py) -------------
 
 def _both(rec, mode):
     masks = silhouettes(rec)

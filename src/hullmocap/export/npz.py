@@ -95,7 +95,7 @@ def write_joints(path: str | os.PathLike, positions, fps: float, phi, rho, score
     rotations : (F, J, 3, 3) float array, optional
         Global ``world_from_rest`` rotations of the BVH joints (finite).
     bvh_joints : J names, optional
-        Names of the rotations' joints; default ``standard_skeleton.BVH_JOINTS`` when
+        Names of the rotations' joints; default ``skeleton.standard.BVH_JOINTS`` when
         ``rotations`` is given. Refused without ``rotations``.
     extra : dict of str -> array, optional
         Further arrays (numbers, bool or str; no objects) under keys not in the table.
