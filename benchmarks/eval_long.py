@@ -10,14 +10,14 @@ it goes wrong). ``--set`` changes FitConfig fields (``--set hands_in_reach=false
 TrackingConfig fields (``--track audit=true``);
 ``--spine bent`` renders the file's spine bending, ``--clavicles file`` the files' own
 neck-to-shoulder directions (docs/synth.md). ``--cache`` keeps the
-rendered captures (pickles) between runs.
+rendered captures between runs (npz files of their images, read without pickle; the scene
+and the rig are built again from the clip's SynthConfig).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import pickle
 import time
 from pathlib import Path
 
@@ -28,6 +28,7 @@ from hullmocap.pipeline.frame import process_frames
 from hullmocap.skeleton.joints import FEATURE_JOINTS
 from hullmocap.synth.config import SynthConfig
 from hullmocap.synth.fitdata import capture_grid
+from hullmocap.synth.generate import build_scene
 from hullmocap.synth.inmemory import RenderedCapture
 from hullmocap.tracking.tracker import TrackingConfig
 
@@ -35,14 +36,30 @@ SHARED_BVH = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"
 MOST_FRAMES = 2000
 
 
+class CachedCapture:
+    """What :func:`main` uses of a :class:`RenderedCapture`, its images read from a cache file."""
+
+    def __init__(self, config: SynthConfig, arrays):
+        self.config = config
+        self.scene = build_scene(config)
+        self.rig = self.scene.rig
+        self.backgrounds = list(arrays["backgrounds"])                  # per camera (N, H, W, 3)
+        self.images = [list(cams) for cams in arrays["images"]]         # per frame, per camera
+        self.frame_indices = arrays["frame_indices"]
+
+
 def capture(path: Path, spine: str, cache: Path | None, clavicles: str = "rest"):
-    key = cache / f"{path.stem}_{spine}_{clavicles}.pkl" if cache else None
+    config = SynthConfig(motion=str(path), frames=MOST_FRAMES, size=(320, 240), cameras=4,
+                         camera_layout="axes", spine=spine, clavicles=clavicles)
+    key = cache / f"{path.stem}_{spine}_{clavicles}.npz" if cache else None
     if key and key.exists():
-        return pickle.loads(key.read_bytes())
-    rec = RenderedCapture(SynthConfig(motion=str(path), frames=MOST_FRAMES, size=(320, 240), cameras=4,
-                                      camera_layout="axes", spine=spine, clavicles=clavicles), MOST_FRAMES)
+        with np.load(key, allow_pickle=False) as z:
+            return CachedCapture(config, z)
+    rec = RenderedCapture(config, MOST_FRAMES)
     if key:
-        key.write_bytes(pickle.dumps(rec, protocol=pickle.HIGHEST_PROTOCOL))
+        key.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(key, backgrounds=np.stack(rec.backgrounds), images=np.array(rec.images),
+                 frame_indices=rec.frame_indices)
     return rec
 
 

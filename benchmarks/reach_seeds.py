@@ -6,14 +6,14 @@ also the head's and hands' mean 3D error per phase of the motion (where it goes 
 
     python benchmarks/reach_seeds.py [--seeds 0-9] [--cache DIR] [--mode paper|all] [--set KEY=VALUE ...]
 
-``--cache`` keeps rendered captures and silhouettes (pickles) between runs; ``--set`` changes a
+``--cache`` keeps rendered captures and silhouettes between runs (npz files, read without
+pickle; the rig is built again from the seed's SynthConfig); ``--set`` changes a
 ``TrackingConfig`` field (e.g. ``--set split_hands=false``: an ablation in one command).
 """
 
 from __future__ import annotations
 
 import argparse
-import pickle
 from pathlib import Path
 
 import numpy as np
@@ -31,23 +31,27 @@ PHASES = {"crossing": (30, 57), "head": (58, 82), "exit": (83, 100), "back": (10
 
 def capture(seed: int, cache: Path | None):
     """(rig, images, masks, centre, truth (F, 5, 3), visible (F, C, 5)) of a reach capture."""
-    path = cache / f"reach_{seed}.pkl" if cache else None
-    if path and path.exists():
-        return pickle.loads(path.read_bytes())
     from hullmocap.silhouette.model import fit_rig, segment_frame
     from hullmocap.synth.config import SynthConfig
+    from hullmocap.synth.generate import build_scene
     from hullmocap.synth.inmemory import RenderedCapture
-    rec = RenderedCapture(SynthConfig(motion="reach", frames=FRAMES, seed=seed, cameras=4,
-                                      size=(320, 240)), FRAMES)
+    config = SynthConfig(motion="reach", frames=FRAMES, seed=seed, cameras=4, size=(320, 240))
+    centre = (np.array(config.volume_min) + np.array(config.volume_max)) / 2
+    path = cache / f"reach_{seed}.npz" if cache else None
+    if path and path.exists():
+        with np.load(path, allow_pickle=False) as z:
+            images = [list(cams) for cams in z["images"]]
+            masks = [list(cams) for cams in z["masks"]]
+            return build_scene(config).rig, images, masks, centre, z["truth"], z["visible"]
+    rec = RenderedCapture(config, FRAMES)
     models = fit_rig(rec.rig, rec.backgrounds)
     masks = [segment_frame(models, im) for im in rec.images]
-    centre = (np.array(rec.config.volume_min) + np.array(rec.config.volume_max)) / 2
     truth = rec.scene.joints[rec.frame_indices][:, list(FEATURE_JOINTS)]
-    out = (rec.rig, rec.images, masks, centre, truth, rec.visible)
     if path:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(pickle.dumps(out))
-    return out
+        np.savez(path, images=np.array(rec.images), masks=np.array(masks), truth=truth,
+                 visible=rec.visible)
+    return rec.rig, rec.images, masks, centre, truth, rec.visible
 
 
 def score(out, truth, visible):

@@ -435,24 +435,25 @@ def test_an_old_pickle_checkpoint_is_refused_unopened(capture, tmp_path):
 @pytest.mark.slow
 def test_a_checkpoint_names_no_module_and_resumes_after_the_code_moves(results, capture, tmp_path):
     """The checkpoint files are data only (TOML and npz, no pickle, no module or class names):
-    a checkpoint resumes after every class it holds the state of has moved to another module
-    under another name (where a pickle no longer loads), to the same results. A checkpoint of
-    a newer checkpoint_format is refused."""
+    a checkpoint resumes after every class it holds the state or the settings of has moved to
+    another module under another name (where a pickle no longer loads), to the same results. A
+    checkpoint of a newer checkpoint_format is refused."""
     import pickle
     import zipfile
 
     from hullmocap.camera.model import Camera, Rig
-    from hullmocap.fit.fitter import FitState, FrameFit, SkeletonFitter
-    from hullmocap.fit.hull_feet import HullFeet
+    from hullmocap.fit.fitter import FitConfig, FitState, FrameFit, SkeletonFitter
+    from hullmocap.fit.hull_feet import HullFeet, HullFeetSettings
     from hullmocap.fit.smoothing import OneEuroFilter
     from hullmocap.hull.grid import VoxelGrid
     from hullmocap.pipeline.checkpoint import CheckpointError
     from hullmocap.pipeline.frame import FramePipeline
-    from hullmocap.silhouette.model import BackgroundModel
+    from hullmocap.silhouette.model import BackgroundModel, SilhouetteConfig
     from hullmocap.skeleton.body import BodyDims
+    from hullmocap.tracking.config import InitPoseConfig, TrackingConfig
     from hullmocap.tracking.reference import ReferenceTracker
     from hullmocap.tracking.start import InitPoseRecovery
-    from hullmocap.tracking.state import Track
+    from hullmocap.tracking.state import Track, TrackerState
     from hullmocap.tracking.tracker import FeatureTracker, FrameFeatures
 
     out = tmp_path / "resumed"
@@ -460,8 +461,10 @@ def test_a_checkpoint_names_no_module_and_resumes_after_the_code_moves(results, 
     with pytest.raises(KeyboardInterrupt):
         run_capture(capture, out, config, progress=_interrupt_at(25))
     partial = tmp_path / ".resumed.partial"
-    classes = [FramePipeline, FeatureTracker, ReferenceTracker, Track, FrameFeatures, InitPoseRecovery,
-               SkeletonFitter, FitState, FrameFit, HullFeet, OneEuroFilter, BackgroundModel, BodyDims, RunConfig, Rig, Camera, VoxelGrid]
+    classes = [FramePipeline, FeatureTracker, ReferenceTracker, TrackerState, Track, FrameFeatures,
+               InitPoseRecovery, SkeletonFitter, FitState, FrameFit, HullFeet, HullFeetSettings,
+               OneEuroFilter, BackgroundModel, BodyDims, Rig, Camera, VoxelGrid,
+               RunConfig, SilhouetteConfig, TrackingConfig, InitPoseConfig, FitConfig]
     text = (partial / "checkpoint.toml").read_text()
     for path in sorted(partial.glob("checkpoint*")):
         data = path.read_bytes()

@@ -130,8 +130,9 @@ def write_checkpoint(partial: Path, config, pipe, warnings_: list[str], chunks: 
 
 
 def read_checkpoint(partial: Path):
-    """(config, stages' state {stage: {attribute: value}}, warnings, chunks, frames done,
-    per-frame results (fits, features, hull_voxels)) of the checkpoint in ``partial``.
+    """(config, stages' state {stage: {attribute: value}}, warnings, chunks, per-frame
+    results (fits, features, hull_voxels)) of the checkpoint in ``partial``: five items; the
+    frames done are ``len(features)``, checked against the checkpoint's ``frames_done``.
     CheckpointError, naming the folder and saying to run again without --resume, for a
     checkpoint of an older hullmocap (``checkpoint.pkl``, never opened), a newer format, or
     missing or inconsistent files."""
