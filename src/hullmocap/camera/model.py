@@ -208,7 +208,7 @@ class Camera:
             uv[ok] = img.reshape(-1, 2)
             if jacobian:  # columns 3:6 are d/d(tvec), which equals d/d(Xc)
                 J[ok] = jac[:, 3:6].reshape(-1, 2, 3)
-        else:                                  # the same model in numpy: ~30x faster for many points
+        else:                                  # the same model in numpy (docs/calibration.md, 8.)
             xy = Xc[ok, :2] / Xc[ok, 2:3]
             xy = distort_normalized(xy, self.dist)
             uv[ok] = xy * self.K[[0, 1], [0, 1]] + self.K[:2, 2]

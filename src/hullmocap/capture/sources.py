@@ -10,7 +10,7 @@ the integer ending their name, other files ignored; numbering starts at 0 (or 1,
 ``%06d``) without gaps. Source frame ``i`` is the ``i``-th image.
 
 Opening an image folder decodes its first image and checks every other one **without decoding
-it** (a 1000-image folder in milliseconds): an empty file is refused; a PNG's signature, IHDR
+it** (docs/formats.md, section 3): an empty file is refused; a PNG's signature, IHDR
 width and height and closing IEND chunk and a JPEG's frame header (SOF0/SOF1/SOF2 height and
 width) are read and the size compared with the first image's. A file that looks like neither
 (garbage under a .png name, a truncated PNG, an unusual JPEG coding) is decoded then, once.

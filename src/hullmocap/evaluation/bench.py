@@ -145,7 +145,7 @@ class ScipyBaseline:
 def _ms(fn, items) -> float:
     """Mean milliseconds of ``fn(item)`` over ``items``: as ours, a stage's total time over the
     frames (a median would leave out what a baseline does only in some frames, the tracker's
-    periodic skin audit: 4-14 ms every 10th frame, half the reference tracker's mean)."""
+    periodic skin audit; docs/run.md, "Why these settings")."""
     items = list(items)
     t = time.perf_counter()
     for it in items:

@@ -12,9 +12,9 @@ legs that touch only along an edge or a corner of their voxels are not connected
 26-neighbour Euclidean metric (Dijkstra, steps of 1, sqrt 2, sqrt 3) lets one hip's front leak
 into the other leg there (docs/fitting.md, "Why these settings"). Written by hand with numba: scipy's
 ``csgraph.dijkstra(..., min_only=True)`` labels the same (the tests' oracle,
-``tests/oracles/geodesic.py``) but building the voxel graph alone takes tens of milliseconds per frame;
-:func:`seed_votes` (the box, the seeds, the flood and the count in one compiled call) costs
-the feet's check 0.13 ms a frame (benchmarks/bench_fit.py, docs/fitting.md).
+``tests/oracles/geodesic.py``) but has a voxel graph built every frame; :func:`seed_votes` does
+the box, the seeds, the flood and the count in one compiled call (the times: docs/fitting.md,
+"Why these settings").
 """
 
 from __future__ import annotations

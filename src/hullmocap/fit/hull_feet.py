@@ -146,7 +146,7 @@ def _low_labels(occupancy: np.ndarray, grid: VoxelGrid, slab_m: float):
     box_range = low_box(occupancy, nz)
     if box_range is None:
         return None
-    x0, x1, y0, y1 = box_range                     # label the occupied box only (4x faster)
+    x0, x1, y0, y1 = box_range                     # label the occupied box only (docs/fitting.md)
     labels, n = ndimage.label(np.ascontiguousarray(occupancy[x0:x1, y0:y1, :nz]), structure=_NEIGHBOURS)
     if n == 0:
         return None

@@ -27,8 +27,8 @@ minimal (a multi-byte varint never ends in 0x00), at most 5 bytes, < 2**32. Arra
     magic        v1  1-D flags  shape (6,)   R = 3        runs      CRC-32
 
 Hand-written because the format is ours (the paper's RLE plus a header and a checksum): no
-library writes it. zlib gives the CRC only. numba loops, measured, find runs 2-4x slower and
-decode 3-8x faster, but a hull decodes in < 0.1 ms either way: numpy, no JIT, no extra dependency.
+library writes it. zlib gives the CRC only. numpy, no JIT, no extra dependency: numba loops,
+measured against it, do not pay (docs/hull.md, "Why these settings").
 """
 
 from __future__ import annotations

@@ -262,8 +262,8 @@ def _classify(img, mean, sigma, gain, bg_d2, cd2_max, alpha_min, alpha_max, cd_s
 def _gain(img, mean, min_level, out):
     """Per channel, the median of img / mean over every 4th pixel of every 4th row where the
     mean is at least ``min_level``, by a histogram of the ratio (1/256 bins over [0, 4)); left
-    at 1 where fewer than 16 pixels count. A compiled loop: numpy's median over the sample
-    took 0.26 ms per camera and frame at 320x240, this 0.04."""
+    at 1 where fewer than 16 pixels count. A compiled loop, in place of numpy's median over the
+    sample (the times: docs/hull.md, "Why these settings")."""
     h, w = img.shape[0], img.shape[1]
     bins = 1024
     for k in range(3):

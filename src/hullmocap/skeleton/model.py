@@ -49,7 +49,7 @@ UP = np.array([0.0, 0.0, 1.0])
 
 def normalize(v: np.ndarray) -> np.ndarray:
     """Unit vector(s) along the last axis; zero vectors stay zero."""
-    if v.ndim == 1 and v.shape[0] == 3:                 # the common case, 4x faster than norm
+    if v.ndim == 1 and v.shape[0] == 3:      # the common case in Python floats (docs/fitting.md)
         x, y, z = v.tolist()
         n = math.sqrt(x * x + y * y + z * z)
         return v / n if n > 0 else v * 0.0

@@ -4,8 +4,8 @@ search (paper section 7.3; :mod:`hullmocap.fit.fitter`).
 The search counts a limb's samples (64) inside the hull at 16 angles per limb and frame, and
 once more at the result; the arms' samples inside the torso's cylinder do not count
 (``torso_exclusion``). In numpy each count is a chain of small array operations over
-(angles, samples, 3) whose overhead, not their arithmetic, sets its time (docs/fitting.md,
-"Why these settings"); one compiled pass does it in a few microseconds.
+(angles, samples, 3) whose overhead, not their arithmetic, sets its time; one compiled pass
+does it (the times: docs/fitting.md, "Why these settings").
 Written by hand with numba because no library counts turned points in a voxel grid. The
 points are formed as :class:`hullmocap.fit.fitter._Turning` forms them in numpy (``root + along +
 cos * perp + sin * side``, the cosines and sines computed by numpy), and looked up as
@@ -15,7 +15,7 @@ cos * perp + sin * side``, the cosines and sines computed by numpy), and looked 
 The samples themselves are placed by compiled code too (:func:`limb_points`, the numpy form
 being the tests' oracle, ``tests/oracles/fit.py``, per segment, equal to 1e-15 m; and
 :func:`turning_parts`, the decomposition :class:`hullmocap.fit.fitter._Turning` turns): a dozen small
-array operations per call, 40-60 microseconds in numpy, a few compiled.
+array operations per call in numpy, one compiled call.
 
 ``exclude``: (8,) float, the torso cylinder as (top x, y, z, axis x, y, z, length, radius^2)
 with a unit axis, or an empty array for none: a point counts only outside it.

@@ -36,8 +36,7 @@ class VideoWriter:
     Use as a context manager; the file appears at ``path`` on a clean exit only. Every frame
     must have the size of the first; an odd width or height is padded by one black column or
     row (right, bottom). ``crf`` is libx264's quality (lower: better and larger; 23 default);
-    ``preset`` its speed (measured on overlays: veryfast encodes 3x faster than medium, and no
-    larger).
+    ``preset`` its speed (``veryfast``: docs/report.md, "Why these settings").
 
     >>> with VideoWriter("out.mp4", fps=30) as w:      # doctest: +SKIP
     ...     w.write(image)
