@@ -17,6 +17,7 @@ from hullmocap.silhouette.model import (
     segment_frame,
 )
 from hullmocap.synth.motions import MOTIONS
+from oracles.silhouette import classify_slow
 
 SIZE = dict(size=(320, 240), cameras=4)
 _BAND = np.ones((3, 3), np.uint8)
@@ -100,29 +101,12 @@ def test_a_noisy_camera_keeps_skin_against_a_skin_coloured_wall(rendered):
     assert np.all(m[:, 4] >= 0.95)
 
 
-def _classify_slow(model: BackgroundModel, img: np.ndarray) -> np.ndarray:
-    """The classification written with numpy, term by term as in the module docstring."""
-    c = model.config
-    I = img.astype(np.float64)
-    mu = np.minimum(model.mean.astype(np.float64) * model.gain(img).astype(np.float64), 255.0)
-    s = model.sigma.astype(np.float64)
-    d2 = np.sum(((I - mu) / s) ** 2, axis=2)
-    alpha = np.sum(I * mu / s**2, axis=2) / np.sum(mu**2 / s**2, axis=2)
-    cd2 = np.sum(((I - alpha[..., None] * mu) / np.minimum(s, c.shadow_sigma_max)) ** 2, axis=2)
-    out = np.full(d2.shape, FOREGROUND, np.uint8)
-    small = cd2 <= c.shadow_cd**2
-    out[small & (alpha >= c.shadow_alpha_min) & (alpha < 1)] = SHADOW
-    out[small & (alpha >= 1) & (alpha <= c.highlight_alpha_max)] = HIGHLIGHT
-    out[d2 <= c.background_d2] = BACKGROUND
-    return out
-
-
 def test_compiled_classification_equals_the_numpy_oracle(rendered):
     rec = rendered("reach", **SIZE)
     for c in range(2):
         model = BackgroundModel.fit(rec.backgrounds[c])
         for images in rec.images[::3]:
-            fast, slow = model.classify(images[c]), _classify_slow(model, images[c])
+            fast, slow = model.classify(images[c]), classify_slow(model, images[c])
             assert np.mean(fast != slow) < 1e-4          # float32 vs float64 at exact thresholds
 
 

@@ -31,7 +31,8 @@ Then morphological clean-up (opening, closing) and the connected components that
 ``min_component_fraction`` of the largest one (and ``min_component_area`` pixels) are kept.
 
 The per-pixel classification is a compiled loop (numba): numpy would need a dozen full-image
-temporaries per frame; OpenCV has no such model (its MOG2 is the benchmark baseline).
+temporaries per frame; OpenCV has no such model (its MOG2 is the benchmark baseline). The
+numpy form is the tests' oracle, ``tests/oracles/silhouette.py``.
 """
 
 from __future__ import annotations
