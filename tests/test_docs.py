@@ -61,7 +61,7 @@ def test_no_references_to_numbered_rounds_of_work_or_issues():
 
 def _tracked_text_files():
     root = DOCS.parent
-    for pattern in ("README.md", "docs/*.md", "src/hullmocap/**/*.py", "tests/*.py",
+    for pattern in ("README.md", "docs/*.md", "src/hullmocap/**/*.py", "tests/**/*.py",
                     "benchmarks/*.py"):
         yield from root.glob(pattern)
 
