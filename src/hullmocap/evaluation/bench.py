@@ -54,17 +54,17 @@ def fit_table(d, mode: str) -> tuple[dict[str, float], float]:
         occ = Occupancy(d.grid, d.hulls[f])
         # the fitter's own two steps of 7.1: the cylinder's voxels, then their principal frame
         t1 = time.perf_counter()
-        pts = fitter._torso_voxels(occ)
+        pts = fitter.torso_voxels(occ)
         t2 = time.perf_counter()
         if len(pts) >= cfg.min_torso_voxels:
-            fitter._torso_frame(pts)
+            fitter.torso_frame(pts)
         t3 = time.perf_counter()
         # one layer-2 segment: the left arm's search at this frame's geometry
         x = fits[k]
         r, m, e = LIMB_JOINT_INDEX[0]
         ref, fb = limb_reference(0, x.torso, x.pelvis)
         ta = time.perf_counter()
-        fitter._layer2(0, x.positions[r], d.features[f, 1], *fitter.lengths[0], ref, fb,
+        fitter.layer2(0, x.positions[r], d.features[f, 1], *fitter.lengths[0], ref, fb,
                        states[k].rho[0], occ, None)
         tb = time.perf_counter()
         rows["torso segmentation"] += (t2 - t1) * 1000
@@ -145,7 +145,7 @@ class ScipyBaseline:
 def _ms(fn, items) -> float:
     """Mean milliseconds of ``fn(item)`` over ``items``: as ours, a stage's total time over the
     frames (a median would leave out what a baseline does only in some frames, the tracker's
-    periodic skin audit: 4-14 ms every 10th frame, half the reference tracker's mean)."""
+    periodic skin audit; docs/run.md, "Why these settings")."""
     items = list(items)
     t = time.perf_counter()
     for it in items:
