@@ -7,6 +7,7 @@
 - ``standard``: the animation skeleton of ``motion.bvh``
 - ``body``: :class:`BodyDims` and ``body.toml``
 - ``body_estimate``, ``body_measure``: the body from the initialization frames
+- ``anthropometry``: plausible bodies (segment shares of the height, usual and physical)
 """
 
 from .body import BodyDims

@@ -3,7 +3,8 @@ from frame to frame by colour (CamShift) in the tracked cameras, triangulated to
 
 Modules, in the order a frame meets them:
 
-- :mod:`~hullmocap.tracking.config`: :class:`TrackingConfig`, every setting of the stage.
+- :mod:`~hullmocap.tracking.config`: :class:`TrackingConfig`, every setting of the stage, and
+  :class:`InitPoseConfig`, what counts as the initialization pose.
 - :mod:`~hullmocap.tracking.gvd`: the init pose's silhouette decomposed into the five
   feature regions (Generalized Voronoi Diagram), and the init-pose checks.
 - :mod:`~hullmocap.tracking.start`: :func:`start_tracking` (the trackers from the init frame,
@@ -25,10 +26,12 @@ Modules, in the order a frame meets them:
   per-frame code (the tests' oracle, the benchmark's baseline).
 - :mod:`~hullmocap.tracking.backends`: the tracker implementations by name
   (:data:`BACKENDS`: ``"camshift"``, ``"reference"``).
+- :mod:`~hullmocap.tracking.summary`: a run's tracking troubles as warnings
+  (:func:`~hullmocap.tracking.summary.tracking_warnings`).
 """
 
 from .backends import BACKENDS, backend_name, tracker_backend
-from .config import TrackingConfig
+from .config import InitPoseConfig, TrackingConfig
 from .gvd import (
     Decomposition,
     FeatureRegion,
@@ -44,6 +47,7 @@ from .state import Track
 from .tracker import PAIRS, FeatureTracker, FrameFeatures, skin_histogram
 
 __all__ = ["BACKENDS", "PAIRS", "Decomposition", "FeatureRegion", "FeatureTracker", "FrameFeatures",
-           "InitPoseRecovery", "NotInitPose", "ReferenceTracker", "Track", "TrackingConfig",
+           "InitPoseConfig", "InitPoseRecovery", "NotInitPose", "ReferenceTracker", "Track",
+           "TrackingConfig",
            "backend_name", "check_init_pose", "decompose", "front_facing", "person_left_in_image",
            "skin_histogram", "stack", "start_tracking", "track_sequence", "tracker_backend"]
