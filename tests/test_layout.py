@@ -166,11 +166,7 @@ def _private_attribute_uses(source: str) -> list[tuple[int, str]]:
 
 #: private members used across modules until their owners make them public: (module, expression)
 #: -> why
-PRIVATE_ATTRIBUTE_ALLOWED = {
-    ("hullmocap.evaluation.bench", expr): "the benchmark hands the warmed-up pipeline's hull "
-    "carvers to the timed one; FramePipeline (pipeline/frame.py) is to expose them"
-    for expr in ("pipe._carver", "pipe._partials", "warm._carver", "warm._partials")
-}
+PRIVATE_ATTRIBUTE_ALLOWED: dict[tuple[str, str], str] = {}
 
 
 def test_no_module_uses_another_modules_private_attributes():

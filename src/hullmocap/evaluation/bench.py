@@ -173,7 +173,7 @@ def bench_setup(cameras: int, size: tuple[int, int], voxels: int, frames: int = 
     for images in rec.images[:3]:                  # compile the kernels, build the tables
         warm.push(images)
     pipe = FramePipeline(rec.rig, rec.backgrounds, grid, front, dims=rec.scene.dims, hull_groups="pairs")
-    pipe._carver, pipe._partials = warm._carver, warm._partials
+    pipe.share_carvers(warm)
     masks, hulls = [], []
     pipe.push(rec.images[0])                       # initialization: not a per-frame cost
     pipe.seconds = dict.fromkeys(STAGES, 0.0)

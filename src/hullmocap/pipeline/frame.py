@@ -180,6 +180,13 @@ class FramePipeline:
         """Frames pushed so far."""
         return len(self.features)
 
+    def share_carvers(self, other: "FramePipeline") -> None:
+        """Carve with ``other``'s hull carvers (a pipeline of the same rig, grid and camera
+        groups), whose projection tables are then built once for both."""
+        if other.rig is not self.rig or other.grid != self.grid or other.groups != self.groups:
+            raise ValueError("share_carvers: the pipelines differ in rig, grid or camera groups")
+        self._carver, self._partials = other._carver, other._partials
+
     @property
     def carver(self) -> HullCarver:
         if self._carver is None:

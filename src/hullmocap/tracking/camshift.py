@@ -1,8 +1,8 @@
 """One tracker step in one call: back-projection, silhouette, CamShift, window clamp, moments.
 
 The OpenCV chain it replaces (``calcBackProject``, a multiplication by the silhouette,
-``CamShift``, the tracker's growth clamp, ``moments``) costs 25-30 microseconds per feature,
-mostly per-call overhead on windows of a few hundred pixels; here it is one numba call. It is
+``CamShift``, the tracker's growth clamp, ``moments``) is mostly per-call overhead on windows
+of a few hundred pixels (docs/tracking.md, "Why these settings"); here it is one numba call. It is
 OpenCV's algorithm (``modules/video/src/camshift.cpp``, ``modules/imgproc/src/moments.cpp``),
 step for step: raw moments of uint8 images are exact integer sums, so every branch and
 rounding comes out as OpenCV's. The back-projection is a lookup table built by

@@ -52,8 +52,7 @@ class InitPoseRecovery:
        height, as there (``reset_aspect``: both arms out sideways);
     2. the tracked features are not laid out as in the init frame (some feature more than 15 cm
        off its place relative to the head: else nothing needs restarting);
-    3. both front silhouettes decompose (GVD, ~25 ms per camera; the second only if the first
-       does), and their regions are laid out as in the init frame (a walking stance with the
+    3. both front silhouettes decompose (GVD; the second only if the first does), and their regions are laid out as in the init frame (a walking stance with the
        arms out decomposes too, but its feet are fore and aft: left and right cannot be told in
        the front views);
     4. some feature's tracker is more than ``reset_m`` from its region.
