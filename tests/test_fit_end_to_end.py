@@ -96,3 +96,25 @@ def test_end_to_end_over_the_whole_clips(rendered, bvh_files, name):
           f"per quarter {np.round(quarters).astype(int)}")
     assert np.all(np.isfinite(arrays["positions"]))
     assert err.mean() * 1000 <= WHOLE_CLIP_LIMITS[name]
+
+
+@pytest.mark.parametrize("seed, motion", [(0, "wave"), (3, "turn")])
+def test_end_to_end_on_randomized_captures(seed, motion):
+    """Captures drawn by hullmocap.synth.randomize (another body, skin tone, clothes, cameras,
+    light; benchmarks/randomized.py runs 24): improved mode within the suite's worst-case
+    target, 60 mm, after the init hold."""
+    from hullmocap.fit.fitter import stack_fits
+    from hullmocap.pipeline.frame import process_frames
+    from hullmocap.synth.fitdata import capture_grid
+    from hullmocap.synth.inmemory import RenderedCapture
+    from hullmocap.synth.randomize import random_config
+
+    config = random_config(seed, motion, 60)
+    rec = RenderedCapture(config, 60)
+    res = process_frames(rec.rig, rec.backgrounds, iter(rec.images), capture_grid(rec.config),
+                         ("cam0", "cam1"), fit=FitConfig(), fps=config.fps)
+    held = len(rec.scene.init_frames)
+    pos = stack_fits(res.fits)["positions"][held:]
+    err = np.linalg.norm(pos - rec.scene.joints[rec.frame_indices][held:, :15], axis=-1).mean() * 1000
+    print(f"random {seed} {motion} ({config.cameras} cameras {config.size}): {err:.1f} mm (target 60)")
+    assert err <= 60.0

@@ -522,3 +522,42 @@ def test_synth_toml_version_1_keeps_the_files_clavicles():
     assert SynthConfig.from_toml_dict({k: v for k, v in old.items() if k != "format_version"}).clavicles == "rest"
     with pytest.raises(ValueError, match="clavicles"):
         SynthConfig(clavicles="bent")
+
+
+def test_randomized_captures_are_reproducible_varied_and_plausible():
+    """random_config: the same seed, the same capture; bodies inside the usual anthropometric
+    range; clothes never skin-like; cameras, sizes and the init pose's splay vary."""
+    import colorsys
+
+    from hullmocap.skeleton.anthropometry import body_findings
+    from hullmocap.synth.generate import synthetic_body
+    from hullmocap.synth.randomize import SKIN_TONES, random_config
+
+    assert random_config(3, "wave") == random_config(3, "wave")
+    configs = [random_config(seed, "wave") for seed in range(24)]
+    assert len({c.cameras for c in configs}) >= 3 and len({c.size for c in configs}) == 3
+    assert max(c.leg_splay_deg for c in configs) - min(c.leg_splay_deg for c in configs) > 4
+    heights = []
+    for c in configs:
+        dims, _ = synthetic_body(c.body_height, c.body, np.radians(c.leg_splay_deg))
+        heights.append(dims.height)
+        assert body_findings(dims, "random") == ([], []), body_findings(dims, "random")
+        assert c.skin_colour in SKIN_TONES
+        for cloth in (c.shirt_colour, c.trousers_colour):
+            b, g, r = (v / 255 for v in cloth)
+            h, s, _ = colorsys.rgb_to_hsv(r, g, b)
+            assert s == 0 or 0.15 <= h <= 0.92, cloth              # grey, or not a skin hue
+    assert 1.45 < min(heights) and max(heights) < 2.1 and max(heights) - min(heights) > 0.25
+
+
+def test_camera_heights_and_azimuths_jittered_from_the_seed():
+    from hullmocap.synth.generate import build_scene
+
+    six = dict(motion="init", frames=2, init_frames=2, size=(160, 120), cameras=6)
+    plain = build_scene(SynthConfig(**six))
+    moved = build_scene(SynthConfig(**six, camera_height_spread=0.4, camera_azimuth_jitter_deg=15.0))
+    zs = np.array([c.center[2] for c in moved.rig])
+    assert np.all(np.abs(zs - 1.6) <= 0.4 + 1e-9) and zs.std() > 0.05
+    az = lambda rig: np.degrees(np.arctan2([c.center[1] for c in rig], [c.center[0] for c in rig]))
+    d = np.abs((az(moved.rig) - az(plain.rig) + 180) % 360 - 180)
+    assert np.all(d[:2] < 1e-9) and np.all(d[2:] <= 15 + 1e-9) and d[2:].max() > 1

@@ -41,17 +41,24 @@ def ring_azimuths(n: int, front_half_angle: float, layout: str = "axes") -> np.n
 
 
 def ring_rig(n: int, size: tuple[int, int], volume_min, volume_max, distance: float = 3.6,
-             height: float = 1.7, front_half_angle: float = np.radians(30),
-             margin_px: float = 4.0, distortion=None, layout: str = "axes") -> Rig:
-    """The ring rig (see module docstring). ``distortion``: (C, 5) or (5,) OpenCV coefficients."""
+             height=1.7, front_half_angle: float = np.radians(30),
+             margin_px: float = 4.0, distortion=None, layout: str = "axes",
+             azimuth_jitter=None) -> Rig:
+    """The ring rig (see module docstring). ``height``: metres, one for all or (n,) per camera;
+    ``distortion``: (C, 5) or (5,) OpenCV coefficients; ``azimuth_jitter``: (n,) radians added
+    to each camera's azimuth."""
+    heights = np.broadcast_to(np.asarray(height, float), (n,))
+    azimuths = ring_azimuths(n, front_half_angle, layout)
+    if azimuth_jitter is not None:
+        azimuths = azimuths + np.asarray(azimuth_jitter, float)
     vmin, vmax = np.asarray(volume_min, float), np.asarray(volume_max, float)
     target = (vmin + vmax) / 2
     corners = np.array([[x, y, z] for x in (vmin[0], vmax[0]) for y in (vmin[1], vmax[1])
                         for z in (vmin[2], vmax[2])])
     w, h = size
     cams = []
-    for i, az in enumerate(ring_azimuths(n, front_half_angle, layout)):
-        eye = np.array([distance * np.cos(az), distance * np.sin(az), height])
+    for i, az in enumerate(azimuths):
+        eye = np.array([distance * np.cos(az), distance * np.sin(az), heights[i]])
         probe = Camera.look_at(f"cam{i}", eye, target, size, fx=1.0)
         xc = probe.to_camera(corners)
         if np.any(xc[:, 2] <= 0.1):

@@ -54,6 +54,12 @@ class SynthConfig:
     voxels: int = 64                   # voxels along the longest side, for capture.toml
     shadow_strength: float = 0.45      # darkening of fully shadowed floor
     light: tuple[float, float, float] = (0.35, -0.45, 0.82)  # direction toward the light
+    skin_colour: tuple[float, float, float] = (105.0, 140.0, 205.0)   # BGR 0-255, full light
+    shirt_colour: tuple[float, float, float] = (70.0, 150.0, 45.0)
+    trousers_colour: tuple[float, float, float] = (135.0, 60.0, 45.0)
+    camera_height_spread: float = 0.0  # metres: each camera's height camera_height +- up to this
+    camera_azimuth_jitter_deg: float = 0.0  # degrees: the cameras after the front pair moved
+    #                                   round the ring by up to this (both drawn from the seed)
 
     def __post_init__(self):
         for f in fields(self):

@@ -168,11 +168,19 @@ def build_scene(config: SynthConfig) -> SynthScene:
     distortion = None
     if config.distortion_k1:
         distortion = np.array([config.distortion_k1, 0.0, 0.0, 0.0, 0.0])
+    height, jitter = config.camera_height, None
+    if config.camera_height_spread or config.camera_azimuth_jitter_deg:
+        rng = np.random.default_rng([config.seed, 11])
+        spread, turn = config.camera_height_spread, np.radians(config.camera_azimuth_jitter_deg)
+        height = config.camera_height + rng.uniform(-spread, spread, config.cameras)
+        jitter = np.r_[0.0, 0.0, rng.uniform(-turn, turn, config.cameras - 2)]
     rig = ring_rig(config.cameras, tuple(config.size), config.volume_min, config.volume_max,
-                   distance=config.camera_distance, height=config.camera_height,
+                   distance=config.camera_distance, height=height,
                    front_half_angle=np.radians(config.front_half_angle_deg), distortion=distortion,
-                   layout=config.camera_layout)
-    room = Room(light=tuple(config.light), shadow_strength=config.shadow_strength)
+                   layout=config.camera_layout, azimuth_jitter=jitter)
+    room = Room(light=tuple(config.light), shadow_strength=config.shadow_strength,
+                skin=tuple(config.skin_colour), shirt=tuple(config.shirt_colour),
+                trousers=tuple(config.trousers_colour))
     return SynthScene(config, dims, shape, motion, positions(dims, motion), init_frames, rig, room)
 
 

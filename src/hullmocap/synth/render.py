@@ -20,9 +20,6 @@ from hullmocap.camera.model import Camera, Rig
 from .bodyshape import FEATURE_LIMBS, FEATURE_PRIMITIVES, SHIRT, SKIN, TROUSERS
 from .scene import Background, Room, RoomTextures, shadow_rays
 
-#: BGR albedo of each material, [0, 255]
-ALBEDO = {SKIN: np.array([105.0, 140.0, 205.0]), SHIRT: np.array([70.0, 150.0, 45.0]),
-          TROUSERS: np.array([135.0, 60.0, 45.0])}
 AMBIENT, DIFFUSE = 0.5, 0.55
 #: a floor pixel is "shadow" in the truth when the shadow darkens it by at least this fraction
 SHADOW_TRUTH_DARKENING = 0.05
@@ -124,6 +121,9 @@ class Renderer:
         self._floor_points, extent, cell = shadow_rays(room)
         self._map_n = int(round(2 * extent / cell))
         self._light = room.light_dir
+        #: BGR albedo of each material, [0, 255]
+        self.albedo = {SKIN: np.array(room.skin, float), SHIRT: np.array(room.shirt, float),
+                       TROUSERS: np.array(room.trousers, float)}
 
     def shadow_map(self, prims) -> np.ndarray:
         """Soft shadow (n, n) float32 in [0, 1] on the floor grid of ``room`` (row = y, col = x)."""
@@ -188,7 +188,7 @@ class Renderer:
                 continue
             pts = cam.center + depth[sel][:, None] * rays[sel]
             lambert = np.clip(prim.normals(pts) @ L, 0.0, None)
-            img[sel] = ALBEDO[material] * (AMBIENT + DIFFUSE * lambert)[:, None]
+            img[sel] = self.albedo[material] * (AMBIENT + DIFFUSE * lambert)[:, None]
 
     def sensor(self, img: np.ndarray, gain: float, frame: int, cam_index: int, noise: bool) -> np.ndarray:
         """Optics and sensor: lens blur, illumination gain, noise, 8-bit quantization."""

@@ -31,6 +31,11 @@ class Room:
     shadow_blur: float = 0.035      # Gaussian sigma of the penumbra, metres
     shadow_cell: float = 0.015      # shadow map resolution, metres
     shadow_extent: float = 3.0      # the shadow map covers [-extent, extent]^2 metres
+    #: the person's colours, BGR 0-255 under full light: skin (head, hands, bare feet), shirt,
+    #: trousers
+    skin: tuple[float, float, float] = (105.0, 140.0, 205.0)
+    shirt: tuple[float, float, float] = (70.0, 150.0, 45.0)
+    trousers: tuple[float, float, float] = (135.0, 60.0, 45.0)
 
     @property
     def light_dir(self) -> np.ndarray:
