@@ -3,7 +3,7 @@ section 4) with a Generalized Voronoi Diagram.
 
 The GVD of a silhouette is its medial axis (scikit-image), each axis point carrying its
 clearance to the boundary. In the initialization pose (facing the front cameras, arms spread
-horizontally, legs apart) the axis is a tree with five terminal branches: head, two hands, two
+horizontally, legs apart or next to each other) the axis is a tree with five terminal branches: head, two hands, two
 feet. Along each terminal branch the region boundary is a constriction, a local minimum of the
 clearance (neck, wrist, ankle), searched within a stretch of the branch whose length is
 proportional to the silhouette's height; a line through it, across the branch, cuts the
@@ -17,7 +17,7 @@ silhouette's lowest rows (``foot_band``), which stand apart while the feet do.
 
 Frames that are not in the initialization pose are refused with the reason
 (:class:`NotInitPose`): a wrong number of terminals, feet together, arms not spread. The
-thresholds are :class:`hullmocap.tracking.config.InitPoseConfig` (``[init]``).
+thresholds are :class:`hullmocap.tracking.config.InitPoseConfig` (``[tracking.init]``).
 """
 
 from __future__ import annotations
