@@ -6,6 +6,7 @@ received value, so that a user's mistake is reported where it was made.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Sequence
 
 import numpy as np
@@ -51,6 +52,21 @@ def positive(value: float, name: str) -> float:
 
 #: the numbers of distortion coefficients OpenCV's pinhole model takes
 DIST_LENGTHS = (0, 4, 5, 8, 12, 14)
+
+
+def nested_settings(obj, name: str, cls, table: str) -> None:
+    """Turn ``obj.name``, a nested table of config.toml (a dict, e.g. ``[fit.feet]``), into the
+    frozen dataclass ``cls`` in place (``obj`` is a frozen dataclass in its ``__post_init__``);
+    ValueError naming ``table`` and the unknown keys, or what was given instead of a table."""
+    value = getattr(obj, name)
+    if isinstance(value, dict):
+        allowed = {f.name for f in dataclasses.fields(cls)}
+        bad = sorted(set(value) - allowed)
+        if bad:
+            raise ValueError(f"[{table}] has unknown keys {bad}; expected some of {sorted(allowed)}")
+        object.__setattr__(obj, name, cls(**value))
+    elif not isinstance(value, cls):
+        raise ValueError(f"{table.replace('.', ' ')}: expected a {cls.__name__} or a table, got {value!r}")
 
 
 def camera_matrix(K, label: str) -> np.ndarray:

@@ -51,6 +51,7 @@ from hullmocap.skeleton.sample_counts import (
     turned_counts,
     turning_parts,
 )
+from hullmocap.validate import nested_settings
 
 from .flags import (
     FLAG_EMPTY_HULL,
@@ -125,14 +126,7 @@ class FitConfig:
     pelvis_yaw_from_hull: bool | None = None
 
     def __post_init__(self):
-        if isinstance(self.feet, dict):                 # the [fit.feet] table of config.toml
-            allowed = {f.name for f in fields(HullFeetSettings)}
-            bad = sorted(set(self.feet) - allowed)
-            if bad:
-                raise ValueError(f"[fit.feet] has unknown keys {bad}; expected some of {sorted(allowed)}")
-            object.__setattr__(self, "feet", HullFeetSettings(**self.feet))
-        if not isinstance(self.feet, HullFeetSettings):
-            raise ValueError(f"fit feet: expected a HullFeetSettings or a table, got {self.feet!r}")
+        nested_settings(self, "feet", HullFeetSettings, "fit.feet")       # [fit.feet]
         if self.mode not in MODES:
             raise ValueError(f"fit mode: expected one of {MODES}, got {self.mode!r}")
         for name, low in (("samples", 2), ("angles", 1), ("min_torso_voxels", 3)):

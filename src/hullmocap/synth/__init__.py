@@ -20,6 +20,8 @@ Entry point: :func:`hullmocap.synth.generate.generate_capture`. The modules:
 - ``fitdata``: :func:`fit_inputs`, the fit's true inputs without rendering images
 - ``unsync``: :func:`unsynced_copy`, unsynchronized copies of a capture (``hullmocap sync``)
 - ``board``: :func:`generate_board_capture`, calibration captures of a moving checkerboard
+- ``randomize``: :func:`random_config`, captures whose body, clothes, cameras and light are
+  drawn from a seed
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import importlib
 _EXPORTS = {"SynthConfig": "config", "generate_capture": "generate",
             "BoardSynthConfig": "board", "generate_board_capture": "board",
             "RenderedCapture": "inmemory", "SynthTruth": "truth", "fit_inputs": "fitdata",
-            "unsynced_copy": "unsync"}
+            "unsynced_copy": "unsync", "random_config": "randomize"}
 
 __all__ = list(_EXPORTS)
 

@@ -6,7 +6,9 @@ re-exported there (``hullmocap.tracking.tracker.TrackingConfig``)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
+
+from hullmocap.validate import nested_settings
 
 
 @dataclass(frozen=True)
@@ -96,14 +98,7 @@ class TrackingConfig:
     init: InitPoseConfig = field(default_factory=InitPoseConfig)   # the pose: [tracking.init]
 
     def __post_init__(self):
-        if isinstance(self.init, dict):                 # the [tracking.init] table of config.toml
-            allowed = {f.name for f in fields(InitPoseConfig)}
-            bad = sorted(set(self.init) - allowed)
-            if bad:
-                raise ValueError(f"[tracking.init] has unknown keys {bad}; expected some of {sorted(allowed)}")
-            object.__setattr__(self, "init", InitPoseConfig(**self.init))
-        if not isinstance(self.init, InitPoseConfig):
-            raise ValueError(f"tracking init: expected an InitPoseConfig or a table, got {self.init!r}")
+        nested_settings(self, "init", InitPoseConfig, "tracking.init")    # [tracking.init]
         if self.mode not in ("paper", "all"):
             raise ValueError(f"tracking mode: expected 'paper' or 'all', got {self.mode!r}")
 
