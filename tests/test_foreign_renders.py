@@ -30,14 +30,17 @@ def test_their_truth_is_read_in_the_documented_layout(name):
 
 @pytest.mark.parametrize("name", CAPTURES)
 def test_the_init_pose_is_found_in_the_hold(name):
-    """The paper's pose (legs next to each other), held for frames 0..11: found there."""
+    """The paper's pose (legs next to each other), held for frames 0..11: a hold found inside
+    it (its hold_frames frames all in the held ones)."""
     from hullmocap.capture.folder import Capture
     from hullmocap.silhouette.model import fit_rig
+    from hullmocap.tracking.config import TrackingConfig
     from hullmocap.tracking.start import find_init_frame
 
     capture = Capture.open(shared_path("foreign_renders", name))
     models = fit_rig(capture.rig, [capture.background_frames(c, 30) for c in capture.camera_names])
-    assert find_init_frame(capture, models, 0, capture.n_frames, 40) <= 2
+    hold = TrackingConfig().init.hold_frames
+    assert find_init_frame(capture, models, 0, capture.n_frames, 40) + hold <= 12
 
 
 def test_a_forced_init_frame_outside_the_hold_is_doubted():
@@ -49,8 +52,7 @@ def test_a_forced_init_frame_outside_the_hold_is_doubted():
     models = fit_rig(capture.rig, [capture.background_frames(c, 30) for c in capture.camera_names])
     assert init_pose_doubts(capture, models, 5) == []
     moving = init_pose_doubts(capture, models, 16)          # the arms coming down
-    assert len(moving) == 1 and "init frame 16" in moving[0]
-    assert "not held" in moving[0] or "arms" in moving[0] or "extremities" in moving[0]
+    assert len(moving) == 1 and moving[0].startswith("init frame 16: the pose is not held")
 
 
 @pytest.mark.slow

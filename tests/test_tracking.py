@@ -429,8 +429,7 @@ def test_the_skin_audit_puts_a_hand_back_on_its_own_blob(rendered, case):
     in 3D) sees: the right hand's trackers on the left hand's blob in both front cameras, its
     3D state too (the right hand then untracked); or on the right foot's, the foot's trackers
     lost. Measured: with the audit every feature is within 21 mm (two on one hand) and 57 mm
-    (on a foot) in that frame, 32 mm after; without it the right hand stays over half a metre
-    off for the next 8 frames at least."""
+    (on a foot) in that frame, 32 mm after; without it the right hand stays over a metre off."""
     other = 1 if case == "two trackers on one hand" else 4
 
     def fault(tracker):
@@ -447,7 +446,7 @@ def test_the_skin_audit_puts_a_hand_back_on_its_own_blob(rendered, case):
         if audit:
             assert out[19].reinitialized[2]                      # re-placed in frame 20, reported
             print(f"\n{case}: worst feature from frame 20 (mm)", np.round(errors[audit][19:] * 1000).astype(int))
-    assert errors[False][19:27].min() > 0.5
+    assert errors[False][19:].min() > 0.5
     assert errors[True][19] < 0.08 and errors[True][20:].max() < 0.05
 
 

@@ -3,8 +3,8 @@ section 4) with a Generalized Voronoi Diagram.
 
 The GVD of a silhouette is its medial axis (scikit-image), each axis point carrying its
 clearance to the boundary. In the initialization pose (facing the front cameras, arms spread
-horizontally, legs apart or next to each other) the axis is a tree with five terminal branches: head, two hands, two
-feet. Along each terminal branch the region boundary is a constriction, a local minimum of the
+horizontally, legs apart or next to each other) the axis is a tree with five terminal branches:
+head, two hands, two feet. Along each terminal branch the region boundary is a constriction, a local minimum of the
 clearance (neck, wrist, ankle), searched within a stretch of the branch whose length is
 proportional to the silhouette's height; a line through it, across the branch, cuts the
 terminal region off. Labels: the head is the topmost terminal, the feet the two lowest, the
@@ -290,10 +290,17 @@ def _feet_from_bottom(body, bottom, H, cfg: InitPoseConfig, name) -> list[Featur
         region = np.zeros(body.shape, bool)
         region[ys, xs] = True
         low = ys == ys.max()
-        x, y = xs.min(), ys.min()
-        feet.append(FeatureRegion("foot", region, (int(x), int(y), int(xs.max() - x + 1), int(ys.max() - y + 1)),
-                                  np.array([xs.mean(), ys.mean()]), np.array([xs[low].mean(), float(ys.max())])))
+        feet.append(_region("foot", region, np.array([xs[low].mean(), float(ys.max())])))
     return feet
+
+
+def _region(name: str, mask: np.ndarray, tip: np.ndarray) -> FeatureRegion:
+    """The feature region of the (H, W) bool ``mask`` (non-empty), its bounding box and
+    centroid measured, ``tip`` (u, v) given."""
+    ys, xs = np.nonzero(mask)
+    x, y = int(xs.min()), int(ys.min())
+    return FeatureRegion(name, mask, (x, y, int(xs.max()) - x + 1, int(ys.max()) - y + 1),
+                         np.array([xs.mean(), ys.mean()]), np.asarray(tip, float))
 
 
 def _within(region: FeatureRegion, mask: np.ndarray) -> FeatureRegion:
@@ -302,10 +309,7 @@ def _within(region: FeatureRegion, mask: np.ndarray) -> FeatureRegion:
     inside = region.mask & mask
     if not inside.any() or inside.sum() == region.mask.sum():
         return region
-    ys, xs = np.nonzero(inside)
-    x, y = xs.min(), ys.min()
-    return replace(region, mask=inside, bbox=(int(x), int(y), int(xs.max() - x + 1), int(ys.max() - y + 1)),
-                   centroid=np.array([xs.mean(), ys.mean()]))
+    return _region(region.name, inside, region.tip)
 
 
 def _cut_region(body, path, dist, H, kind, feature, name) -> FeatureRegion:
@@ -332,7 +336,4 @@ def _cut_region(body, path, dist, H, kind, feature, name) -> FeatureRegion:
     region = labels == seed
     if seed == 0 or region.sum() > 0.25 * body.sum():
         raise NotInitPose(f"cannot cut the {feature.replace('_', ' ')} off in {name}")
-    ys, xs = np.nonzero(region)
-    x, y = xs.min(), ys.min()
-    return FeatureRegion(feature, region, (int(x), int(y), int(xs.max() - x + 1), int(ys.max() - y + 1)),
-                         np.array([xs.mean(), ys.mean()]), np.array([tip[1], tip[0]], float))
+    return _region(feature, region, np.array([tip[1], tip[0]], float))

@@ -52,9 +52,10 @@ class InitPoseRecovery:
        height, as there (``reset_aspect``: both arms out sideways);
     2. the tracked features are not laid out as in the init frame (some feature more than 15 cm
        off its place relative to the head: else nothing needs restarting);
-    3. both front silhouettes decompose (GVD; the second only if the first does), and their regions are laid out as in the init frame (a walking stance with the
-       arms out decomposes too, but its feet are fore and aft: left and right cannot be told in
-       the front views);
+    3. both front silhouettes decompose (GVD; the second only if the first does), and their
+       regions are laid out as in the init frame (a walking stance with the arms out
+       decomposes too, but its feet are fore and aft: left and right cannot be told in the
+       front views);
     4. some feature's tracker is more than ``reset_m`` from its region.
 
     Then every tracker restarts from the regions, colours kept, the moved features flagged
@@ -191,10 +192,11 @@ def find_init_frame(capture, models, start: int, stop: int, limit: int,
     cfg = config or InitPoseConfig()
     end = min(stop, start + limit)
     need = min(cfg.hold_frames, end - start)
+    lefts = _capture_left_dirs(capture)
     reasons: dict[str, int] = {}
     hold: list[tuple[int, list]] = []          # (frame, its front silhouettes)
     for k, images in capture.frames(start, end):
-        pose = _front_pose(capture, models, k, images, cfg)
+        pose = _front_pose(capture, models, lefts, k, images, cfg)
         if isinstance(pose, str):
             reasons[pose] = reasons.get(pose, 0) + 1
             hold = []
@@ -216,11 +218,13 @@ def find_init_frame(capture, models, start: int, stop: int, limit: int,
 
 def init_pose_doubts(capture, models, frame: int, config: InitPoseConfig | None = None) -> list[str]:
     """What speaks against ``frame`` (forced with ``--init-frame``) as the start of a hold of
-    the initialization pose: the front cameras' reasons, or the features moving over the
+    the initialization pose: the front cameras' reasons, or the silhouettes moving over the
     ``hold_frames`` frames from it. Empty when nothing does."""
     cfg = config or InitPoseConfig()
     stop = min(capture.frame_range[1], frame + cfg.hold_frames)
-    poses = [(k, _front_pose(capture, models, k, images, cfg)) for k, images in capture.frames(frame, stop)]
+    lefts = _capture_left_dirs(capture)
+    poses = [(k, _front_pose(capture, models, lefts, k, images, cfg))
+             for k, images in capture.frames(frame, stop)]
     k0, first = poses[0]
     if isinstance(first, str):
         return [f"init frame {frame}: {first}"]
@@ -234,14 +238,20 @@ def init_pose_doubts(capture, models, frame: int, config: InitPoseConfig | None 
     return []
 
 
-def _front_pose(capture, models, k: int, images, cfg: InitPoseConfig):
-    """The front pair's silhouettes of frame ``k`` (two (H, W) bool) if both show the pose,
-    else the reason (text naming the camera) they do not."""
-    rig = capture.rig
+def _capture_left_dirs(capture) -> list[np.ndarray]:
+    """Per front camera of ``capture``, the person's left in the image (the person at the
+    capture volume's centre, facing the front pair)."""
     lo, hi = capture.config.volume_min, capture.config.volume_max
-    centre = (np.asarray(lo) + np.asarray(hi)) / 2
+    return front_left_dirs(capture.rig, capture.front_cameras, (np.asarray(lo) + np.asarray(hi)) / 2)
+
+
+def _front_pose(capture, models, lefts, k: int, images, cfg: InitPoseConfig):
+    """The front pair's silhouettes of frame ``k`` (two (H, W) bool) if both show the pose,
+    else the reason (text naming the camera) they do not; ``lefts``: the person's left in each
+    front camera (:func:`_capture_left_dirs`)."""
+    rig = capture.rig
     masks = []
-    for name, left in zip(capture.front_cameras, front_left_dirs(rig, capture.front_cameras, centre)):
+    for name, left in zip(capture.front_cameras, lefts):
         c = rig.index(name)
         mask = models[c].segment(images[c], name=f"camera {name} frame {k}")
         try:
